@@ -1,0 +1,3 @@
+//! Robot models: bodies, joints, actuators and the sensors that read them.
+
+pub mod diff_drive;
