@@ -61,7 +61,12 @@ pub struct WheelRamp {
 
 impl WheelRamp {
     /// Moves the current command towards `target` and returns it.
-    pub fn update(&mut self, target: WheelCommand, max_accel_radps2: f64, dt_secs: f64) -> WheelCommand {
+    pub fn update(
+        &mut self,
+        target: WheelCommand,
+        max_accel_radps2: f64,
+        dt_secs: f64,
+    ) -> WheelCommand {
         let step = max_accel_radps2 * dt_secs;
         let approach = |from: f64, to: f64| from + (to - from).clamp(-step, step);
         self.current = WheelCommand {
@@ -187,7 +192,11 @@ mod tests {
                 },
             );
         }
-        assert!(odo.pose.x.abs() < 1e-6 && odo.pose.y.abs() < 1e-6, "{:?}", odo.pose);
+        assert!(
+            odo.pose.x.abs() < 1e-6 && odo.pose.y.abs() < 1e-6,
+            "{:?}",
+            odo.pose
+        );
         assert!((odo.distance_m - 0.3 * period).abs() < 1e-6);
     }
 }

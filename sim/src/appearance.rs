@@ -7,7 +7,9 @@ use serde::{Deserialize, Serialize};
 
 /// What a surface is, for ground-truth labels. The discriminant is the class id in label
 /// images (0 is reserved for "nothing", the sky or background).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize,
+)]
 pub enum SemanticClass {
     /// Background, sky, nothing.
     Background = 0,

@@ -25,14 +25,18 @@ impl MeshData {
             single_index: true,
             ..Default::default()
         };
-        let (models, _materials) = tobj::load_obj(path, &options).map_err(|e| err(e.to_string()))?;
+        let (models, _materials) =
+            tobj::load_obj(path, &options).map_err(|e| err(e.to_string()))?;
         let mut mesh = MeshData::default();
         for model in models {
             let base = mesh.vertices.len() as u32;
             let m = model.mesh;
             for p in m.positions.chunks_exact(3) {
-                mesh.vertices
-                    .push([p[0] as f64 * scale, p[1] as f64 * scale, p[2] as f64 * scale]);
+                mesh.vertices.push([
+                    p[0] as f64 * scale,
+                    p[1] as f64 * scale,
+                    p[2] as f64 * scale,
+                ]);
             }
             for t in m.indices.chunks_exact(3) {
                 mesh.indices.push([base + t[0], base + t[1], base + t[2]]);
@@ -49,6 +53,9 @@ impl MeshData {
 
     /// Lowest z of any vertex, metres.
     pub fn min_z(&self) -> f64 {
-        self.vertices.iter().map(|v| v[2]).fold(f64::INFINITY, f64::min)
+        self.vertices
+            .iter()
+            .map(|v| v[2])
+            .fold(f64::INFINITY, f64::min)
     }
 }

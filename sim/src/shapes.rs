@@ -67,7 +67,11 @@ impl ShapeSpec {
                 *radius_m as f32,
             ))
             // rapier's cylinders stand on +Y; ours on +Z.
-            .rotation(rapier3d::math::Vector::new(std::f32::consts::FRAC_PI_2, 0.0, 0.0)),
+            .rotation(rapier3d::math::Vector::new(
+                std::f32::consts::FRAC_PI_2,
+                0.0,
+                0.0,
+            )),
             ShapeSpec::Ball { radius_m } => ColliderBuilder::ball(*radius_m as f32),
             ShapeSpec::Capsule {
                 radius_m,

@@ -243,7 +243,10 @@ impl SimWorld {
 
     /// Pose of a body, `world_from_body`.
     pub fn body_pose(&self, body: RigidBodyHandle) -> Option<Isometry3<f64>> {
-        self.physics.bodies.get(body).map(|b| from_pose(b.position()))
+        self.physics
+            .bodies
+            .get(body)
+            .map(|b| from_pose(b.position()))
     }
 
     /// Linear velocity of a body, m/s.
@@ -275,8 +278,16 @@ impl SimWorld {
                     pose.translation.is_nan(),
                     pose.translation.is_finite(),
                 ),
-                ("orientation", pose.rotation.is_nan(), pose.rotation.is_finite()),
-                ("linear velocity", body.linvel().is_nan(), body.linvel().is_finite()),
+                (
+                    "orientation",
+                    pose.rotation.is_nan(),
+                    pose.rotation.is_finite(),
+                ),
+                (
+                    "linear velocity",
+                    body.linvel().is_nan(),
+                    body.linvel().is_finite(),
+                ),
                 (
                     "angular velocity",
                     body.angvel().is_nan(),
@@ -389,10 +400,14 @@ mod tests {
         if let Some(b) = world.physics.bodies.get_mut(ball) {
             b.set_linvel(rapier3d::math::Vector::new(f32::NAN, 0.0, 0.0), true);
         }
-        let err = world.check_finite().expect_err("NaN must be found before the step");
+        let err = world
+            .check_finite()
+            .expect_err("NaN must be found before the step");
         assert_eq!((err.body.as_str(), err.value), ("ball", "NaN"));
         world.step();
-        let err = world.check_finite().expect_err("quarantine must be reported");
+        let err = world
+            .check_finite()
+            .expect_err("quarantine must be reported");
         assert_eq!(err.body, "ball");
     }
 
@@ -410,7 +425,10 @@ mod tests {
         }
         let a = world.physics.bodies[ball].position().translation;
         let b = copy.physics.bodies[ball].position().translation;
-        assert_eq!(a.to_array().map(f32::to_bits), b.to_array().map(f32::to_bits));
+        assert_eq!(
+            a.to_array().map(f32::to_bits),
+            b.to_array().map(f32::to_bits)
+        );
     }
 
     #[test]

@@ -9,11 +9,11 @@
 //! Frames: the chassis frame has +X forward, +Y left, +Z up; its origin is the chassis
 //! centre. Wheels turn about the chassis +Y axis; a positive wheel speed drives forward.
 
+use rapier3d::math::{Pose, Rotation, Vector};
 use rapier3d::prelude::{
     CoefficientCombineRule, ColliderBuilder, ColliderHandle, ImpulseJointHandle, JointAxis,
     MotorModel, RevoluteJointBuilder, RigidBodyBuilder, RigidBodyHandle,
 };
-use rapier3d::math::{Pose, Rotation, Vector};
 use roboloop_control::{DiffDriveGeometry, Pose2, WheelCommand, WheelEncoders};
 use serde::{Deserialize, Serialize};
 
@@ -158,7 +158,11 @@ impl DiffDriveRobot {
         )];
         let caster_r = p.caster_radius_m as f32;
         let caster = ColliderBuilder::ball(caster_r)
-            .translation(Vector::new(p.caster_offset_x_m as f32, 0.0, caster_r - chassis_z))
+            .translation(Vector::new(
+                p.caster_offset_x_m as f32,
+                0.0,
+                caster_r - chassis_z,
+            ))
             .mass(0.05)
             .friction(0.0)
             .friction_combine_rule(CoefficientCombineRule::Min);
@@ -185,19 +189,21 @@ impl DiffDriveRobot {
                 .physics
                 .insert_body(RigidBodyBuilder::dynamic().pose(wheel_pose));
             let label = if i == 0 { "left" } else { "right" };
-            colliders.push(world.insert_tagged(
-                ColliderBuilder::ball(wheel_r)
-                    .mass(p.wheel_mass_kg as f32)
-                    .friction(p.wheel_friction as f32),
-                wheel,
-                format!("{name}/{label}_wheel"),
-                SemanticClass::Robot,
-                Appearance {
-                    color: [0.05, 0.05, 0.05],
-                    ..Appearance::default()
-                },
-                Some(robot_index),
-            ));
+            colliders.push(
+                world.insert_tagged(
+                    ColliderBuilder::ball(wheel_r)
+                        .mass(p.wheel_mass_kg as f32)
+                        .friction(p.wheel_friction as f32),
+                    wheel,
+                    format!("{name}/{label}_wheel"),
+                    SemanticClass::Robot,
+                    Appearance {
+                        color: [0.05, 0.05, 0.05],
+                        ..Appearance::default()
+                    },
+                    Some(robot_index),
+                ),
+            );
             let joint = RevoluteJointBuilder::new(Vector::Y)
                 .local_anchor1(anchor)
                 .local_anchor2(Vector::ZERO)
@@ -205,9 +211,7 @@ impl DiffDriveRobot {
                 .motor_model(MotorModel::ForceBased)
                 .motor_velocity(0.0, p.motor_gain as f32)
                 .motor_max_force(p.motor_max_torque_nm as f32);
-            joints[i] = world
-                .physics
-                .insert_impulse_joint(chassis, wheel, joint);
+            joints[i] = world.physics.insert_impulse_joint(chassis, wheel, joint);
             wheels[i] = wheel;
         }
         Self {
@@ -295,7 +299,11 @@ mod tests {
         assert!(pose.y.abs() < 0.01 && pose.yaw.abs() < 0.02, "{pose:?}");
         let enc = robot.read_encoders(&world);
         let rolled = 0.5 * (enc.left_rad + enc.right_rad) * params.wheel_radius_m;
-        assert!((rolled - pose.x).abs() < 0.01 * pose.x, "{rolled} vs {}", pose.x);
+        assert!(
+            (rolled - pose.x).abs() < 0.01 * pose.x,
+            "{rolled} vs {}",
+            pose.x
+        );
     }
 
     #[test]

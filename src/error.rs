@@ -1,0 +1,67 @@
+//! Errors of the roboloop library.
+
+use std::fmt;
+use std::path::PathBuf;
+
+/// A problem with a scenario file, located in it.
+///
+/// Displays as `FILE:LINE:COL: FIELD: MESSAGE`, e.g.
+/// `scenes/x.ron:12:5: robots[0].sensors.camera.fov_deg: 190 is out of range (0, 180)`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ScenarioError {
+    /// The scenario file.
+    pub file: PathBuf,
+    /// 1-based line and column, when known.
+    pub line_col: Option<(usize, usize)>,
+    /// The field path, when known (`robots[0].camera.fov_deg`).
+    pub field: Option<String>,
+    /// What is wrong.
+    pub message: String,
+}
+
+impl fmt::Display for ScenarioError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}", self.file.display())?;
+        if let Some((line, col)) = self.line_col {
+            write!(f, ":{line}:{col}")?;
+        }
+        write!(f, ": ")?;
+        if let Some(field) = &self.field {
+            write!(f, "{field}: ")?;
+        }
+        write!(f, "{}", self.message)
+    }
+}
+
+impl std::error::Error for ScenarioError {}
+
+/// Everything the library can fail with.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// The scenario is malformed or out of range (possibly several problems).
+    #[error("{}", .0.iter().map(ToString::to_string).collect::<Vec<_>>().join("\n"))]
+    Scenario(Vec<ScenarioError>),
+    /// Building the world failed.
+    #[error(transparent)]
+    Sim(#[from] roboloop_sim::SimError),
+    /// Reading or writing an output failed.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// A state snapshot could not be written or read back.
+    #[error("snapshot: {0}")]
+    Snapshot(String),
+    /// A feature the scenario asks for that this build cannot run.
+    #[error("{0}")]
+    Unsupported(String),
+}
+
+impl From<ScenarioError> for Error {
+    fn from(e: ScenarioError) -> Self {
+        Error::Scenario(vec![e])
+    }
+}

@@ -1,0 +1,268 @@
+//! The compiled scenario: everything a run needs that does not change while it runs
+//! (MuJoCo's `mjModel`, Drake's `System`).
+//!
+//! [`compile`] turns a validated [`Scenario`] into a [`Model`] once: rates become step
+//! periods, walls become boxes, meshes are loaded, and the domain randomisation is sampled
+//! from the seed. The mutable side of a run is [`RunState`](crate::state::RunState).
+
+use std::path::{Path, PathBuf};
+
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use rand::Rng;
+use roboloop_control::{GoToGoal, Pose2};
+use roboloop_sim::mesh_file::MeshData;
+use roboloop_sim::{
+    Appearance, DiffDriveParams, PhysicsSettings, SemanticClass, ShapeSpec, StaticObject,
+};
+
+use crate::error::Error;
+use crate::rng::stream;
+use crate::scenario::load::asset_base;
+use crate::scenario::{
+    CameraSpec, ControllerSpec, LightsSpec, PerceptionSpec, RandomizationSpec, RobotKind, Scenario,
+};
+
+/// The compiled, immutable description of a run.
+#[derive(Clone, Debug)]
+pub struct Model {
+    /// The validated scenario it was compiled from (seed override applied).
+    pub scenario: Scenario,
+    /// The scenario file.
+    pub source: PathBuf,
+    /// Physics settings.
+    pub physics: PhysicsSettings,
+    /// Physics step, seconds.
+    pub dt_secs: f64,
+    /// Number of physics steps in the run.
+    pub total_steps: u64,
+    /// A trace row every this many steps.
+    pub trace_period: u64,
+    /// Ground size, look and friction.
+    pub ground: (f64, f64, Appearance, f64),
+    /// Walls and obstacles after randomisation.
+    pub objects: Vec<StaticObject>,
+    /// Lights after randomisation.
+    pub lights: LightsSpec,
+    /// The robots.
+    pub robots: Vec<RobotModel>,
+}
+
+/// The compiled description of one robot.
+#[derive(Clone, Debug)]
+pub struct RobotModel {
+    /// Unique name.
+    pub name: String,
+    /// Physical parameters.
+    pub params: DiffDriveParams,
+    /// Start pose.
+    pub start: Pose2,
+    /// The controller and its route.
+    pub controller: GoToGoal,
+    /// The controller runs every this many physics steps.
+    pub control_period: u64,
+    /// The camera, if any, with its period in steps and its sampled noise std.
+    pub camera: Option<CameraModel>,
+    /// Goal centre (x, y), metres.
+    pub goal_m: [f64; 2],
+    /// Goal radius, metres.
+    pub goal_radius_m: f64,
+    /// The task fails when the goal is not reached by this step.
+    pub time_limit_steps: u64,
+    /// Any collision fails the task.
+    pub fail_on_collision: bool,
+}
+
+/// A compiled camera.
+#[derive(Clone, Debug)]
+pub struct CameraModel {
+    /// The scenario's camera.
+    pub spec: CameraSpec,
+    /// A frame every this many physics steps.
+    pub period: u64,
+    /// Colour noise std after randomisation.
+    pub noise_std: f64,
+}
+
+/// The number of physics steps per period of a stage running at `rate_hz` (validated to
+/// divide the physics rate).
+pub fn period_steps(dt_secs: f64, rate_hz: f64) -> u64 {
+    ((1.0 / dt_secs) / rate_hz).round().max(1.0) as u64
+}
+
+/// Compiles a validated scenario. `source` is its file (for relative asset paths).
+pub fn compile(scenario: Scenario, source: &Path) -> Result<Model, Error> {
+    let dt = scenario.physics.dt_secs;
+    let base = asset_base(source);
+    let mut objects = walls(&scenario);
+    for o in &scenario.world.obstacles {
+        let mesh = match &o.shape {
+            ShapeSpec::Mesh { path, scale, .. } => {
+                Some(MeshData::load_obj(&base.join(path), *scale)?)
+            }
+            _ => None,
+        };
+        let [r, p, y] = o.rpy_deg.map(f64::to_radians);
+        objects.push(StaticObject {
+            name: o.name.clone(),
+            shape: o.shape.clone(),
+            mesh,
+            world_from_object: Isometry3::from_parts(
+                Translation3::from(Vector3::from(o.position_m)),
+                UnitQuaternion::from_euler_angles(r, p, y),
+            ),
+            appearance: o.appearance,
+            class: o.class,
+            friction: o.friction,
+            motion: o.motion.clone(),
+        });
+    }
+    let mut lights = scenario.lights.clone();
+    randomize(&scenario, &mut objects, &mut lights);
+    let total_steps = (scenario.duration_secs / dt).round() as u64;
+    let robots = scenario
+        .robots
+        .iter()
+        .map(|r| compile_robot(&scenario, r, total_steps))
+        .collect::<Result<Vec<_>, _>>()?;
+    let g = &scenario.world.ground;
+    Ok(Model {
+        physics: scenario.physics.clone(),
+        dt_secs: dt,
+        total_steps,
+        trace_period: period_steps(dt, scenario.output.trace_rate_hz),
+        ground: (g.size_m[0], g.size_m[1], g.appearance, g.friction),
+        objects,
+        lights,
+        robots,
+        source: source.to_path_buf(),
+        scenario,
+    })
+}
+
+fn walls(scenario: &Scenario) -> Vec<StaticObject> {
+    scenario
+        .world
+        .walls
+        .iter()
+        .enumerate()
+        .map(|(i, w)| {
+            let (dx, dy) = (w.to_m[0] - w.from_m[0], w.to_m[1] - w.from_m[1]);
+            let centre = Vector3::new(
+                0.5 * (w.from_m[0] + w.to_m[0]),
+                0.5 * (w.from_m[1] + w.to_m[1]),
+                0.5 * w.height_m,
+            );
+            StaticObject {
+                name: format!("wall{i}"),
+                shape: ShapeSpec::Box {
+                    half_extents_m: [0.5 * dx.hypot(dy), 0.5 * w.thickness_m, 0.5 * w.height_m],
+                },
+                mesh: None,
+                world_from_object: Isometry3::from_parts(
+                    Translation3::from(centre),
+                    UnitQuaternion::from_euler_angles(0.0, 0.0, dy.atan2(dx)),
+                ),
+                appearance: w.appearance,
+                class: SemanticClass::Wall,
+                friction: 0.8,
+                motion: None,
+            }
+        })
+        .collect()
+}
+
+/// Samples the domain randomisation from the seed: each kind of perturbation draws from its
+/// own stream, so adding one never shifts another.
+fn randomize(scenario: &Scenario, objects: &mut [StaticObject], lights: &mut LightsSpec) {
+    let r: &RandomizationSpec = &scenario.randomization;
+    let mut pose_rng = stream(scenario.seed, "randomization/obstacle_pose");
+    let mut color_rng = stream(scenario.seed, "randomization/obstacle_color");
+    for o in objects
+        .iter_mut()
+        .filter(|o| o.class != SemanticClass::Wall)
+    {
+        if r.obstacle_jitter_m > 0.0 {
+            let j = r.obstacle_jitter_m;
+            o.world_from_object.translation.x += pose_rng.random_range(-j..=j);
+            o.world_from_object.translation.y += pose_rng.random_range(-j..=j);
+        }
+        if r.obstacle_yaw_jitter_deg > 0.0 {
+            let j = r.obstacle_yaw_jitter_deg.to_radians();
+            let turn = UnitQuaternion::from_euler_angles(0.0, 0.0, pose_rng.random_range(-j..=j));
+            o.world_from_object.rotation = turn * o.world_from_object.rotation;
+        }
+        if r.color_jitter > 0.0 {
+            let j = r.color_jitter as f32;
+            for c in &mut o.appearance.color {
+                *c = (*c + color_rng.random_range(-j..=j)).clamp(0.0, 1.0);
+            }
+        }
+    }
+    if let Some([lo, hi]) = r.light_intensity_scale {
+        let mut rng = stream(scenario.seed, "randomization/lights");
+        for light in &mut lights.directional {
+            light.intensity *= rng.random_range(lo..=hi) as f32;
+        }
+    }
+}
+
+fn compile_robot(
+    scenario: &Scenario,
+    r: &crate::scenario::RobotSpec,
+    total_steps: u64,
+) -> Result<RobotModel, Error> {
+    let dt = scenario.physics.dt_secs;
+    if let PerceptionSpec::Model { path } = &r.perception {
+        return Err(Error::Unsupported(format!(
+            "robot '{}': perception model '{path}' cannot run yet: learned segmentation lands \
+             with the segmentation-model issue; use GroundTruth",
+            r.name
+        )));
+    }
+    let RobotKind::DiffDrive(params) = &r.kind;
+    let ControllerSpec::GoToGoal {
+        rate_hz,
+        waypoints_m,
+        tuning,
+    } = &r.controller;
+    let camera = r.sensors.camera.as_ref().map(|spec| {
+        let noise_std = match scenario.randomization.camera_noise_std {
+            Some([lo, hi]) => {
+                let mut rng = stream(scenario.seed, &format!("randomization/camera/{}", r.name));
+                rng.random_range(lo..=hi)
+            }
+            None => spec.noise_std,
+        };
+        CameraModel {
+            spec: spec.clone(),
+            period: period_steps(dt, spec.rate_hz),
+            noise_std,
+        }
+    });
+    let time_limit = r.task.time_limit_secs.unwrap_or(scenario.duration_secs);
+    Ok(RobotModel {
+        name: r.name.clone(),
+        params: params.clone(),
+        start: Pose2::new(
+            r.start.position_m[0],
+            r.start.position_m[1],
+            r.start.yaw_deg.to_radians(),
+        ),
+        controller: GoToGoal {
+            params: tuning.clone(),
+            waypoints: waypoints_m.clone(),
+            goal: r.task.goal.position_m,
+            goal_tolerance_m: 0.5 * r.task.goal.radius_m,
+        },
+        control_period: period_steps(dt, *rate_hz),
+        camera,
+        goal_m: r.task.goal.position_m,
+        goal_radius_m: r.task.goal.radius_m,
+        time_limit_steps: (time_limit / dt).round() as u64,
+        fail_on_collision: r.task.fail_on_collision,
+    })
+    .map(|m| RobotModel {
+        time_limit_steps: m.time_limit_steps.min(total_steps),
+        ..m
+    })
+}

@@ -1,0 +1,93 @@
+//! Running a model from t = 0 to its end, writing `trace.csv` and `report.json`.
+
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use crate::error::Error;
+use crate::model::{Model, compile};
+use crate::report::{Report, temp_path, write_atomic};
+use crate::scenario;
+use crate::state::RunState;
+use crate::tick::{StageTimers, tick};
+use crate::trace::TraceWriter;
+
+/// Loads, validates and compiles a scenario file, with an optional seed override.
+pub fn prepare(path: &Path, seed: Option<u64>) -> Result<Model, Error> {
+    let mut scenario = scenario::load(path)?;
+    if let Some(seed) = seed {
+        scenario.seed = seed;
+    }
+    compile(scenario, path)
+}
+
+/// Runs `model` to its end, streaming the trace into `trace`. Returns the report and the
+/// sink.
+pub fn simulate<W: Write>(model: &Model, trace: W) -> Result<(Report, W), Error> {
+    let state = RunState::initial(model)?;
+    simulate_from(model, state, trace)
+}
+
+/// Runs from a given state (for instance one restored from a snapshot) to the end.
+pub fn simulate_from<W: Write>(
+    model: &Model,
+    mut state: RunState,
+    trace: W,
+) -> Result<(Report, W), Error> {
+    let io = |source| Error::Io {
+        path: PathBuf::from("trace.csv"),
+        source,
+    };
+    let mut writer = TraceWriter::new(model, trace).map_err(io)?;
+    let mut timers = StageTimers::default();
+    let start = Instant::now();
+    if state.step % model.trace_period == 0 {
+        writer.row(model, &state).map_err(io)?;
+    }
+    let ending = loop {
+        let ending = tick(model, &mut state, &mut timers);
+        if state.step % model.trace_period == 0 || ending.is_some() {
+            writer.row(model, &state).map_err(io)?;
+        }
+        if let Some(ending) = ending {
+            break ending;
+        }
+    };
+    let wall = start.elapsed().as_secs_f64();
+    let (sink, digest) = writer.finish().map_err(io)?;
+    let report = Report::new(model, &state, &ending, &timers, wall, digest);
+    Ok((report, sink))
+}
+
+/// Runs `model` and writes `out_dir/trace.csv` and `out_dir/report.json`, each atomically.
+pub fn run_to_dir(model: &Model, out_dir: &Path) -> Result<Report, Error> {
+    std::fs::create_dir_all(out_dir).map_err(|source| Error::Io {
+        path: out_dir.to_path_buf(),
+        source,
+    })?;
+    let trace_path = out_dir.join("trace.csv");
+    let partial = temp_path(&trace_path);
+    let file = std::fs::File::create(&partial).map_err(|source| Error::Io {
+        path: partial.clone(),
+        source,
+    })?;
+    let (report, sink) = simulate(model, BufWriter::new(file))?;
+    let file = sink.into_inner().map_err(|e| Error::Io {
+        path: partial.clone(),
+        source: e.into_error(),
+    })?;
+    file.sync_all().map_err(|source| Error::Io {
+        path: partial.clone(),
+        source,
+    })?;
+    std::fs::rename(&partial, &trace_path).map_err(|source| Error::Io {
+        path: trace_path.clone(),
+        source,
+    })?;
+    let json = serde_json::to_vec_pretty(&report).map_err(|e| Error::Io {
+        path: out_dir.join("report.json"),
+        source: e.into(),
+    })?;
+    write_atomic(&out_dir.join("report.json"), &json)?;
+    Ok(report)
+}

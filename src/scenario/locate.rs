@@ -1,0 +1,369 @@
+//! Where each field of a RON document is: a light scanner that maps field paths such as
+//! `robots[0].sensors.camera.fov_deg` to line:column and back.
+//!
+//! serde forgets positions once a value is deserialized, but a validation error must still
+//! name the line and column of the offending field. This scanner walks the RON text once,
+//! following its nesting (structs, tuples, lists, maps, enum variants, `Some(..)`), and
+//! records the span of every field and element. It does not validate: ron's own parser has
+//! already accepted (or rejected, with a position) the same text.
+//!
+//! Enum variants and `Some(..)` add no path segment: `kind: DiffDrive(wheel_radius_m: 0.1)`
+//! gives the path `kind.wheel_radius_m`.
+
+/// A 1-based line and column (characters), as ron reports them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub struct Position {
+    /// Line, from 1.
+    pub line: usize,
+    /// Column, from 1.
+    pub col: usize,
+}
+
+/// One field or element: its path and the span from its name (or first character) to the
+/// end of its value.
+#[derive(Clone, Debug, PartialEq)]
+struct Entry {
+    path: String,
+    start: Position,
+    end: Position,
+}
+
+/// The located fields of one document.
+#[derive(Clone, Debug, Default)]
+pub struct Locations {
+    entries: Vec<Entry>,
+}
+
+impl Locations {
+    /// Scans a RON document.
+    pub fn scan(src: &str) -> Self {
+        let mut scanner = Scanner {
+            chars: src.chars().collect(),
+            i: 0,
+            pos: Position { line: 1, col: 1 },
+            out: Vec::new(),
+        };
+        scanner.value("");
+        Self {
+            entries: scanner.out,
+        }
+    }
+
+    /// Where `path` starts; for a path that is not written in the file (a defaulted field)
+    /// the position of its nearest written ancestor.
+    pub fn find(&self, path: &str) -> Option<Position> {
+        let mut p = path;
+        loop {
+            if let Some(e) = self.entries.iter().find(|e| e.path == p) {
+                return Some(e.start);
+            }
+            let cut = p.rfind(['.', '['])?;
+            p = &p[..cut];
+        }
+    }
+
+    /// The innermost field whose span holds `pos`.
+    pub fn path_at(&self, pos: Position) -> Option<&str> {
+        self.entries
+            .iter()
+            .filter(|e| e.start <= pos && pos <= e.end)
+            .max_by_key(|e| (e.start, std::cmp::Reverse(e.end)))
+            .map(|e| e.path.as_str())
+    }
+}
+
+struct Scanner {
+    chars: Vec<char>,
+    i: usize,
+    pos: Position,
+    out: Vec<Entry>,
+}
+
+impl Scanner {
+    fn peek(&self) -> Option<char> {
+        self.chars.get(self.i).copied()
+    }
+
+    fn peek_at(&self, k: usize) -> Option<char> {
+        self.chars.get(self.i + k).copied()
+    }
+
+    fn bump(&mut self) -> Option<char> {
+        let c = self.peek()?;
+        self.i += 1;
+        if c == '\n' {
+            self.pos.line += 1;
+            self.pos.col = 1;
+        } else {
+            self.pos.col += 1;
+        }
+        Some(c)
+    }
+
+    fn skip_trivia(&mut self) {
+        loop {
+            match (self.peek(), self.peek_at(1)) {
+                (Some(c), _) if c.is_whitespace() => {
+                    self.bump();
+                }
+                (Some('/'), Some('/')) => {
+                    while self.peek().is_some_and(|c| c != '\n') {
+                        self.bump();
+                    }
+                }
+                (Some('/'), Some('*')) => {
+                    self.bump();
+                    self.bump();
+                    let mut depth = 1;
+                    while depth > 0 && self.peek().is_some() {
+                        match (self.peek(), self.peek_at(1)) {
+                            (Some('*'), Some('/')) => {
+                                depth -= 1;
+                                self.bump();
+                            }
+                            (Some('/'), Some('*')) => {
+                                depth += 1;
+                                self.bump();
+                            }
+                            _ => {}
+                        }
+                        self.bump();
+                    }
+                }
+                _ => return,
+            }
+        }
+    }
+
+    fn ident(&mut self) -> String {
+        let mut s = String::new();
+        while let Some(c) = self.peek().filter(|c| c.is_alphanumeric() || *c == '_') {
+            s.push(c);
+            self.bump();
+        }
+        s
+    }
+
+    /// Whether an identifier followed by a single ':' starts here (a struct field).
+    fn at_field_name(&self) -> Option<usize> {
+        let first = self.peek()?;
+        if !(first.is_alphabetic() || first == '_') {
+            return None;
+        }
+        let mut k = 0;
+        while self
+            .peek_at(k)
+            .is_some_and(|c| c.is_alphanumeric() || c == '_')
+        {
+            k += 1;
+        }
+        let mut j = k;
+        while self.peek_at(j).is_some_and(char::is_whitespace) {
+            j += 1;
+        }
+        (self.peek_at(j) == Some(':') && self.peek_at(j + 1) != Some(':')).then_some(k)
+    }
+
+    fn record(&mut self, path: String, start: Position) {
+        let end = self.pos;
+        self.out.push(Entry { path, start, end });
+    }
+
+    fn value(&mut self, path: &str) {
+        self.skip_trivia();
+        match self.peek() {
+            Some('(') => self.group(path, ')'),
+            Some('[') => self.group(path, ']'),
+            Some('{') => self.map(path),
+            Some('"') => self.string(),
+            Some('\'') => {
+                self.bump();
+                while let Some(c) = self.bump() {
+                    match c {
+                        '\\' => {
+                            self.bump();
+                        }
+                        '\'' => break,
+                        _ => {}
+                    }
+                }
+            }
+            Some('r') if matches!(self.peek_at(1), Some('"' | '#')) => self.raw_string(),
+            Some(c) if c.is_alphabetic() || c == '_' => {
+                self.ident();
+                self.skip_trivia();
+                if self.peek() == Some('(') {
+                    // An enum variant or `Some(..)`: transparent for paths.
+                    self.group(path, ')');
+                }
+            }
+            Some(_) => {
+                while self
+                    .peek()
+                    .is_some_and(|c| !c.is_whitespace() && !",)]}".contains(c))
+                {
+                    self.bump();
+                }
+            }
+            None => {}
+        }
+    }
+
+    /// `( ... )` or `[ ... ]`: struct fields when they start with `name:`, elements otherwise.
+    fn group(&mut self, path: &str, close: char) {
+        self.bump();
+        let mut index = 0;
+        loop {
+            self.skip_trivia();
+            match self.peek() {
+                None => return,
+                Some(c) if c == close => {
+                    self.bump();
+                    return;
+                }
+                Some(',') => {
+                    self.bump();
+                    continue;
+                }
+                _ => {}
+            }
+            let start = self.pos;
+            let child = if let Some(len) = self.at_field_name().filter(|_| close == ')') {
+                let name: String = self.chars[self.i..self.i + len].iter().collect();
+                self.ident();
+                self.skip_trivia();
+                self.bump(); // ':'
+                join_field(path, &name)
+            } else {
+                let child = format!("{path}[{index}]");
+                index += 1;
+                child
+            };
+            let before = self.i;
+            self.value(&child);
+            self.record(child, start);
+            if self.i == before {
+                self.bump(); // never stall on unexpected input
+            }
+        }
+    }
+
+    fn map(&mut self, path: &str) {
+        self.bump();
+        loop {
+            self.skip_trivia();
+            match self.peek() {
+                None => return,
+                Some('}') => {
+                    self.bump();
+                    return;
+                }
+                Some(',') => {
+                    self.bump();
+                    continue;
+                }
+                _ => {}
+            }
+            let start = self.pos;
+            let key_start = self.i;
+            self.value(path);
+            let key: String = self.chars[key_start..self.i].iter().collect();
+            let key = key.trim().trim_matches('"').to_string();
+            self.skip_trivia();
+            if self.peek() == Some(':') {
+                self.bump();
+            }
+            let child = format!("{path}[{key}]");
+            let before = self.i;
+            self.value(&child);
+            self.record(child, start);
+            if self.i == before {
+                self.bump();
+            }
+        }
+    }
+
+    fn string(&mut self) {
+        self.bump();
+        while let Some(c) = self.bump() {
+            match c {
+                '\\' => {
+                    self.bump();
+                }
+                '"' => return,
+                _ => {}
+            }
+        }
+    }
+
+    fn raw_string(&mut self) {
+        self.bump(); // r
+        let mut hashes = 0;
+        while self.peek() == Some('#') {
+            hashes += 1;
+            self.bump();
+        }
+        self.bump(); // "
+        while let Some(c) = self.bump() {
+            if c == '"' && (0..hashes).all(|k| self.peek_at(k) == Some('#')) {
+                for _ in 0..hashes {
+                    self.bump();
+                }
+                return;
+            }
+        }
+    }
+}
+
+fn join_field(path: &str, name: &str) -> String {
+    if path.is_empty() {
+        name.to_string()
+    } else {
+        format!("{path}.{name}")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const DOC: &str = r#"// a comment with (parens
+Scenario(
+    name: "x (y)",
+    robots: [
+        (
+            name: "rover",
+            kind: DiffDrive(wheel_radius_m: 0.05),
+            sensors: (camera: Some((fov_deg: 190.0))),
+        ),
+    ],
+    position_m: (1.0, 2.0, /* three */ 3.0),
+)
+"#;
+
+    #[test]
+    fn finds_nested_fields_through_variants_and_some() {
+        let loc = Locations::scan(DOC);
+        let at = |p: &str| loc.find(p).map(|p| (p.line, p.col));
+        assert_eq!(at("name"), Some((3, 5)));
+        assert_eq!(at("robots[0].name"), Some((6, 13)));
+        assert_eq!(at("robots[0].kind.wheel_radius_m"), Some((7, 29)));
+        assert_eq!(at("robots[0].sensors.camera.fov_deg"), Some((8, 37)));
+        assert_eq!(at("position_m[2]"), Some((11, 40)));
+    }
+
+    #[test]
+    fn missing_fields_fall_back_to_the_nearest_ancestor() {
+        let loc = Locations::scan(DOC);
+        let p = loc.find("robots[0].sensors.camera.rate_hz");
+        assert_eq!(p.map(|p| (p.line, p.col)), Some((8, 23)));
+        assert_eq!(loc.find("nothing.here"), None);
+    }
+
+    #[test]
+    fn path_at_gives_the_innermost_field() {
+        let loc = Locations::scan(DOC);
+        let p = loc.path_at(Position { line: 7, col: 45 });
+        assert_eq!(p, Some("robots[0].kind.wheel_radius_m"));
+    }
+}

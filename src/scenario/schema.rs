@@ -1,0 +1,371 @@
+//! The scenario schema. Every struct denies unknown fields; omitted fields take the
+//! documented defaults of their `Default` impl. Units are in the field names.
+
+use roboloop_control::GoToGoalParams;
+use roboloop_sim::{
+    Appearance, DiffDriveParams, Motion, PhysicsSettings, SemanticClass, ShapeSpec,
+};
+use serde::{Deserialize, Serialize};
+
+/// The version of the schema this build reads.
+pub const SCHEMA_VERSION: u32 = 1;
+
+/// A whole run: world, robots, tasks and randomisation.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// Must equal [`SCHEMA_VERSION`].
+    pub schema_version: u32,
+    /// Short name, used in reports.
+    pub name: String,
+    /// Free text.
+    #[serde(default)]
+    pub description: String,
+    /// Seed of every random stream of the run (`--seed` overrides it).
+    pub seed: u64,
+    /// Physics time step and solver settings.
+    #[serde(default)]
+    pub physics: PhysicsSettings,
+    /// Simulated time after which the run stops, seconds.
+    pub duration_secs: f64,
+    /// Ground, walls and obstacles.
+    pub world: WorldSpec,
+    /// Lights for the renderer.
+    #[serde(default)]
+    pub lights: LightsSpec,
+    /// The robots, each with sensors, perception, controller and task.
+    pub robots: Vec<RobotSpec>,
+    /// Domain-randomisation ranges, sampled from the seed.
+    #[serde(default)]
+    pub randomization: RandomizationSpec,
+    /// What the run writes.
+    #[serde(default)]
+    pub output: OutputSpec,
+}
+
+/// The static world.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WorldSpec {
+    /// The floor, a rectangle centred at the origin with its top face at z = 0.
+    pub ground: GroundSpec,
+    /// Walls as straight segments on the floor.
+    #[serde(default)]
+    pub walls: Vec<WallSpec>,
+    /// Boxes, cylinders, balls, capsules and meshes, fixed or moving.
+    #[serde(default)]
+    pub obstacles: Vec<ObstacleSpec>,
+}
+
+/// The floor.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GroundSpec {
+    /// Size along x and y, metres.
+    pub size_m: [f64; 2],
+    /// Look (default: grey floor tiles).
+    #[serde(default = "floor_appearance")]
+    pub appearance: Appearance,
+    /// Friction coefficient (default 0.8).
+    #[serde(default = "default_friction")]
+    pub friction: f64,
+}
+
+fn floor_appearance() -> Appearance {
+    Appearance {
+        color: [0.75, 0.75, 0.72],
+        secondary_color: [0.55, 0.55, 0.52],
+        texture: roboloop_sim::TextureKind::FloorTiles,
+        texture_scale_m: 0.5,
+        specular: 0.1,
+    }
+}
+
+fn default_friction() -> f64 {
+    0.8
+}
+
+/// A wall from `from_m` to `to_m` on the floor.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WallSpec {
+    /// Start point (x, y), metres.
+    pub from_m: [f64; 2],
+    /// End point (x, y), metres.
+    pub to_m: [f64; 2],
+    /// Height, metres (default 0.5).
+    #[serde(default = "default_wall_height")]
+    pub height_m: f64,
+    /// Thickness, metres (default 0.05).
+    #[serde(default = "default_wall_thickness")]
+    pub thickness_m: f64,
+    /// Look (default: painted wall).
+    #[serde(default = "wall_appearance")]
+    pub appearance: Appearance,
+}
+
+fn default_wall_height() -> f64 {
+    0.5
+}
+
+fn default_wall_thickness() -> f64 {
+    0.05
+}
+
+fn wall_appearance() -> Appearance {
+    Appearance {
+        color: [0.85, 0.83, 0.78],
+        texture: roboloop_sim::TextureKind::Wall,
+        ..Appearance::default()
+    }
+}
+
+/// An obstacle.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObstacleSpec {
+    /// Unique name.
+    pub name: String,
+    /// Shape (lengths in metres).
+    pub shape: ShapeSpec,
+    /// Centre of the shape, world frame, metres (z = half height rests it on the floor).
+    pub position_m: [f64; 3],
+    /// Orientation as roll, pitch, yaw about the world axes, degrees (default 0).
+    #[serde(default)]
+    pub rpy_deg: [f64; 3],
+    /// Look (default: plain grey).
+    #[serde(default)]
+    pub appearance: Appearance,
+    /// Semantic class (default `Obstacle`).
+    #[serde(default = "obstacle_class")]
+    pub class: SemanticClass,
+    /// Friction coefficient (default 0.8).
+    #[serde(default = "default_friction")]
+    pub friction: f64,
+    /// `None` (default) for a fixed obstacle, or a kinematic motion.
+    #[serde(default)]
+    pub motion: Option<Motion>,
+}
+
+fn obstacle_class() -> SemanticClass {
+    SemanticClass::Obstacle
+}
+
+/// Lights for the renderer.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LightsSpec {
+    /// Ambient light, linear RGB.
+    pub ambient: [f32; 3],
+    /// Directional lights.
+    pub directional: Vec<DirectionalLightSpec>,
+}
+
+impl Default for LightsSpec {
+    fn default() -> Self {
+        Self {
+            ambient: [0.3, 0.3, 0.3],
+            directional: vec![DirectionalLightSpec::default()],
+        }
+    }
+}
+
+/// A light at infinity.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DirectionalLightSpec {
+    /// Direction the light travels in, world frame (need not be normalised).
+    pub direction: [f64; 3],
+    /// Colour, linear RGB.
+    pub color: [f32; 3],
+    /// Intensity multiplier.
+    pub intensity: f32,
+}
+
+impl Default for DirectionalLightSpec {
+    fn default() -> Self {
+        Self {
+            direction: [-0.3, -0.2, -1.0],
+            color: [1.0, 1.0, 1.0],
+            intensity: 0.8,
+        }
+    }
+}
+
+/// One robot.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotSpec {
+    /// Unique name.
+    pub name: String,
+    /// The kind of robot and its physical parameters.
+    pub kind: RobotKind,
+    /// Where it starts.
+    pub start: StartSpec,
+    /// Its sensors.
+    #[serde(default)]
+    pub sensors: SensorsSpec,
+    /// Where its labels come from.
+    #[serde(default)]
+    pub perception: PerceptionSpec,
+    /// Its controller.
+    pub controller: ControllerSpec,
+    /// What it must do.
+    pub task: TaskSpec,
+}
+
+/// The robot kinds.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum RobotKind {
+    /// The three-wheeled differential-drive robot.
+    DiffDrive(DiffDriveParams),
+}
+
+/// A start pose on the floor.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StartSpec {
+    /// Position (x, y), metres.
+    pub position_m: [f64; 2],
+    /// Heading about +Z, degrees (default 0: facing +x).
+    #[serde(default)]
+    pub yaw_deg: f64,
+}
+
+/// The sensors of a robot. Wheel encoders are always read at the physics rate.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SensorsSpec {
+    /// An optional monocular camera.
+    pub camera: Option<CameraSpec>,
+}
+
+/// A pinhole camera fixed to the robot.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CameraSpec {
+    /// Image width, pixels.
+    pub width_px: u32,
+    /// Image height, pixels.
+    pub height_px: u32,
+    /// Horizontal field of view, degrees, in (0, 180).
+    pub fov_deg: f64,
+    /// Frame rate, Hz; must divide the physics rate.
+    pub rate_hz: f64,
+    /// Mount position in the robot's base frame (x forward, y left, z up), metres.
+    pub mount_position_m: [f64; 3],
+    /// Downward tilt of the optical axis below the horizontal, degrees.
+    pub tilt_down_deg: f64,
+    /// Near clipping distance, metres.
+    pub near_m: f64,
+    /// Far clipping distance, metres.
+    pub far_m: f64,
+    /// Gaussian noise std on colour in [0, 1] (0: none).
+    pub noise_std: f64,
+    /// Gaussian blur sigma, pixels (0: none).
+    pub blur_sigma_px: f64,
+}
+
+impl Default for CameraSpec {
+    fn default() -> Self {
+        Self {
+            width_px: 160,
+            height_px: 120,
+            fov_deg: 70.0,
+            rate_hz: 30.0,
+            mount_position_m: [0.12, 0.0, 0.12],
+            tilt_down_deg: 25.0,
+            near_m: 0.02,
+            far_m: 20.0,
+            noise_std: 0.0,
+            blur_sigma_px: 0.0,
+        }
+    }
+}
+
+/// Where a robot's segmentation labels come from.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub enum PerceptionSpec {
+    /// The renderer's ground-truth class ids.
+    #[default]
+    GroundTruth,
+    /// A trained segmentation model file (path relative to the scenario file).
+    Model {
+        /// The model weights.
+        path: String,
+    },
+}
+
+/// A robot's controller.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum ControllerSpec {
+    /// Follow waypoints, then the goal, on the ground-truth pose.
+    GoToGoal {
+        /// Controller rate, Hz; must divide the physics rate.
+        rate_hz: f64,
+        /// Intermediate targets (x, y), metres.
+        #[serde(default)]
+        waypoints_m: Vec<[f64; 2]>,
+        /// Gains and limits.
+        #[serde(default)]
+        tuning: GoToGoalParams,
+    },
+}
+
+/// What a robot must do, and what ends its attempt.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TaskSpec {
+    /// The region to reach.
+    pub goal: GoalSpec,
+    /// Failure when not reached by then, seconds (default: the run's duration).
+    #[serde(default)]
+    pub time_limit_secs: Option<f64>,
+    /// Any contact with an obstacle or wall fails the task (default false: collisions are
+    /// counted, not fatal).
+    #[serde(default)]
+    pub fail_on_collision: bool,
+}
+
+/// A disc on the floor.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GoalSpec {
+    /// Centre (x, y), metres.
+    pub position_m: [f64; 2],
+    /// Radius, metres.
+    pub radius_m: f64,
+}
+
+/// Domain-randomisation ranges, sampled once per run from the seed.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RandomizationSpec {
+    /// Obstacles move by up to this much along x and y (uniform), metres.
+    pub obstacle_jitter_m: f64,
+    /// Obstacles turn by up to this much about z (uniform), degrees.
+    pub obstacle_yaw_jitter_deg: f64,
+    /// Light intensities are scaled by a factor drawn uniformly from this range
+    /// (default [1, 1]: no change).
+    pub light_intensity_scale: Option<[f64; 2]>,
+    /// Each colour channel of every obstacle moves by up to this much (uniform).
+    pub color_jitter: f64,
+    /// Camera noise std drawn uniformly from this range, replacing the camera's own.
+    pub camera_noise_std: Option<[f64; 2]>,
+}
+
+/// What a run writes.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OutputSpec {
+    /// Rows per second in `trace.csv`; must divide the physics rate.
+    pub trace_rate_hz: f64,
+}
+
+impl Default for OutputSpec {
+    fn default() -> Self {
+        Self {
+            trace_rate_hz: 60.0,
+        }
+    }
+}

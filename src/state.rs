@@ -1,0 +1,133 @@
+//! Everything that changes during a run, in one value (MuJoCo's `mjData`, Drake's
+//! `Context`): the physics world, the step counter, each robot's sensor, controller and
+//! actuator state, and its running metrics.
+//!
+//! A [`RunState`] can be snapshotted to bytes and restored; the continuation is
+//! bit-identical (a test checks it).
+
+use roboloop_control::{
+    GoToGoalState, Odometry, Pose2, VelocityCommand, WheelCommand, WheelEncoders, WheelRamp,
+};
+use roboloop_sim::{DiffDriveRobot, SimWorld};
+use serde::{Deserialize, Serialize};
+
+use crate::error::Error;
+use crate::model::Model;
+
+/// The mutable state of a run.
+#[derive(Serialize, Deserialize)]
+pub struct RunState {
+    /// The rapier world and its tags.
+    pub world: SimWorld,
+    /// Physics steps taken; simulated time is `step * dt`.
+    pub step: u64,
+    /// One entry per robot of the model, in order.
+    pub robots: Vec<RobotState>,
+}
+
+/// Where a robot stands with its task.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum TaskStatus {
+    /// Still trying.
+    Running,
+    /// Reached the goal at this time, seconds.
+    Succeeded(f64),
+    /// Failed, with the reason.
+    Failed(String),
+}
+
+/// The mutable state of one robot.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct RobotState {
+    /// Handles into the world and encoder unwrapping state.
+    pub body: DiffDriveRobot,
+    /// The last encoder reading (sense stage).
+    pub encoders: WheelEncoders,
+    /// Dead reckoning from the encoders.
+    pub odometry: Odometry,
+    /// Ground-truth pose at the last sense stage.
+    pub ground_truth: Pose2,
+    /// Controller state.
+    pub controller: GoToGoalState,
+    /// The controller's last output, held between control ticks.
+    pub held_velocity: VelocityCommand,
+    /// Wheel targets from `held_velocity`, held between control ticks.
+    pub held_wheels: WheelCommand,
+    /// Rate limiter between the held targets and the motors.
+    pub ramp: WheelRamp,
+    /// Running metrics.
+    pub metrics: RobotMetrics,
+    /// Task status.
+    pub status: TaskStatus,
+}
+
+/// Running metrics of one robot.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct RobotMetrics {
+    /// Planar distance travelled by the chassis centre, metres.
+    pub path_length_m: f64,
+    /// Number of contact onsets with obstacles, walls or other robots.
+    pub collisions: u64,
+    /// Names of what the robot touches now (sorted), to count onsets only.
+    pub touching: Vec<String>,
+    /// The first collision: what was hit and when, seconds.
+    pub first_collision: Option<(String, f64)>,
+}
+
+impl RunState {
+    /// The state at t = 0: the world built and every robot at rest at its start.
+    pub fn initial(model: &Model) -> Result<Self, Error> {
+        let mut world = SimWorld::new(&model.physics);
+        let (sx, sy, appearance, friction) = model.ground;
+        world.add_ground([sx, sy], appearance, friction);
+        for object in &model.objects {
+            world.add_object(object)?;
+        }
+        let robots = model
+            .robots
+            .iter()
+            .enumerate()
+            .map(|(i, r)| {
+                let mut body = DiffDriveRobot::spawn(&mut world, &r.params, &r.name, i, r.start);
+                let encoders = body.read_encoders(&world);
+                let mut odometry = Odometry::new(r.start);
+                odometry.update(&r.params.geometry(), encoders);
+                RobotState {
+                    body,
+                    encoders,
+                    odometry,
+                    ground_truth: r.start,
+                    controller: GoToGoalState::default(),
+                    held_velocity: VelocityCommand::default(),
+                    held_wheels: WheelCommand::default(),
+                    ramp: WheelRamp::default(),
+                    metrics: RobotMetrics::default(),
+                    status: TaskStatus::Running,
+                }
+            })
+            .collect();
+        Ok(Self {
+            world,
+            step: 0,
+            robots,
+        })
+    }
+
+    /// Simulated time, seconds.
+    pub fn time_secs(&self, model: &Model) -> f64 {
+        self.step as f64 * model.dt_secs
+    }
+
+    /// The whole state as bytes.
+    pub fn snapshot(&self) -> Result<Vec<u8>, Error> {
+        bincode::serde::encode_to_vec(self, bincode::config::standard())
+            .map_err(|e| Error::Snapshot(e.to_string()))
+    }
+
+    /// A state from [`RunState::snapshot`] bytes.
+    pub fn restore(bytes: &[u8]) -> Result<Self, Error> {
+        bincode::serde::decode_from_slice(bytes, bincode::config::standard())
+            .map(|(state, _)| state)
+            .map_err(|e| Error::Snapshot(e.to_string()))
+    }
+}

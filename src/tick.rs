@@ -1,0 +1,261 @@
+//! One fixed-step tick of the closed loop, as a list of named stages:
+//!
+//! sense -> perceive -> plan -> control -> actuate -> physics -> evaluate
+//!
+//! Every stage runs at an integer divisor of the physics rate. A stage with period `P`
+//! steps runs at the steps `n` with `n % P == 0`, starting with step 0 (t = 0), before the
+//! physics step that goes from `t_n` to `t_{n+1}`. Its output is held constant until its
+//! next run: a zero-order hold whose first sample is taken at t = 0, like Drake's
+//! `ZeroOrderHold` with offset 0. Sensing happens before acting within a step
+//! (MuJoCo's `mj_step1` / `mj_step2` split).
+//!
+//! Inputs: `&Model` (never changes). Outputs: the new `&mut RunState`, and an
+//! [`Ending`] when the run is over. Wall time per stage goes into [`StageTimers`]; it is
+//! measured, never used by the simulation.
+
+use std::time::Instant;
+
+use roboloop_sim::SemanticClass;
+
+use crate::model::Model;
+use crate::state::{RunState, TaskStatus};
+
+/// The stages of a tick, in order.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Stage {
+    /// Read encoders, ground truth and cameras.
+    Sense,
+    /// Turn camera frames into labels and maps.
+    Perceive,
+    /// Global and local planning.
+    Plan,
+    /// Controllers: measurements to commands.
+    Control,
+    /// Commands to actuators (ramps, motor targets).
+    Actuate,
+    /// The rapier step.
+    Physics,
+    /// Divergence checks, metrics and task conditions.
+    Evaluate,
+}
+
+impl Stage {
+    /// All stages in tick order.
+    pub const ALL: [Stage; 7] = [
+        Stage::Sense,
+        Stage::Perceive,
+        Stage::Plan,
+        Stage::Control,
+        Stage::Actuate,
+        Stage::Physics,
+        Stage::Evaluate,
+    ];
+
+    /// The stage's name in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Stage::Sense => "sense",
+            Stage::Perceive => "perceive",
+            Stage::Plan => "plan",
+            Stage::Control => "control",
+            Stage::Actuate => "actuate",
+            Stage::Physics => "physics",
+            Stage::Evaluate => "evaluate",
+        }
+    }
+}
+
+/// Accumulated wall time per stage, seconds.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct StageTimers {
+    /// Indexed like [`Stage::ALL`].
+    pub secs: [f64; 7],
+}
+
+impl StageTimers {
+    fn time<T>(&mut self, stage: Stage, f: impl FnOnce() -> T) -> T {
+        let start = Instant::now();
+        let out = f();
+        self.secs[stage as usize] += start.elapsed().as_secs_f64();
+        out
+    }
+}
+
+/// How a run ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Outcome {
+    /// Every robot completed its task.
+    Success,
+    /// A task failed (a result, not an error).
+    Failure,
+    /// The simulation could not go on (divergence, bad numbers).
+    Error,
+}
+
+/// The end of a run: outcome and a named reason.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Ending {
+    /// The outcome.
+    pub outcome: Outcome,
+    /// Why, e.g. `diverged: body 'rover/chassis' position is NaN at t=3.120 s`.
+    pub reason: String,
+}
+
+/// Advances the run by one physics step; returns the ending once the run is over.
+pub fn tick(model: &Model, state: &mut RunState, timers: &mut StageTimers) -> Option<Ending> {
+    let n = state.step;
+    timers.time(Stage::Sense, || sense(model, state));
+    // No camera consumer yet: perception and planning run when a pipeline needs them.
+    timers.time(Stage::Perceive, || ());
+    timers.time(Stage::Plan, || ());
+    if let Some(ending) = timers.time(Stage::Control, || control(model, state, n)) {
+        return Some(ending);
+    }
+    timers.time(Stage::Actuate, || actuate(model, state));
+    timers.time(Stage::Physics, || {
+        state.step += 1;
+        let t_next = state.time_secs(model);
+        state.world.drive_kinematics(t_next);
+        state.world.step();
+    });
+    timers.time(Stage::Evaluate, || evaluate(model, state))
+}
+
+fn sense(model: &Model, state: &mut RunState) {
+    for (robot, r) in state.robots.iter_mut().zip(&model.robots) {
+        robot.encoders = robot.body.read_encoders(&state.world);
+        robot.odometry.update(&r.params.geometry(), robot.encoders);
+        robot.ground_truth = robot.body.pose2(&state.world);
+    }
+}
+
+fn control(model: &Model, state: &mut RunState, n: u64) -> Option<Ending> {
+    let t = state.time_secs(model);
+    for (robot, r) in state.robots.iter_mut().zip(&model.robots) {
+        if n % r.control_period != 0 {
+            continue;
+        }
+        let cmd = if robot.status == TaskStatus::Running {
+            r.controller
+                .command(&mut robot.controller, robot.ground_truth)
+        } else {
+            Default::default()
+        };
+        if !(cmd.linear_mps.is_finite() && cmd.angular_radps.is_finite()) {
+            return Some(Ending {
+                outcome: Outcome::Error,
+                reason: format!(
+                    "diverged: robot '{}' controller output is not finite at t={t:.3} s",
+                    r.name
+                ),
+            });
+        }
+        robot.held_velocity = cmd;
+        robot.held_wheels = r.params.geometry().wheel_command(cmd);
+    }
+    None
+}
+
+fn actuate(model: &Model, state: &mut RunState) {
+    for (robot, r) in state.robots.iter_mut().zip(&model.robots) {
+        let wheels = robot.ramp.update(
+            robot.held_wheels,
+            r.params.max_wheel_accel_radps2,
+            model.dt_secs,
+        );
+        robot
+            .body
+            .set_wheel_speeds(&mut state.world, wheels, r.params.motor_gain);
+    }
+}
+
+fn evaluate(model: &Model, state: &mut RunState) -> Option<Ending> {
+    let t = state.time_secs(model);
+    if let Err(d) = state.world.check_finite() {
+        return Some(Ending {
+            outcome: Outcome::Error,
+            reason: format!("diverged: {d} at t={t:.3} s"),
+        });
+    }
+    for (i, (robot, r)) in state.robots.iter_mut().zip(&model.robots).enumerate() {
+        let pose = robot.body.pose2(&state.world);
+        let before = robot.ground_truth;
+        robot.metrics.path_length_m += pose.distance_to(&before);
+        robot.ground_truth = pose;
+
+        let mut touching: Vec<String> = robot
+            .body
+            .colliders
+            .iter()
+            .flat_map(|c| state.world.touching(*c))
+            .filter(|tag| tag.robot != Some(i) && tag.class != SemanticClass::Floor)
+            .map(|tag| tag.name.clone())
+            .collect();
+        touching.sort();
+        touching.dedup();
+        for name in &touching {
+            if robot.metrics.touching.binary_search(name).is_err() {
+                robot.metrics.collisions += 1;
+                robot
+                    .metrics
+                    .first_collision
+                    .get_or_insert((name.clone(), t));
+            }
+        }
+        robot.metrics.touching = touching;
+
+        if robot.status != TaskStatus::Running {
+            continue;
+        }
+        let [gx, gy] = r.goal_m;
+        if (pose.x - gx).hypot(pose.y - gy) <= r.goal_radius_m {
+            robot.status = TaskStatus::Succeeded(t);
+        } else if r.fail_on_collision && robot.metrics.collisions > 0 {
+            let (what, when) = robot.metrics.first_collision.clone().unwrap_or_default();
+            robot.status = TaskStatus::Failed(format!("collided with '{what}' at t={when:.3} s"));
+        } else if state.step >= r.time_limit_steps {
+            robot.status = TaskStatus::Failed(format!(
+                "did not reach the goal within {:.3} s",
+                r.time_limit_steps as f64 * model.dt_secs
+            ));
+        }
+    }
+    let done = state.robots.iter().all(|r| r.status != TaskStatus::Running);
+    if done || state.step >= model.total_steps {
+        return Some(final_ending(model, state));
+    }
+    None
+}
+
+fn final_ending(model: &Model, state: &RunState) -> Ending {
+    let failures: Vec<String> = state
+        .robots
+        .iter()
+        .zip(&model.robots)
+        .filter_map(|(robot, r)| match &robot.status {
+            TaskStatus::Succeeded(_) => None,
+            TaskStatus::Failed(why) => Some(format!("robot '{}' {why}", r.name)),
+            TaskStatus::Running => Some(format!(
+                "robot '{}' did not reach the goal within the run's {:.3} s",
+                r.name,
+                model.total_steps as f64 * model.dt_secs
+            )),
+        })
+        .collect();
+    if failures.is_empty() {
+        Ending {
+            outcome: Outcome::Success,
+            reason: if state.robots.len() == 1 {
+                "goal reached".into()
+            } else {
+                "every robot reached its goal".into()
+            },
+        }
+    } else {
+        Ending {
+            outcome: Outcome::Failure,
+            reason: failures.join("; "),
+        }
+    }
+}
