@@ -1,5 +1,6 @@
 //! The `roboloop` command line.
 
+use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -70,7 +71,10 @@ fn execute(command: Command) -> anyhow::Result<ExitCode> {
             });
             let report = roboloop::run_to_dir(&model, &out)
                 .with_context(|| format!("running {}", scene.display()))?;
-            println!(
+            // Printing may fail (a closed pipe); the run's files are already written.
+            let mut stdout = std::io::stdout().lock();
+            let _ = writeln!(
+                stdout,
                 "{}: {} ({}) in {:.2} s simulated, {:.2} s wall ({:.1}x real time); wrote {}",
                 report.scenario,
                 serde_json::to_string(&report.outcome)?.trim_matches('"'),
@@ -81,7 +85,7 @@ fn execute(command: Command) -> anyhow::Result<ExitCode> {
                 out.display()
             );
             for (k, v) in &report.metrics {
-                println!("  {k} = {v}");
+                let _ = writeln!(stdout, "  {k} = {v}");
             }
             Ok(match report.outcome {
                 roboloop::Outcome::Error => ExitCode::from(1),

@@ -41,12 +41,12 @@ pub fn simulate_from<W: Write>(
     let mut writer = TraceWriter::new(model, trace).map_err(io)?;
     let mut timers = StageTimers::default();
     let start = Instant::now();
-    if state.step % model.trace_period == 0 {
+    if state.step.is_multiple_of(model.trace_period) {
         writer.row(model, &state).map_err(io)?;
     }
     let ending = loop {
         let ending = tick(model, &mut state, &mut timers);
-        if state.step % model.trace_period == 0 || ending.is_some() {
+        if state.step.is_multiple_of(model.trace_period) || ending.is_some() {
             writer.row(model, &state).map_err(io)?;
         }
         if let Some(ending) = ending {

@@ -133,7 +133,7 @@ fn sense(model: &Model, state: &mut RunState) {
 fn control(model: &Model, state: &mut RunState, n: u64) -> Option<Ending> {
     let t = state.time_secs(model);
     for (robot, r) in state.robots.iter_mut().zip(&model.robots) {
-        if n % r.control_period != 0 {
+        if !n.is_multiple_of(r.control_period) {
             continue;
         }
         let cmd = if robot.status == TaskStatus::Running {

@@ -19,6 +19,9 @@ use crate::error::SimError;
 use crate::mesh_file::MeshData;
 use crate::shapes::ShapeSpec;
 
+/// Contact points closer than this count as touching, metres.
+pub const TOUCH_DISTANCE_M: f32 = 1e-3;
+
 /// Solver settings of a world.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -128,8 +131,10 @@ pub struct SimWorld {
 impl SimWorld {
     /// An empty world with the given settings.
     pub fn new(settings: &PhysicsSettings) -> Self {
-        let mut physics = PhysicsWorld::default();
-        physics.gravity = to_vec3(&Vector3::from(settings.gravity_mps2));
+        let mut physics = PhysicsWorld {
+            gravity: to_vec3(&Vector3::from(settings.gravity_mps2)),
+            ..PhysicsWorld::default()
+        };
         let params = &mut physics.integration_parameters;
         params.dt = settings.dt_secs as f32;
         params.num_solver_iterations = settings.solver_iterations;
@@ -307,12 +312,18 @@ impl SimWorld {
         Ok(())
     }
 
-    /// Tags of the colliders in active contact with `collider` (touching, with solver
-    /// contacts this step).
+    /// Tags of the colliders touching `collider`: some contact point of their manifolds is
+    /// closer than [`TOUCH_DISTANCE_M`]. rapier also keeps speculative contacts up to its
+    /// prediction distance apart; those are near misses, not touches.
     pub fn touching(&self, collider: ColliderHandle) -> impl Iterator<Item = &BodyTag> {
         self.physics
             .contact_pairs_with(collider)
-            .filter(|pair| pair.has_any_active_contact())
+            .filter(|pair| {
+                pair.manifolds()
+                    .iter()
+                    .flat_map(|m| m.points.iter())
+                    .any(|p| p.dist < TOUCH_DISTANCE_M)
+            })
             .filter_map(move |pair| {
                 let other = if pair.collider1 == collider {
                     pair.collider2

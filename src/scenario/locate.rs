@@ -193,8 +193,9 @@ impl Scanner {
                 self.ident();
                 self.skip_trivia();
                 if self.peek() == Some('(') {
-                    // An enum variant or `Some(..)`: transparent for paths.
-                    self.group(path, ')');
+                    // An enum variant or `Some(..)`: transparent for paths, including
+                    // the single value of a newtype variant.
+                    self.group_with(path, ')', true);
                 }
             }
             Some(_) => {
@@ -211,6 +212,11 @@ impl Scanner {
 
     /// `( ... )` or `[ ... ]`: struct fields when they start with `name:`, elements otherwise.
     fn group(&mut self, path: &str, close: char) {
+        self.group_with(path, close, false);
+    }
+
+    /// With `newtype`, a first element that is not a field keeps the parent's path.
+    fn group_with(&mut self, path: &str, close: char, newtype: bool) {
         self.bump();
         let mut index = 0;
         loop {
@@ -234,6 +240,14 @@ impl Scanner {
                 self.skip_trivia();
                 self.bump(); // ':'
                 join_field(path, &name)
+            } else if newtype && index == 0 {
+                index += 1;
+                let before = self.i;
+                self.value(path);
+                if self.i == before {
+                    self.bump();
+                }
+                continue;
             } else {
                 let child = format!("{path}[{index}]");
                 index += 1;
