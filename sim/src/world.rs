@@ -312,17 +312,24 @@ impl SimWorld {
         Ok(())
     }
 
-    /// Tags of the colliders touching `collider`: some contact point of their manifolds is
-    /// closer than [`TOUCH_DISTANCE_M`]. rapier also keeps speculative contacts up to its
-    /// prediction distance apart; those are near misses, not touches.
+    /// Tags of the colliders touching `collider`: among the pairs the narrow phase holds
+    /// active contacts for, those whose exact distance (a parry query on the current poses)
+    /// is below [`TOUCH_DISTANCE_M`]. The manifolds' own contact distances are not used:
+    /// rapier keeps speculative contacts up to its prediction distance apart, and with
+    /// contact recycling on their distances can be stale by centimetres.
     pub fn touching(&self, collider: ColliderHandle) -> impl Iterator<Item = &BodyTag> {
+        let colliders = &self.physics.colliders;
         self.physics
             .contact_pairs_with(collider)
-            .filter(|pair| {
-                pair.manifolds()
-                    .iter()
-                    .flat_map(|m| m.points.iter())
-                    .any(|p| p.dist < TOUCH_DISTANCE_M)
+            .filter(|pair| pair.has_any_active_contact())
+            .filter(move |pair| {
+                let (Some(a), Some(b)) =
+                    (colliders.get(pair.collider1), colliders.get(pair.collider2))
+                else {
+                    return false;
+                };
+                rapier3d::parry::query::distance(a.position(), a.shape(), b.position(), b.shape())
+                    .is_ok_and(|d| d.distance < TOUCH_DISTANCE_M)
             })
             .filter_map(move |pair| {
                 let other = if pair.collider1 == collider {
