@@ -1,0 +1,111 @@
+//! Rendering is repeatable: the same scene and camera give identical colour, class, instance
+//! and depth bytes twice on one renderer (also after another resolution was rendered in
+//! between), on a second renderer, and on renderers used in parallel threads. A golden
+//! digest pins the exact output of the sample scene on GL/llvmpipe.
+//!
+//! Re-bless the golden (after an intended change to the shader, the sample scene or the
+//! llvmpipe version): `ROBOLOOP_BLESS=1 cargo test -p roboloop-render --test determinism --
+//! --nocapture`, then paste the printed digest into `GOLDEN`. The golden is only compared
+//! when the adapter is the one named in `GOLDEN_ADAPTER` (other drivers may round
+//! differently); every other check runs on any adapter.
+
+use roboloop_render::{BackendChoice, BenchScene, Frame, Renderer};
+
+/// FNV-1a 64 digest of the sample scene at t = 0.5 s, 160x120, GL backend.
+const GOLDEN: u64 = 0x2813_e31c_2c4b_fee9;
+/// The adapter the golden was taken on.
+const GOLDEN_ADAPTER: &str = "llvmpipe (LLVM 15.0.6, 256 bits)";
+
+fn digest(frame: &Frame) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let mut eat = |b: u8| {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    };
+    frame.color_rgba.iter().for_each(|&b| eat(b));
+    frame.class_id.iter().for_each(|&b| eat(b));
+    frame
+        .instance_id
+        .iter()
+        .flat_map(|v| v.to_le_bytes())
+        .for_each(&mut eat);
+    frame
+        .depth_m
+        .iter()
+        .flat_map(|d| d.to_bits().to_le_bytes())
+        .for_each(&mut eat);
+    h
+}
+
+fn render_sample(r: &mut Renderer, scene: &BenchScene, w: u32, h: u32, frame: &mut Frame) {
+    let camera = scene.camera(w, h).expect("camera");
+    r.render(&scene.scene(0.5), &camera, frame).expect("render");
+}
+
+fn fresh() -> (Renderer, BenchScene) {
+    let mut r = Renderer::new(BackendChoice::Gl).expect("GL adapter (Mesa llvmpipe) available");
+    let scene = BenchScene::upload(&mut r).expect("upload");
+    (r, scene)
+}
+
+#[test]
+fn same_frame_twice_gives_identical_bytes() {
+    let (mut r, scene) = fresh();
+    let (mut a, mut b, mut other) = (Frame::new(), Frame::new(), Frame::new());
+    render_sample(&mut r, &scene, 160, 120, &mut a);
+    render_sample(&mut r, &scene, 320, 240, &mut other);
+    render_sample(&mut r, &scene, 160, 120, &mut b);
+    assert_eq!(a.color_rgba, b.color_rgba);
+    assert_eq!(a.class_id, b.class_id);
+    assert_eq!(a.instance_id, b.instance_id);
+    let bits = |f: &Frame| f.depth_m.iter().map(|d| d.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(&a), bits(&b));
+    // The frame is not trivially constant: several classes and finite depths are present.
+    let classes: std::collections::BTreeSet<u8> = a.class_id.iter().copied().collect();
+    assert!(classes.len() >= 5, "classes seen: {classes:?}");
+    assert!(a.depth_m.iter().any(|d| d.is_finite()));
+
+    let summary = r.adapter_info();
+    let d = digest(&a);
+    if std::env::var_os("ROBOLOOP_BLESS").is_some() {
+        println!("GOLDEN = {d:#018x} on {}", summary.name);
+    } else if summary.name == GOLDEN_ADAPTER {
+        assert_eq!(
+            d, GOLDEN,
+            "sample scene digest changed on {summary}; re-bless if intended"
+        );
+    } else {
+        eprintln!("golden digest skipped: adapter {summary} is not {GOLDEN_ADAPTER}");
+    }
+}
+
+#[test]
+fn renderers_in_parallel_threads_agree() {
+    let reference = {
+        let (mut r, scene) = fresh();
+        let mut f = Frame::new();
+        render_sample(&mut r, &scene, 128, 96, &mut f);
+        digest(&f)
+    };
+    let threads: Vec<_> = (0..2)
+        .map(|_| {
+            std::thread::spawn(|| {
+                let (mut r, scene) = fresh();
+                let mut f = Frame::new();
+                (0..5)
+                    .map(|_| {
+                        render_sample(&mut r, &scene, 128, 96, &mut f);
+                        digest(&f)
+                    })
+                    .collect::<Vec<u64>>()
+            })
+        })
+        .collect();
+    for t in threads {
+        let digests = t.join().expect("render thread");
+        assert!(
+            digests.iter().all(|&d| d == reference),
+            "{digests:x?} vs {reference:x}"
+        );
+    }
+}
