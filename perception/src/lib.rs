@@ -1,1 +1,49 @@
-//! placeholder
+//! Geometric perception for roboloop: what a camera's images say about the floor.
+//!
+//! This crate knows images and tensors only: no physics engine, no renderer (a test in the
+//! root package checks the dependency graph). It takes the plain buffers a camera frame
+//! carries (class ids, grey levels, z-depth) and returns plain messages.
+//!
+//! The pipeline, stage by stage:
+//! - [`mask`]: a class-id image becomes a binary [`Mask`] (1 = floor, road, workpiece...).
+//! - [`morphology`]: the mask is cleaned by closing/opening ([`Morphology`]), O(pixels).
+//! - [`components`]: connected components with areas, to drop specks ([`Components`]).
+//! - [`metrics`]: IoU, Dice, accuracy, precision, recall against ground truth ([`Confusion`]).
+//! - [`homography`]: ground plane <-> image maps, analytic (H = K [r1 r2 t]) or estimated by
+//!   DLT ([`Homography`]).
+//! - [`checkerboard`]: calibrating that map from a checkerboard on the floor.
+//! - [`birdseye`]: the mask projected onto a metric ground grid of free / obstacle / unknown
+//!   cells ([`BevProjector`], [`BevGrid`]).
+//! - [`pointcloud`]: a masked depth image back-projected to 3-D points.
+//!
+//! Conventions ([`camera`]): OpenCV camera frame (+z forward, +x right, +y down), pixel
+//! (i, j) centred at (i + 0.5, j + 0.5), world Z up in metres, transforms named
+//! `world_from_camera` and applied as `world_from_camera * point_in_camera`. The ground
+//! plane is z = 0 of the world, or of the robot base frame for robot-centred maps.
+
+pub mod birdseye;
+pub mod camera;
+pub mod checkerboard;
+pub mod components;
+pub mod error;
+pub mod homography;
+pub mod mask;
+pub mod metrics;
+pub mod morphology;
+pub mod pointcloud;
+#[cfg(test)]
+mod test_support;
+
+pub use birdseye::{BevGrid, BevProjector, BevSpec, CellObservation, ObstacleMode};
+pub use camera::{GrayImage, Intrinsics};
+pub use checkerboard::{
+    CheckerboardSpec, CornerParams, GroundCalibration, calibrate_ground_homography,
+    checkerboard_corners, refine_corners,
+};
+pub use components::{Components, Connectivity};
+pub use error::{PerceptionError, Result};
+pub use homography::{Homography, ReprojectionError, analytic_ground_homography};
+pub use mask::Mask;
+pub use metrics::{Confusion, SegmentationScores};
+pub use morphology::{Morphology, StructuringElement};
+pub use pointcloud::{backproject_depth, backproject_depth_world, centroid};
