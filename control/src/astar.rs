@@ -1,0 +1,344 @@
+//! A* on the 8-connected cost grid, with the safety cost in the step cost.
+//!
+//! Input: a [`CostGrid`], a start and a goal in world metres. Output: a [`Path`] of cell
+//! centres from the start cell to the goal cell, or `None` when the goal cannot be reached.
+//!
+//! Binary-SegNet Section 4.4 (Figure 13) and IRDC-Net Section 4.3 plan with "traditional
+//! A* path planning with safety cost": here a step of length `l` into a cell of cost `c`
+//! costs `l * (1 + safety_weight * c / 252)` ([`safety_cost_per_m`]), so the planner trades
+//! length against distance from obstacles. `f = g + h` with the octile distance as `h`: it
+//! never overestimates because every step costs at least its length (admissible and
+//! consistent, so a closed cell is final).
+//!
+//! Not here: jump point search (Binary-SegNet cites it with its reference 13). JPS prunes symmetric
+//! paths, which is only valid when every free cell costs the same; on the safety-cost grid
+//! it would return sub-optimal paths, so this planner expands cells one by one.
+//!
+//! Determinism: the open list is a `BinaryHeap` ordered by `(f, g, index)` (smallest `f`,
+//! then largest `g`, then smallest index), neighbours are visited in a fixed order and all
+//! bookkeeping lives in `Vec`s indexed by cell: no hash map iteration order anywhere.
+
+use std::cmp::Ordering;
+use std::collections::BinaryHeap;
+
+use serde::{Deserialize, Serialize};
+
+use crate::grid::{Cell, CostGrid, safety_cost_per_m};
+
+/// A planned route: world xy points in metres, in travel order.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Path {
+    /// Points `[x, y]`, metres, world frame.
+    pub points_m: Vec<[f64; 2]>,
+}
+
+impl Path {
+    /// Sum of segment lengths, metres.
+    pub fn length_m(&self) -> f64 {
+        self.points_m
+            .windows(2)
+            .map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]))
+            .sum()
+    }
+
+    /// Largest absolute change of heading between consecutive segments, radians (0 for
+    /// fewer than three points). Zero-length segments are skipped.
+    pub fn max_heading_change_rad(&self) -> f64 {
+        let mut last: Option<f64> = None;
+        let mut max = 0.0_f64;
+        for w in self.points_m.windows(2) {
+            let (dx, dy) = (w[1][0] - w[0][0], w[1][1] - w[0][1]);
+            if dx.hypot(dy) < 1e-12 {
+                continue;
+            }
+            let heading = dy.atan2(dx);
+            if let Some(prev) = last {
+                max = max.max(crate::messages::wrap_angle(heading - prev).abs());
+            }
+            last = Some(heading);
+        }
+        max
+    }
+}
+
+/// Tuning of [`AStarPlanner`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AStarParams {
+    /// Weight of the safety cost, dimensionless (default 2.0: a metre through the highest
+    /// safety cost counts as three metres of free floor; 0 gives the shortest path).
+    pub safety_weight: f64,
+}
+
+impl Default for AStarParams {
+    fn default() -> Self {
+        Self { safety_weight: 2.0 }
+    }
+}
+
+/// An open-list entry. Ordered so that `BinaryHeap` (a max-heap) pops the smallest `f`,
+/// then the largest `g` (closest to the goal), then the smallest index.
+#[derive(Clone, Copy, Debug)]
+struct Open {
+    f: f64,
+    g: f64,
+    index: u32,
+}
+
+impl Ord for Open {
+    fn cmp(&self, other: &Self) -> Ordering {
+        other
+            .f
+            .total_cmp(&self.f)
+            .then(self.g.total_cmp(&other.g))
+            .then(other.index.cmp(&self.index))
+    }
+}
+
+impl PartialOrd for Open {
+    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+impl PartialEq for Open {
+    fn eq(&self, other: &Self) -> bool {
+        self.cmp(other) == Ordering::Equal
+    }
+}
+
+impl Eq for Open {}
+
+/// Neighbour offsets in visiting order: the four edges, then the four diagonals.
+const NEIGHBOURS: [(i64, i64); 8] = [
+    (1, 0),
+    (0, 1),
+    (-1, 0),
+    (0, -1),
+    (1, 1),
+    (-1, 1),
+    (-1, -1),
+    (1, -1),
+];
+
+/// No predecessor.
+const NONE: u32 = u32::MAX;
+
+/// A* planner with reusable scratch buffers: after the first plan on a grid size, a replan
+/// allocates only the returned [`Path`]. Per-cell arrays are invalidated by bumping a
+/// generation stamp rather than cleared.
+#[derive(Clone, Debug, Default)]
+pub struct AStarPlanner {
+    /// Tuning.
+    pub params: AStarParams,
+    generation: u32,
+    seen: Vec<u32>,
+    closed: Vec<u32>,
+    g: Vec<f64>,
+    came_from: Vec<u32>,
+    open: BinaryHeap<Open>,
+    cells: Vec<u32>,
+    expanded: usize,
+}
+
+impl AStarPlanner {
+    /// A planner with the given tuning and empty buffers.
+    pub fn new(params: AStarParams) -> Self {
+        Self {
+            params,
+            ..Self::default()
+        }
+    }
+
+    /// Cells expanded (closed) by the last call to [`Self::plan`].
+    pub fn expanded(&self) -> usize {
+        self.expanded
+    }
+
+    /// Resizes the per-cell arrays for `n` cells and starts a new generation.
+    fn prepare(&mut self, n: usize) {
+        if self.seen.len() != n || self.generation == u32::MAX {
+            self.seen.clear();
+            self.seen.resize(n, 0);
+            self.closed.clear();
+            self.closed.resize(n, 0);
+            self.g.resize(n, 0.0);
+            self.came_from.resize(n, NONE);
+            self.generation = 0;
+        }
+        self.generation += 1;
+        self.open.clear();
+        self.expanded = 0;
+    }
+
+    /// The cheapest path from the cell containing `start_m` to the cell containing
+    /// `goal_m`. `None` when either lies outside the grid, the goal cell is not traversable
+    /// (cost at least [`crate::grid::INSCRIBED_COST`]) or no traversable route joins them. The start
+    /// cell itself may be inscribed (the robot may be pressed against a wall), but the path
+    /// leaves it only through traversable cells. Diagonal steps need both side cells
+    /// traversable, so the path never cuts an obstacle corner.
+    pub fn plan(&mut self, grid: &CostGrid, start_m: [f64; 2], goal_m: [f64; 2]) -> Option<Path> {
+        let geo = *grid.geometry();
+        let start = geo.world_to_cell(start_m)?;
+        let goal = geo.world_to_cell(goal_m)?;
+        if !grid.is_traversable(goal) {
+            return None;
+        }
+        self.prepare(geo.len());
+        let weight = if self.params.safety_weight.is_finite() {
+            self.params.safety_weight.max(0.0)
+        } else {
+            0.0
+        };
+        let res = geo.resolution_m;
+        let heuristic = |c: Cell| {
+            let (dx, dy) = (c.ix.abs_diff(goal.ix) as f64, c.iy.abs_diff(goal.iy) as f64);
+            res * (dx.max(dy) + (std::f64::consts::SQRT_2 - 1.0) * dx.min(dy))
+        };
+        let stamp = self.generation;
+        let start_index = geo.index(start);
+        self.seen[start_index] = stamp;
+        self.g[start_index] = 0.0;
+        self.came_from[start_index] = NONE;
+        self.open.push(Open {
+            f: heuristic(start),
+            g: 0.0,
+            index: start_index as u32,
+        });
+        let goal_index = geo.index(goal);
+        while let Some(node) = self.open.pop() {
+            let index = node.index as usize;
+            if self.closed[index] == stamp {
+                continue;
+            }
+            self.closed[index] = stamp;
+            self.expanded += 1;
+            if index == goal_index {
+                return Some(self.reconstruct(grid, goal_index));
+            }
+            let cell = geo.cell(index);
+            for (dx, dy) in NEIGHBOURS {
+                let Some(next) = offset(cell, dx, dy) else {
+                    continue;
+                };
+                if !geo.contains(next) || !grid.is_traversable(next) {
+                    continue;
+                }
+                let diagonal = dx != 0 && dy != 0;
+                if diagonal {
+                    let side_x = offset(cell, dx, 0);
+                    let side_y = offset(cell, 0, dy);
+                    let clear = |c: Option<Cell>| c.is_some_and(|c| grid.is_traversable(c));
+                    if !(clear(side_x) && clear(side_y)) {
+                        continue;
+                    }
+                }
+                let next_index = geo.index(next);
+                if self.closed[next_index] == stamp {
+                    continue;
+                }
+                let step_m = if diagonal {
+                    res * std::f64::consts::SQRT_2
+                } else {
+                    res
+                };
+                let g = node.g + step_m * safety_cost_per_m(grid.cost(next), weight);
+                if self.seen[next_index] != stamp || g < self.g[next_index] {
+                    self.seen[next_index] = stamp;
+                    self.g[next_index] = g;
+                    self.came_from[next_index] = node.index;
+                    self.open.push(Open {
+                        f: g + heuristic(next),
+                        g,
+                        index: next_index as u32,
+                    });
+                }
+            }
+        }
+        None
+    }
+
+    /// Walks `came_from` back from the goal and returns the cell centres in travel order.
+    fn reconstruct(&mut self, grid: &CostGrid, goal_index: usize) -> Path {
+        self.cells.clear();
+        let mut at = goal_index as u32;
+        while at != NONE {
+            self.cells.push(at);
+            at = self.came_from[at as usize];
+        }
+        let geo = grid.geometry();
+        Path {
+            points_m: self
+                .cells
+                .iter()
+                .rev()
+                .map(|&i| geo.cell_to_world(geo.cell(i as usize)))
+                .collect(),
+        }
+    }
+}
+
+/// `cell + (dx, dy)`, or `None` below zero (the upper bound is checked by the caller).
+fn offset(cell: Cell, dx: i64, dy: i64) -> Option<Cell> {
+    Some(Cell {
+        ix: cell.ix.checked_add_signed(dx as isize)?,
+        iy: cell.iy.checked_add_signed(dy as isize)?,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::grid::{GridMap, InflationParams};
+
+    fn empty(n: usize) -> GridMap {
+        GridMap::new([0.0, 0.0], 0.1, n, n).expect("valid grid")
+    }
+
+    #[test]
+    fn heap_pops_smallest_f_then_largest_g_then_smallest_index() {
+        let mut heap = BinaryHeap::new();
+        for (f, g, index) in [(2.0, 0.0, 1), (1.0, 0.5, 7), (1.0, 0.9, 9), (1.0, 0.9, 3)] {
+            heap.push(Open { f, g, index });
+        }
+        let order: Vec<u32> = std::iter::from_fn(|| heap.pop().map(|o| o.index)).collect();
+        assert_eq!(order, vec![3, 9, 7, 1]);
+    }
+
+    #[test]
+    fn start_equal_to_goal_is_a_single_point() {
+        let costs = empty(10).inflate(&InflationParams::default());
+        let path = AStarPlanner::default()
+            .plan(&costs, [0.55, 0.55], [0.52, 0.58])
+            .expect("reachable");
+        assert_eq!(path.points_m, vec![[0.55, 0.55]]);
+    }
+
+    #[test]
+    fn no_corner_cutting_between_diagonal_obstacles() {
+        let mut map = GridMap::new([0.0, 0.0], 1.0, 3, 3).expect("valid grid");
+        map.set_obstacle(Cell { ix: 1, iy: 0 });
+        map.set_obstacle(Cell { ix: 0, iy: 1 });
+        let params = InflationParams {
+            robot_radius_m: 0.1,
+            inflation_radius_m: 0.1,
+            cost_scaling_per_m: 1.0,
+        };
+        let costs = map.inflate(&params);
+        assert!(
+            AStarPlanner::default()
+                .plan(&costs, [0.5, 0.5], [2.5, 2.5])
+                .is_none()
+        );
+    }
+
+    #[test]
+    fn outside_or_lethal_goal_is_none() {
+        let mut map = empty(10);
+        map.set_obstacle(Cell { ix: 8, iy: 8 });
+        let costs = map.inflate(&InflationParams::default());
+        let mut planner = AStarPlanner::default();
+        assert!(planner.plan(&costs, [0.15, 0.15], [5.0, 0.5]).is_none());
+        assert!(planner.plan(&costs, [0.15, 0.15], [0.85, 0.85]).is_none());
+    }
+}
