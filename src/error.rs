@@ -52,6 +52,12 @@ pub enum Error {
         /// The cause.
         source: std::io::Error,
     },
+    /// The renderer failed (no adapter, device lost, bad camera).
+    #[error("rendering: {0}")]
+    Render(#[from] roboloop_sim::render::RenderError),
+    /// Perception failed (a mask of the wrong size, say).
+    #[error("perception: {0}")]
+    Perception(#[from] roboloop_perception::PerceptionError),
     /// A state snapshot could not be written or read back.
     #[error("snapshot: {0}")]
     Snapshot(String),

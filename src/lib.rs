@@ -9,7 +9,9 @@
 
 pub mod error;
 pub mod model;
+pub mod render_frames;
 pub mod report;
+pub mod rig;
 pub mod rng;
 pub mod run;
 pub mod scenario;

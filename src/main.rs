@@ -6,6 +6,7 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
+use roboloop_sim::render::BackendChoice;
 
 /// roboloop: a closed-loop robotics simulator (rapier3d physics, wgpu rendering,
 /// segmentation, planners and controllers), driven by RON scenario files.
@@ -32,6 +33,28 @@ enum Command {
         /// Output folder [default: out/<scenario name>-seed<seed>].
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Render backend: auto (WGPU_BACKEND or the best available), gl, vulkan, metal,
+        /// dx12.
+        #[arg(long, default_value = "auto")]
+        backend: BackendChoice,
+    },
+    /// Run a scenario and write each camera's first frames as PNGs: colour, labels as a
+    /// colour map, depth as a grey ramp (out/<robot>/<k>_{colour,labels,depth}.png).
+    Render {
+        /// The scenario file (RON).
+        scene: PathBuf,
+        /// Frames per camera.
+        #[arg(long, default_value_t = 1)]
+        frames: u64,
+        /// Override the scenario's seed.
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Output folder [default: out/<scenario name>-render].
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Render backend: auto, gl, vulkan, metal, dx12.
+        #[arg(long, default_value = "auto")]
+        backend: BackendChoice,
     },
     /// Validate scenario files without running them; prints one line per problem.
     Check {
@@ -44,8 +67,9 @@ enum Command {
 fn main() -> ExitCode {
     tracing_subscriber::fmt()
         .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| {
+                tracing_subscriber::EnvFilter::new("warn,wgpu_hal::gles::egl=off")
+            }),
         )
         .with_writer(std::io::stderr)
         .init();
@@ -61,7 +85,32 @@ fn main() -> ExitCode {
 
 fn execute(command: Command) -> anyhow::Result<ExitCode> {
     match command {
-        Command::Run { scene, seed, out } => {
+        Command::Render {
+            scene,
+            frames,
+            seed,
+            out,
+            backend,
+        } => {
+            let model = roboloop::prepare(&scene, seed)?;
+            let out = out.unwrap_or_else(|| {
+                PathBuf::from("out").join(format!("{}-render", model.scenario.name))
+            });
+            let files = roboloop::render_frames::render_frames(&model, backend, frames, &out)?;
+            let _ = writeln!(
+                std::io::stdout(),
+                "wrote {} PNG files to {}",
+                files.len(),
+                out.display()
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Run {
+            scene,
+            seed,
+            out,
+            backend,
+        } => {
             let model = roboloop::prepare(&scene, seed)?;
             let out = out.unwrap_or_else(|| {
                 PathBuf::from("out").join(format!(
@@ -69,7 +118,7 @@ fn execute(command: Command) -> anyhow::Result<ExitCode> {
                     model.scenario.name, model.scenario.seed
                 ))
             });
-            let report = roboloop::run_to_dir(&model, &out)
+            let report = roboloop::run_to_dir(&model, backend, &out)
                 .with_context(|| format!("running {}", scene.display()))?;
             // Printing may fail (a closed pipe); the run's files are already written.
             let mut stdout = std::io::stdout().lock();

@@ -81,6 +81,10 @@ pub struct CameraModel {
     pub period: u64,
     /// Colour noise std after randomisation.
     pub noise_std: f64,
+    /// Exposure gain after randomisation.
+    pub exposure: f64,
+    /// Brightness offset after randomisation.
+    pub brightness: f64,
 }
 
 /// The number of physics steps per period of a stage running at `rate_hz` (validated to
@@ -226,17 +230,18 @@ fn compile_robot(
         tuning,
     } = &r.controller;
     let camera = r.sensors.camera.as_ref().map(|spec| {
-        let noise_std = match scenario.randomization.camera_noise_std {
-            Some([lo, hi]) => {
-                let mut rng = stream(scenario.seed, &format!("randomization/camera/{}", r.name));
-                rng.random_range(lo..=hi)
-            }
-            None => spec.noise_std,
+        let mut rng = stream(scenario.seed, &format!("randomization/camera/{}", r.name));
+        let rz = &scenario.randomization;
+        let mut draw = |range: Option<[f64; 2]>, own: f64| match range {
+            Some([lo, hi]) => rng.random_range(lo..=hi),
+            None => own,
         };
         CameraModel {
             spec: spec.clone(),
             period: period_steps(dt, spec.rate_hz),
-            noise_std,
+            noise_std: draw(rz.camera_noise_std, spec.noise_std),
+            exposure: draw(rz.camera_exposure, spec.exposure),
+            brightness: draw(rz.camera_brightness, spec.brightness),
         }
     });
     let time_limit = r.task.time_limit_secs.unwrap_or(scenario.duration_secs);

@@ -73,6 +73,9 @@ impl Report {
             let mut m: BTreeMap<String, f64> = BTreeMap::new();
             m.insert("path_length_m".into(), robot.metrics.path_length_m);
             m.insert("collisions".into(), robot.metrics.collisions as f64);
+            if r.camera.is_some() {
+                m.insert("camera_frames".into(), robot.metrics.camera_frames as f64);
+            }
             let gt = robot.body.pose2(&state.world);
             m.insert(
                 "odometry_error_m".into(),

@@ -5,8 +5,11 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use crate::error::Error;
+use roboloop_sim::render::BackendChoice;
+
 use crate::model::{Model, compile};
 use crate::report::{Report, temp_path, write_atomic};
+use crate::rig::SensorRig;
 use crate::scenario;
 use crate::state::RunState;
 use crate::tick::{StageTimers, tick};
@@ -21,19 +24,21 @@ pub fn prepare(path: &Path, seed: Option<u64>) -> Result<Model, Error> {
     compile(scenario, path)
 }
 
-/// Runs `model` to its end, streaming the trace into `trace`. Returns the report and the
-/// sink.
+/// Runs `model` to its end on the default render backend (`WGPU_BACKEND` or the best
+/// available), streaming the trace into `trace`. Returns the report and the sink.
 pub fn simulate<W: Write>(model: &Model, trace: W) -> Result<(Report, W), Error> {
     let state = RunState::initial(model)?;
-    simulate_from(model, state, trace)
+    simulate_from(model, state, BackendChoice::Auto, trace)
 }
 
 /// Runs from a given state (for instance one restored from a snapshot) to the end.
 pub fn simulate_from<W: Write>(
     model: &Model,
     mut state: RunState,
+    backend: BackendChoice,
     trace: W,
 ) -> Result<(Report, W), Error> {
+    let mut rig = SensorRig::new(model, &state, backend)?;
     let io = |source| Error::Io {
         path: PathBuf::from("trace.csv"),
         source,
@@ -45,7 +50,7 @@ pub fn simulate_from<W: Write>(
         writer.row(model, &state).map_err(io)?;
     }
     let ending = loop {
-        let ending = tick(model, &mut state, &mut timers);
+        let ending = tick(model, &mut state, rig.as_mut(), &mut timers);
         if state.step.is_multiple_of(model.trace_period) || ending.is_some() {
             writer.row(model, &state).map_err(io)?;
         }
@@ -60,7 +65,7 @@ pub fn simulate_from<W: Write>(
 }
 
 /// Runs `model` and writes `out_dir/trace.csv` and `out_dir/report.json`, each atomically.
-pub fn run_to_dir(model: &Model, out_dir: &Path) -> Result<Report, Error> {
+pub fn run_to_dir(model: &Model, backend: BackendChoice, out_dir: &Path) -> Result<Report, Error> {
     std::fs::create_dir_all(out_dir).map_err(|source| Error::Io {
         path: out_dir.to_path_buf(),
         source,
@@ -71,7 +76,8 @@ pub fn run_to_dir(model: &Model, out_dir: &Path) -> Result<Report, Error> {
         path: partial.clone(),
         source,
     })?;
-    let (report, sink) = simulate(model, BufWriter::new(file))?;
+    let state = RunState::initial(model)?;
+    let (report, sink) = simulate_from(model, state, backend, BufWriter::new(file))?;
     let file = sink.into_inner().map_err(|e| Error::Io {
         path: partial.clone(),
         source: e.into_error(),

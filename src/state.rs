@@ -59,6 +59,8 @@ pub struct RobotState {
     pub metrics: RobotMetrics,
     /// Task status.
     pub status: TaskStatus,
+    /// The camera's sensor-noise stream.
+    pub camera_rng: rand_chacha::ChaCha8Rng,
 }
 
 /// Running metrics of one robot.
@@ -72,6 +74,8 @@ pub struct RobotMetrics {
     pub touching: Vec<String>,
     /// The first collision: what was hit and when, seconds.
     pub first_collision: Option<(String, f64)>,
+    /// Camera frames taken.
+    pub camera_frames: u64,
 }
 
 impl RunState {
@@ -103,6 +107,10 @@ impl RunState {
                     ramp: WheelRamp::default(),
                     metrics: RobotMetrics::default(),
                     status: TaskStatus::Running,
+                    camera_rng: crate::rng::stream(
+                        model.scenario.seed,
+                        &format!("camera/{}", r.name),
+                    ),
                 }
             })
             .collect();

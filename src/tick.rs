@@ -18,6 +18,7 @@ use std::time::Instant;
 use roboloop_sim::SemanticClass;
 
 use crate::model::Model;
+use crate::rig::SensorRig;
 use crate::state::{RunState, TaskStatus};
 
 /// The stages of a tick, in order.
@@ -103,11 +104,32 @@ pub struct Ending {
 }
 
 /// Advances the run by one physics step; returns the ending once the run is over.
-pub fn tick(model: &Model, state: &mut RunState, timers: &mut StageTimers) -> Option<Ending> {
+/// `rig` holds the renderer and camera outputs (`None` when no robot has a camera).
+pub fn tick(
+    model: &Model,
+    state: &mut RunState,
+    rig: Option<&mut SensorRig>,
+    timers: &mut StageTimers,
+) -> Option<Ending> {
     let n = state.step;
     timers.time(Stage::Sense, || sense(model, state));
-    // No camera consumer yet: perception and planning run when a pipeline needs them.
-    timers.time(Stage::Perceive, || ());
+    if let Some(rig) = rig {
+        let t = state.time_secs(model);
+        let captured = timers.time(Stage::Sense, || rig.capture(model, state, n));
+        if let Err(e) = captured {
+            return Some(Ending {
+                outcome: Outcome::Error,
+                reason: format!("sensing failed at t={t:.3} s: {e}"),
+            });
+        }
+        if let Err(e) = timers.time(Stage::Perceive, || perceive(model, rig, n)) {
+            return Some(Ending {
+                outcome: Outcome::Error,
+                reason: format!("perception failed at t={t:.3} s: {e}"),
+            });
+        }
+    }
+    // The waypoint follower plans nothing; the camera pipeline's planners run here.
     timers.time(Stage::Plan, || ());
     if let Some(ending) = timers.time(Stage::Control, || control(model, state, n)) {
         return Some(ending);
@@ -128,6 +150,26 @@ fn sense(model: &Model, state: &mut RunState) {
         robot.odometry.update(&r.params.geometry(), robot.encoders);
         robot.ground_truth = robot.body.pose2(&state.world);
     }
+}
+
+/// Ground-truth perception: the free-floor mask is the floor class of the label image.
+fn perceive(model: &Model, rig: &mut SensorRig, n: u64) -> Result<(), crate::Error> {
+    for (r, out) in model.robots.iter().zip(rig.outputs.iter_mut()) {
+        let (Some(camera), Some(out)) = (&r.camera, out.as_mut()) else {
+            continue;
+        };
+        if !n.is_multiple_of(camera.period) {
+            continue;
+        }
+        let f = &out.frame;
+        out.floor.set_from_class_ids(
+            f.width,
+            f.height,
+            &f.class_id,
+            &[SemanticClass::Floor.id()],
+        )?;
+    }
+    Ok(())
 }
 
 fn control(model: &Model, state: &mut RunState, n: u64) -> Option<Ending> {

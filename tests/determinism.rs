@@ -14,6 +14,8 @@ use std::process::Command;
 
 use roboloop::state::RunState;
 
+const GL: roboloop_sim::render::BackendChoice = roboloop_sim::render::BackendChoice::Gl;
+
 fn model(scene: &str, seed: Option<u64>) -> roboloop::Model {
     roboloop::prepare(Path::new(scene), seed).expect("scenario loads")
 }
@@ -82,12 +84,12 @@ fn snapshot_restore_mid_run_continues_identically() {
     let mut state = RunState::initial(&m).expect("initial state");
     let mut timers = roboloop::tick::StageTimers::default();
     for _ in 0..700 {
-        assert!(roboloop::tick::tick(&m, &mut state, &mut timers).is_none());
+        assert!(roboloop::tick::tick(&m, &mut state, None, &mut timers).is_none());
     }
     let bytes = state.snapshot().expect("snapshot");
     let restored = RunState::restore(&bytes).expect("restore");
-    let (_, straight) = roboloop::run::simulate_from(&m, state, Vec::new()).expect("run on");
-    let (_, resumed) = roboloop::run::simulate_from(&m, restored, Vec::new()).expect("resume");
+    let (_, straight) = roboloop::run::simulate_from(&m, state, GL, Vec::new()).expect("run on");
+    let (_, resumed) = roboloop::run::simulate_from(&m, restored, GL, Vec::new()).expect("resume");
     assert!(straight.len() > 1000);
     assert!(straight == resumed, "continuation after restore differs");
 }

@@ -24,14 +24,26 @@ fn mesh_obstacles_block_the_robot() {
                 "shape: Box(half_extents_m: (0.1, 0.1, 0.1))",
                 &format!("shape: Mesh(path: \"../meshes/cube.obj\", scale: 0.3, convex: {convex})"),
             )
-            .replace("position_m: (0.0, 1.0, 0.1)", "position_m: (0.5, 0.0, 0.15)")
+            .replace(
+                "position_m: (0.0, 1.0, 0.1)",
+                "position_m: (0.5, 0.0, 0.15)",
+            )
             .replace("task: (goal:", "task: (fail_on_collision: true, goal:");
         let m = model_from(&src);
         let mesh = m.objects[0].mesh.as_ref().expect("mesh loaded");
         assert_eq!((mesh.vertices.len(), mesh.indices.len()), (8, 12));
         let (report, _) = roboloop::simulate(&m, std::io::sink()).expect("runs");
-        assert_eq!(report.outcome, Outcome::Failure, "convex={convex}: {}", report.reason);
-        assert!(report.reason.contains("collided with 'crate'"), "{}", report.reason);
+        assert_eq!(
+            report.outcome,
+            Outcome::Failure,
+            "convex={convex}: {}",
+            report.reason
+        );
+        assert!(
+            report.reason.contains("collided with 'crate'"),
+            "{}",
+            report.reason
+        );
     }
 }
 
@@ -44,13 +56,25 @@ fn patrolling_obstacles_move_out_and_back() {
     let m = model_from(&src);
     let mut state = RunState::initial(&m).expect("state");
     let mut timers = roboloop::tick::StageTimers::default();
-    let crate_body = state.world.tags().iter().find(|t| t.name == "crate").map(|t| t.body);
+    let crate_body = state
+        .world
+        .tags()
+        .iter()
+        .find(|t| t.name == "crate")
+        .map(|t| t.body);
     let crate_body = crate_body.expect("crate tagged");
     let mut xs = Vec::new();
     for step in 1..=240 * 4 {
-        roboloop::tick::tick(&m, &mut state, &mut timers);
+        roboloop::tick::tick(&m, &mut state, None, &mut timers);
         if step % 240 == 0 {
-            xs.push(state.world.body_pose(crate_body).expect("pose").translation.x);
+            xs.push(
+                state
+                    .world
+                    .body_pose(crate_body)
+                    .expect("pose")
+                    .translation
+                    .x,
+            );
         }
     }
     // 0.5 m/s over a 1 m segment: x = 0.5, 1.0, 0.5, 0.0 at t = 1, 2, 3, 4 s.

@@ -4,20 +4,25 @@
 //! everything it hands out is nalgebra or a plain message type from `roboloop-control`.
 //! [`convert`] is the one module that converts between the two.
 //!
+//! [`scene_view`] turns the world into the renderer's scene; the renderer itself is the
+//! sibling crate `roboloop-render` (in `sim/render/`), re-exported here as [`render`].
+//!
 //! What it does not do: read scenario files (the root package does that and hands over
-//! plain specs), plan or control (that is `roboloop-control`), render (that is
-//! `roboloop-render`).
+//! plain specs), or plan and control (that is `roboloop-control`).
 
 pub mod appearance;
 pub mod convert;
 pub mod error;
 pub mod mesh_file;
 pub mod robots;
+pub mod scene_view;
 pub mod shapes;
 pub mod world;
 
 pub use appearance::{Appearance, SemanticClass, TextureKind};
 pub use error::SimError;
+pub use roboloop_render as render;
 pub use robots::diff_drive::{DiffDriveParams, DiffDriveRobot};
+pub use scene_view::{LightSpec, SceneView};
 pub use shapes::ShapeSpec;
 pub use world::{BodyTag, Divergence, Motion, PhysicsSettings, SimWorld, StaticObject};

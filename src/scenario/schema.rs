@@ -264,6 +264,10 @@ pub struct CameraSpec {
     pub noise_std: f64,
     /// Gaussian blur sigma, pixels (0: none).
     pub blur_sigma_px: f64,
+    /// Exposure gain on colour (1: none).
+    pub exposure: f64,
+    /// Brightness offset on the 0..1 colour scale, after the gain (0: none).
+    pub brightness: f64,
 }
 
 impl Default for CameraSpec {
@@ -279,6 +283,8 @@ impl Default for CameraSpec {
             far_m: 20.0,
             noise_std: 0.0,
             blur_sigma_px: 0.0,
+            exposure: 1.0,
+            brightness: 0.0,
         }
     }
 }
@@ -352,6 +358,10 @@ pub struct RandomizationSpec {
     pub color_jitter: f64,
     /// Camera noise std drawn uniformly from this range, replacing the camera's own.
     pub camera_noise_std: Option<[f64; 2]>,
+    /// Camera exposure gain drawn uniformly from this range, replacing the camera's own.
+    pub camera_exposure: Option<[f64; 2]>,
+    /// Camera brightness offset drawn uniformly from this range, replacing the camera's own.
+    pub camera_brightness: Option<[f64; 2]>,
 }
 
 /// What a run writes.

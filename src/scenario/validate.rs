@@ -251,11 +251,18 @@ fn check_randomization(c: &mut Checker, r: &RandomizationSpec) {
     for (name, range) in [
         ("light_intensity_scale", r.light_intensity_scale),
         ("camera_noise_std", r.camera_noise_std),
+        ("camera_exposure", r.camera_exposure),
+        ("camera_brightness", r.camera_brightness),
     ] {
         if let Some([lo, hi]) = range {
             let field = format!("randomization.{name}");
-            c.non_negative(&format!("{field}[0]"), lo);
-            c.non_negative(&format!("{field}[1]"), hi);
+            if name != "camera_brightness" {
+                c.non_negative(&format!("{field}[0]"), lo);
+                c.non_negative(&format!("{field}[1]"), hi);
+            } else {
+                c.closed_range(&format!("{field}[0]"), lo, -1.0, 1.0);
+                c.closed_range(&format!("{field}[1]"), hi, -1.0, 1.0);
+            }
             if lo > hi {
                 c.fail(
                     &field,
@@ -307,6 +314,8 @@ fn check_robot(c: &mut Checker, p: &str, r: &RobotSpec, base: &Path) {
         }
         c.non_negative(&format!("{q}.noise_std"), cam.noise_std);
         c.non_negative(&format!("{q}.blur_sigma_px"), cam.blur_sigma_px);
+        c.closed_range(&format!("{q}.exposure"), cam.exposure, 0.0, 10.0);
+        c.closed_range(&format!("{q}.brightness"), cam.brightness, -1.0, 1.0);
     }
     if let PerceptionSpec::Model { path } = &r.perception {
         c.file(&format!("{p}.perception.path"), base, path);

@@ -1,0 +1,128 @@
+//! The sensor rig: the renderer, the scene it draws and each camera's latest frame.
+//!
+//! The rig holds what a run needs besides its model and state: a GPU (or llvmpipe)
+//! device, uploaded meshes, frame buffers. None of it is simulation state: a frame is a
+//! pure function of the world at the moment it is taken (plus the camera's noise stream,
+//! which lives in the state), so the rig is rebuilt, not snapshotted. It is created only
+//! when some robot has a camera.
+
+use roboloop_perception::Mask;
+use roboloop_sim::SceneView;
+use roboloop_sim::render::{self, BackendChoice, Frame, Renderer, SensorEffects};
+use roboloop_sim::scene_view::{LightSpec, robot_from_camera};
+
+use crate::error::Error;
+use crate::model::Model;
+use crate::state::RunState;
+
+/// One robot's camera output.
+pub struct CameraOutput {
+    /// The latest frame (colour, depth, class and instance ids, K, pose).
+    pub frame: Frame,
+    /// The latest free-floor mask (ground-truth labels or the model's output).
+    pub floor: Mask,
+    scratch: Vec<f32>,
+}
+
+/// The renderer and per-robot camera outputs of a run.
+pub struct SensorRig {
+    renderer: Renderer,
+    view: SceneView,
+    /// Indexed like the model's robots; `None` for robots without a camera.
+    pub outputs: Vec<Option<CameraOutput>>,
+}
+
+impl SensorRig {
+    /// The rig for `model`, or `None` when no robot has a camera.
+    pub fn new(
+        model: &Model,
+        state: &RunState,
+        backend: BackendChoice,
+    ) -> Result<Option<Self>, Error> {
+        if model.robots.iter().all(|r| r.camera.is_none()) {
+            return Ok(None);
+        }
+        let mut renderer = Renderer::new(backend)?;
+        let lights: Vec<LightSpec> = model
+            .lights
+            .directional
+            .iter()
+            .map(|l| LightSpec {
+                travel_direction: l.direction,
+                color: l.color,
+                intensity: l.intensity,
+            })
+            .collect();
+        let view = SceneView::new(&mut renderer, &state.world, model.lights.ambient, &lights)?;
+        let outputs = model
+            .robots
+            .iter()
+            .map(|r| {
+                r.camera.as_ref().map(|_| CameraOutput {
+                    frame: Frame::new(),
+                    floor: Mask::default(),
+                    scratch: Vec::new(),
+                })
+            })
+            .collect();
+        Ok(Some(Self {
+            renderer,
+            view,
+            outputs,
+        }))
+    }
+
+    /// What the renderer runs on.
+    pub fn adapter(&self) -> render::AdapterSummary {
+        self.renderer.adapter_info()
+    }
+
+    /// Takes a frame with every camera that is due at step `n`, then applies its sensor
+    /// effects (noise drawn from the robot's camera stream in `state`).
+    pub fn capture(&mut self, model: &Model, state: &mut RunState, n: u64) -> Result<(), Error> {
+        let mut posed = false;
+        for (i, r) in model.robots.iter().enumerate() {
+            let (Some(camera), Some(Some(out))) = (&r.camera, self.outputs.get_mut(i)) else {
+                continue;
+            };
+            if !n.is_multiple_of(camera.period) {
+                continue;
+            }
+            if !posed {
+                self.view.update(&state.world);
+                posed = true;
+            }
+            let robot = &mut state.robots[i];
+            let world_from_robot = state
+                .world
+                .body_pose(robot.body.chassis)
+                .unwrap_or_else(nalgebra::Isometry3::identity);
+            let spec = &camera.spec;
+            let render_camera = render::CameraSpec {
+                width: spec.width_px,
+                height: spec.height_px,
+                fov_x_rad: spec.fov_deg.to_radians() as f32,
+                near_m: spec.near_m as f32,
+                far_m: spec.far_m as f32,
+                world_from_camera: world_from_robot
+                    * robot_from_camera(spec.mount_position_m, spec.tilt_down_deg.to_radians()),
+            };
+            self.renderer
+                .render(self.view.scene(), &render_camera, &mut out.frame)?;
+            let effects = SensorEffects {
+                noise_std: camera.noise_std as f32,
+                blur_sigma_px: spec.blur_sigma_px as f32,
+                exposure: camera.exposure as f32,
+                brightness: camera.brightness as f32,
+            };
+            render::apply_sensor_effects(
+                &mut out.frame,
+                &effects,
+                &mut robot.camera_rng,
+                &mut out.scratch,
+            );
+            robot.metrics.camera_frames += 1;
+        }
+        Ok(())
+    }
+}
