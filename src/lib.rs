@@ -9,6 +9,7 @@
 
 pub mod error;
 pub mod model;
+pub mod navigation;
 pub mod render_frames;
 pub mod report;
 pub mod rig;

@@ -56,8 +56,8 @@ pub struct RobotModel {
     pub params: DiffDriveParams,
     /// Start pose.
     pub start: Pose2,
-    /// The controller and its route.
-    pub controller: GoToGoal,
+    /// The controller.
+    pub controller: Controller,
     /// The controller runs every this many physics steps.
     pub control_period: u64,
     /// The camera, if any, with its period in steps and its sampled noise std.
@@ -70,6 +70,44 @@ pub struct RobotModel {
     pub time_limit_steps: u64,
     /// Any collision fails the task.
     pub fail_on_collision: bool,
+}
+
+/// A compiled controller.
+#[derive(Clone, Debug)]
+pub enum Controller {
+    /// A waypoint follower on the ground-truth pose.
+    GoToGoal(GoToGoal),
+    /// The camera navigation pipeline.
+    Navigation(Box<NavigationModel>),
+}
+
+/// The compiled camera navigation pipeline.
+#[derive(Clone, Debug)]
+pub struct NavigationModel {
+    /// A* reruns every this many physics steps.
+    pub plan_period: u64,
+    /// World grid minimum corner, metres.
+    pub map_origin_m: [f64; 2],
+    /// World grid cell side, metres.
+    pub map_resolution_m: f64,
+    /// World grid size, cells.
+    pub map_cells: [usize; 2],
+    /// Bird's-eye view range, metres.
+    pub view_range_m: f64,
+    /// Mask closing radius, pixels.
+    pub mask_closing_px: u32,
+    /// Occupancy probability of a cell seen as floor.
+    pub free_probability: f32,
+    /// Occupancy probability of a cell seen as an obstacle.
+    pub occupied_probability: f32,
+    /// Inflation.
+    pub inflation: roboloop_control::InflationParams,
+    /// A*.
+    pub astar: roboloop_control::AStarParams,
+    /// Smoothing.
+    pub smoothing: roboloop_control::SmoothingParams,
+    /// DWA, with its control period set from the controller rate.
+    pub dwa: roboloop_control::DwaParams,
 }
 
 /// A compiled camera.
@@ -224,11 +262,44 @@ fn compile_robot(
         )));
     }
     let RobotKind::DiffDrive(params) = &r.kind;
-    let ControllerSpec::GoToGoal {
-        rate_hz,
-        waypoints_m,
-        tuning,
-    } = &r.controller;
+    let (controller, rate_hz) = match &r.controller {
+        ControllerSpec::GoToGoal {
+            rate_hz,
+            waypoints_m,
+            tuning,
+        } => (
+            Controller::GoToGoal(GoToGoal {
+                params: tuning.clone(),
+                waypoints: waypoints_m.clone(),
+                goal: r.task.goal.position_m,
+                goal_tolerance_m: 0.5 * r.task.goal.radius_m,
+            }),
+            *rate_hz,
+        ),
+        ControllerSpec::Navigation(n) => {
+            let g = &scenario.world.ground;
+            let cells = |size: f64| (size / n.map_resolution_m).ceil() as usize;
+            let mut dwa = n.dwa.clone();
+            dwa.control_period_secs = 1.0 / n.rate_hz;
+            (
+                Controller::Navigation(Box::new(NavigationModel {
+                    plan_period: period_steps(dt, n.planner_rate_hz),
+                    map_origin_m: [-0.5 * g.size_m[0], -0.5 * g.size_m[1]],
+                    map_resolution_m: n.map_resolution_m,
+                    map_cells: [cells(g.size_m[0]), cells(g.size_m[1])],
+                    view_range_m: n.view_range_m,
+                    mask_closing_px: n.mask_closing_px,
+                    free_probability: n.free_probability,
+                    occupied_probability: n.occupied_probability,
+                    inflation: n.inflation.clone(),
+                    astar: n.astar.clone(),
+                    smoothing: n.smoothing.clone(),
+                    dwa,
+                })),
+                n.rate_hz,
+            )
+        }
+    };
     let camera = r.sensors.camera.as_ref().map(|spec| {
         let mut rng = stream(scenario.seed, &format!("randomization/camera/{}", r.name));
         let rz = &scenario.randomization;
@@ -253,13 +324,8 @@ fn compile_robot(
             r.start.position_m[1],
             r.start.yaw_deg.to_radians(),
         ),
-        controller: GoToGoal {
-            params: tuning.clone(),
-            waypoints: waypoints_m.clone(),
-            goal: r.task.goal.position_m,
-            goal_tolerance_m: 0.5 * r.task.goal.radius_m,
-        },
-        control_period: period_steps(dt, *rate_hz),
+        controller,
+        control_period: period_steps(dt, rate_hz),
         camera,
         goal_m: r.task.goal.position_m,
         goal_radius_m: r.task.goal.radius_m,

@@ -76,6 +76,18 @@ impl Report {
             if r.camera.is_some() {
                 m.insert("camera_frames".into(), robot.metrics.camera_frames as f64);
             }
+            if let Some(nav) = &robot.nav {
+                let st = nav.steering.stats();
+                // binary-segnet-mobile-robot.txt reports the steering-angle variation
+                // (< 0.2 rad), irdc-net-mobile-robot.txt < 0.05 rad: the largest heading
+                // change per control step; the spread of the changes goes with it.
+                m.insert("steering_variation_rad".into(), st.variation_rad());
+                m.insert("steering_change_std_rad".into(), st.std_rad);
+                m.insert("steering_change_rms_rad".into(), st.rms_change_rad);
+                m.insert("steering_change_variance_rad2".into(), st.variance_rad2);
+                m.insert("global_plans".into(), nav.plans as f64);
+                m.insert("failed_plans".into(), nav.failed_plans as f64);
+            }
             let gt = robot.body.pose2(&state.world);
             m.insert(
                 "odometry_error_m".into(),

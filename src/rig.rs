@@ -12,7 +12,8 @@ use roboloop_sim::render::{self, BackendChoice, Frame, Renderer, SensorEffects};
 use roboloop_sim::scene_view::{LightSpec, robot_from_camera};
 
 use crate::error::Error;
-use crate::model::Model;
+use crate::model::{Controller, Model};
+use crate::navigation::NavScratch;
 use crate::state::RunState;
 
 /// One robot's camera output.
@@ -30,6 +31,9 @@ pub struct SensorRig {
     view: SceneView,
     /// Indexed like the model's robots; `None` for robots without a camera.
     pub outputs: Vec<Option<CameraOutput>>,
+    /// The navigation pipeline's buffers, for robots that run it (it needs a camera, so
+    /// it lives here with the camera outputs).
+    pub nav: Vec<Option<NavScratch>>,
 }
 
 impl SensorRig {
@@ -65,10 +69,22 @@ impl SensorRig {
                 })
             })
             .collect();
+        let nav = model
+            .robots
+            .iter()
+            .zip(&state.robots)
+            .map(|(r, robot)| match (&r.controller, &robot.nav) {
+                (Controller::Navigation(n), Some(nav_state)) => {
+                    NavScratch::new(r, n, nav_state).map(Some)
+                }
+                _ => Ok(None),
+            })
+            .collect::<Result<Vec<_>, _>>()?;
         Ok(Some(Self {
             renderer,
             view,
             outputs,
+            nav,
         }))
     }
 

@@ -12,7 +12,8 @@ use roboloop_sim::{DiffDriveRobot, SimWorld};
 use serde::{Deserialize, Serialize};
 
 use crate::error::Error;
-use crate::model::Model;
+use crate::model::{Controller, Model};
+use crate::navigation::NavState;
 
 /// The mutable state of a run.
 #[derive(Serialize, Deserialize)]
@@ -61,6 +62,8 @@ pub struct RobotState {
     pub status: TaskStatus,
     /// The camera's sensor-noise stream.
     pub camera_rng: rand_chacha::ChaCha8Rng,
+    /// The navigation pipeline's state, for robots that run it.
+    pub nav: Option<NavState>,
 }
 
 /// Running metrics of one robot.
@@ -91,12 +94,16 @@ impl RunState {
             .robots
             .iter()
             .enumerate()
-            .map(|(i, r)| {
+            .map(|(i, r)| -> Result<RobotState, Error> {
+                let nav = match &r.controller {
+                    Controller::Navigation(n) => Some(NavState::new(n)?),
+                    Controller::GoToGoal(_) => None,
+                };
                 let mut body = DiffDriveRobot::spawn(&mut world, &r.params, &r.name, i, r.start);
                 let encoders = body.read_encoders(&world);
                 let mut odometry = Odometry::new(r.start);
                 odometry.update(&r.params.geometry(), encoders);
-                RobotState {
+                Ok(RobotState {
                     body,
                     encoders,
                     odometry,
@@ -111,9 +118,10 @@ impl RunState {
                         model.scenario.seed,
                         &format!("camera/{}", r.name),
                     ),
-                }
+                    nav,
+                })
             })
-            .collect();
+            .collect::<Result<Vec<_>, _>>()?;
         Ok(Self {
             world,
             step: 0,

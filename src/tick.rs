@@ -17,7 +17,8 @@ use std::time::Instant;
 
 use roboloop_sim::SemanticClass;
 
-use crate::model::Model;
+use crate::model::{Controller, Model};
+use crate::navigation;
 use crate::rig::SensorRig;
 use crate::state::{RunState, TaskStatus};
 
@@ -113,7 +114,8 @@ pub fn tick(
 ) -> Option<Ending> {
     let n = state.step;
     timers.time(Stage::Sense, || sense(model, state));
-    if let Some(rig) = rig {
+    let mut rig = rig;
+    if let Some(rig) = rig.as_deref_mut() {
         let t = state.time_secs(model);
         let captured = timers.time(Stage::Sense, || rig.capture(model, state, n));
         if let Err(e) = captured {
@@ -122,16 +124,15 @@ pub fn tick(
                 reason: format!("sensing failed at t={t:.3} s: {e}"),
             });
         }
-        if let Err(e) = timers.time(Stage::Perceive, || perceive(model, rig, n)) {
+        if let Err(e) = timers.time(Stage::Perceive, || perceive(model, state, rig, n)) {
             return Some(Ending {
                 outcome: Outcome::Error,
                 reason: format!("perception failed at t={t:.3} s: {e}"),
             });
         }
+        timers.time(Stage::Plan, || plan(model, state, rig, n));
     }
-    // The waypoint follower plans nothing; the camera pipeline's planners run here.
-    timers.time(Stage::Plan, || ());
-    if let Some(ending) = timers.time(Stage::Control, || control(model, state, n)) {
+    if let Some(ending) = timers.time(Stage::Control, || control(model, state, rig, n)) {
         return Some(ending);
     }
     timers.time(Stage::Actuate, || actuate(model, state));
@@ -152,10 +153,16 @@ fn sense(model: &Model, state: &mut RunState) {
     }
 }
 
-/// Ground-truth perception: the free-floor mask is the floor class of the label image.
-fn perceive(model: &Model, rig: &mut SensorRig, n: u64) -> Result<(), crate::Error> {
-    for (r, out) in model.robots.iter().zip(rig.outputs.iter_mut()) {
-        let (Some(camera), Some(out)) = (&r.camera, out.as_mut()) else {
+/// Ground-truth perception: the free-floor mask is the floor class of the label image;
+/// robots running the navigation pipeline fuse it into their map.
+fn perceive(
+    model: &Model,
+    state: &mut RunState,
+    rig: &mut SensorRig,
+    n: u64,
+) -> Result<(), crate::Error> {
+    for (i, r) in model.robots.iter().enumerate() {
+        let (Some(camera), Some(Some(out))) = (&r.camera, rig.outputs.get_mut(i)) else {
             continue;
         };
         if !n.is_multiple_of(camera.period) {
@@ -168,21 +175,65 @@ fn perceive(model: &Model, rig: &mut SensorRig, n: u64) -> Result<(), crate::Err
             &f.class_id,
             &[SemanticClass::Floor.id()],
         )?;
+        let robot = &mut state.robots[i];
+        if let (Controller::Navigation(nav), Some(nav_state), Some(Some(scratch))) =
+            (&r.controller, robot.nav.as_mut(), rig.nav.get_mut(i))
+        {
+            navigation::map_frame(nav, nav_state, scratch, &out.floor, robot.ground_truth)?;
+        }
     }
     Ok(())
 }
 
-fn control(model: &Model, state: &mut RunState, n: u64) -> Option<Ending> {
+/// Global planning at the planner rate, and whenever the local planner asks.
+fn plan(model: &Model, state: &mut RunState, rig: &mut SensorRig, n: u64) {
+    for (i, r) in model.robots.iter().enumerate() {
+        let robot = &mut state.robots[i];
+        if let (Controller::Navigation(nav), Some(nav_state), Some(Some(scratch))) =
+            (&r.controller, robot.nav.as_mut(), rig.nav.get_mut(i))
+        {
+            if robot.status == TaskStatus::Running
+                && (n.is_multiple_of(nav.plan_period) || nav_state.replan)
+            {
+                navigation::plan(nav, r.goal_m, nav_state, scratch, robot.ground_truth);
+            }
+        }
+    }
+}
+
+fn control(
+    model: &Model,
+    state: &mut RunState,
+    mut rig: Option<&mut SensorRig>,
+    n: u64,
+) -> Option<Ending> {
     let t = state.time_secs(model);
-    for (robot, r) in state.robots.iter_mut().zip(&model.robots) {
+    for (i, (robot, r)) in state.robots.iter_mut().zip(&model.robots).enumerate() {
         if !n.is_multiple_of(r.control_period) {
             continue;
         }
-        let cmd = if robot.status == TaskStatus::Running {
-            r.controller
-                .command(&mut robot.controller, robot.ground_truth)
-        } else {
+        let cmd = if robot.status != TaskStatus::Running {
             Default::default()
+        } else {
+            match &r.controller {
+                Controller::GoToGoal(g) => g.command(&mut robot.controller, robot.ground_truth),
+                Controller::Navigation(nav) => {
+                    let scratch = rig
+                        .as_deref_mut()
+                        .and_then(|rig| rig.nav.get_mut(i))
+                        .and_then(Option::as_mut);
+                    match (robot.nav.as_mut(), scratch) {
+                        (Some(nav_state), Some(scratch)) => navigation::control(
+                            nav,
+                            nav_state,
+                            scratch,
+                            robot.ground_truth,
+                            robot.held_velocity,
+                        ),
+                        _ => Default::default(),
+                    }
+                }
+            }
         };
         if !(cmd.linear_mps.is_finite() && cmd.angular_radps.is_finite()) {
             return Some(Ending {

@@ -304,7 +304,11 @@ pub enum PerceptionSpec {
 
 /// A robot's controller.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[allow(clippy::large_enum_variant, reason = "read once per scenario")]
 pub enum ControllerSpec {
+    /// The camera pipeline: floor mask -> bird's-eye grid -> A* with a safety cost ->
+    /// smoothing -> adaptive DWA (needs a camera).
+    Navigation(NavigationSpec),
     /// Follow waypoints, then the goal, on the ground-truth pose.
     GoToGoal {
         /// Controller rate, Hz; must divide the physics rate.
@@ -316,6 +320,53 @@ pub enum ControllerSpec {
         #[serde(default)]
         tuning: GoToGoalParams,
     },
+}
+
+/// Tuning of the camera navigation pipeline.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct NavigationSpec {
+    /// DWA rate, Hz; must divide the physics rate (its control period follows from it).
+    pub rate_hz: f64,
+    /// Global replanning rate, Hz; must divide the physics rate. A* also reruns whenever
+    /// DWA finds the way blocked.
+    pub planner_rate_hz: f64,
+    /// Cell side of the world grid and of the bird's-eye view, metres.
+    pub map_resolution_m: f64,
+    /// Bird's-eye view depth ahead of the robot (and half-width), metres.
+    pub view_range_m: f64,
+    /// Radius of the disc that closes the floor mask, pixels (0: no closing).
+    pub mask_closing_px: u32,
+    /// Occupancy probability given to a cell seen as floor.
+    pub free_probability: f32,
+    /// Occupancy probability given to a cell seen as an obstacle boundary.
+    pub occupied_probability: f32,
+    /// Risk areas around obstacles.
+    pub inflation: roboloop_control::InflationParams,
+    /// A* safety weight.
+    pub astar: roboloop_control::AStarParams,
+    /// Path pruning and smoothing.
+    pub smoothing: roboloop_control::SmoothingParams,
+    /// Adaptive DWA (its `control_period_secs` is set from `rate_hz`).
+    pub dwa: roboloop_control::DwaParams,
+}
+
+impl Default for NavigationSpec {
+    fn default() -> Self {
+        Self {
+            rate_hz: 10.0,
+            planner_rate_hz: 2.0,
+            map_resolution_m: 0.02,
+            view_range_m: 2.0,
+            mask_closing_px: 2,
+            free_probability: 0.35,
+            occupied_probability: 0.85,
+            inflation: roboloop_control::InflationParams::default(),
+            astar: roboloop_control::AStarParams::default(),
+            smoothing: roboloop_control::SmoothingParams::default(),
+            dwa: roboloop_control::DwaParams::default(),
+        }
+    }
 }
 
 /// What a robot must do, and what ends its attempt.

@@ -321,6 +321,62 @@ fn check_robot(c: &mut Checker, p: &str, r: &RobotSpec, base: &Path) {
         c.file(&format!("{p}.perception.path"), base, path);
     }
     match &r.controller {
+        ControllerSpec::Navigation(n) => {
+            let q = format!("{p}.controller");
+            if r.sensors.camera.is_none() {
+                c.fail(&q, "Navigation needs a camera (sensors.camera)".into());
+            }
+            c.rate(&format!("{q}.rate_hz"), n.rate_hz);
+            c.rate(&format!("{q}.planner_rate_hz"), n.planner_rate_hz);
+            c.positive(&format!("{q}.map_resolution_m"), n.map_resolution_m);
+            c.positive(&format!("{q}.view_range_m"), n.view_range_m);
+            if n.mask_closing_px > 32 {
+                c.fail(
+                    &format!("{q}.mask_closing_px"),
+                    format!("{} is out of range [0, 32]", n.mask_closing_px),
+                );
+            }
+            c.open_range(
+                &format!("{q}.free_probability"),
+                n.free_probability as f64,
+                0.0,
+                0.5,
+            );
+            c.open_range(
+                &format!("{q}.occupied_probability"),
+                n.occupied_probability as f64,
+                0.5,
+                1.0,
+            );
+            c.positive(
+                &format!("{q}.inflation.robot_radius_m"),
+                n.inflation.robot_radius_m,
+            );
+            if n.inflation.inflation_radius_m < n.inflation.robot_radius_m {
+                c.fail(
+                    &format!("{q}.inflation.inflation_radius_m"),
+                    format!(
+                        "{} must be at least robot_radius_m ({})",
+                        n.inflation.inflation_radius_m, n.inflation.robot_radius_m
+                    ),
+                );
+            }
+            c.non_negative(&format!("{q}.astar.safety_weight"), n.astar.safety_weight);
+            c.positive(&format!("{q}.dwa.max_speed_mps"), n.dwa.max_speed_mps);
+            c.positive(
+                &format!("{q}.dwa.max_turn_rate_radps"),
+                n.dwa.max_turn_rate_radps,
+            );
+            c.positive(&format!("{q}.dwa.max_accel_mps2"), n.dwa.max_accel_mps2);
+            c.positive(&format!("{q}.dwa.horizon_secs"), n.dwa.horizon_secs);
+            c.positive(&format!("{q}.dwa.sim_step_secs"), n.dwa.sim_step_secs);
+            if n.dwa.linear_samples < 2 || n.dwa.angular_samples < 2 {
+                c.fail(
+                    &format!("{q}.dwa.linear_samples"),
+                    "DWA needs at least 2 samples per axis".into(),
+                );
+            }
+        }
         ControllerSpec::GoToGoal {
             rate_hz,
             waypoints_m,

@@ -1,0 +1,262 @@
+//! The mobile robot's camera pipeline (binary-segnet-mobile-robot.txt Section 4.4,
+//! irdc-net-mobile-robot.txt Sections 4.2-4.3):
+//!
+//! floor mask -> morphological closing -> bird's-eye view through the ground homography ->
+//! world occupancy grid -> inflated safety-cost grid -> A* with a safety cost -> pruning
+//! and smoothing -> adaptive DWA -> velocity command.
+//!
+//! Stages and rates: mapping runs with every camera frame (perceive), A* at the planner
+//! rate and whenever DWA reports the way blocked (plan), DWA at the controller rate
+//! (control). Localisation is not simulated: frames are fused into the world grid with the
+//! ground-truth pose.
+//!
+//! State and scratch: what changes (the grid, its version, the path, DWA's progress, the
+//! steering meter) lives in [`NavState`], inside the run state. The cost grid is a pure
+//! function of the grid, recomputed whenever the grid's version moved on, so it lives with
+//! the planners' buffers in [`NavScratch`], which is rebuilt rather than snapshotted.
+
+use nalgebra::{Isometry3, Point2, Translation3};
+use roboloop_control::{
+    AStarPlanner, CostGrid, DwaInput, DwaPlanner, DwaState, GridMap, Path, PathSmoother, Pose2,
+    SteeringMeter, VelocityCommand,
+};
+use roboloop_perception::{
+    BevGrid, BevProjector, BevSpec, CellObservation, Homography, Mask, Morphology, ObstacleMode,
+    StructuringElement, analytic_ground_homography,
+};
+use roboloop_sim::scene_view::robot_from_camera;
+use serde::{Deserialize, Serialize};
+
+use crate::error::Error;
+use crate::model::{NavigationModel, RobotModel};
+
+/// What changes during a run of the pipeline.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct NavState {
+    /// The world occupancy grid.
+    pub map: GridMap,
+    /// Frames fused into `map` so far; the cost grid is recomputed when it changes.
+    pub map_version: u64,
+    /// The current global path (empty before the first plan).
+    pub path: Path,
+    /// DWA's progress along `path`.
+    pub dwa: DwaState,
+    /// A replan is due (DWA found the way blocked, or the path is empty).
+    pub replan: bool,
+    /// Number of global plans made.
+    pub plans: u64,
+    /// Plans that found no path.
+    pub failed_plans: u64,
+    /// Steering-angle changes per control step.
+    pub steering: SteeringMeter,
+}
+
+impl NavState {
+    /// An empty map covering the ground.
+    pub fn new(nav: &NavigationModel) -> Result<Self, Error> {
+        let map = GridMap::new(
+            nav.map_origin_m,
+            nav.map_resolution_m,
+            nav.map_cells[0],
+            nav.map_cells[1],
+        )
+        .map_err(|e| Error::Unsupported(format!("navigation map: {e}")))?;
+        Ok(Self {
+            map,
+            map_version: 0,
+            path: Path::default(),
+            dwa: DwaState::default(),
+            replan: true,
+            plans: 0,
+            failed_plans: 0,
+            steering: SteeringMeter::default(),
+        })
+    }
+}
+
+/// The planners' buffers and the cost grid: no simulation state.
+pub struct NavScratch {
+    projector: BevProjector,
+    bev: BevGrid,
+    morphology: Morphology,
+    closed: Mask,
+    observation: Vec<f32>,
+    touched: Vec<usize>,
+    costs: CostGrid,
+    costs_version: Option<u64>,
+    astar: AStarPlanner,
+    smoother: PathSmoother,
+    dwa: DwaPlanner,
+}
+
+/// The ground homography of a robot's camera: ground-plane points in the robot's floor
+/// frame (x forward, y left, z = 0 on the floor) to pixels, `H = K [r1 r2 t]`.
+pub fn ground_homography(robot: &RobotModel) -> Result<Homography, Error> {
+    let camera = robot
+        .camera
+        .as_ref()
+        .ok_or_else(|| Error::Unsupported(format!("robot '{}' has no camera", robot.name)))?;
+    let spec = &camera.spec;
+    let k = roboloop_perception::Intrinsics::from_fov(
+        spec.width_px,
+        spec.height_px,
+        spec.fov_deg.to_radians(),
+    )?;
+    let floor_from_robot = Isometry3::from_parts(
+        Translation3::new(0.0, 0.0, robot.params.chassis_height_m()),
+        nalgebra::UnitQuaternion::identity(),
+    );
+    let floor_from_camera = floor_from_robot
+        * robot_from_camera(spec.mount_position_m, spec.tilt_down_deg.to_radians());
+    Ok(analytic_ground_homography(
+        &k.k_matrix(),
+        &floor_from_camera.inverse(),
+    )?)
+}
+
+impl NavScratch {
+    /// Buffers for one robot.
+    pub fn new(robot: &RobotModel, nav: &NavigationModel, state: &NavState) -> Result<Self, Error> {
+        let camera = robot
+            .camera
+            .as_ref()
+            .ok_or_else(|| Error::Unsupported(format!("robot '{}' has no camera", robot.name)))?;
+        let cells = (nav.view_range_m / nav.map_resolution_m).ceil() as u32;
+        let spec = BevSpec {
+            cells_x: cells,
+            cells_y: 2 * cells,
+            cell_m: nav.map_resolution_m,
+            origin_m: Point2::new(0.0, -(cells as f64) * nav.map_resolution_m),
+            max_range_m: nav.view_range_m,
+            obstacles: ObstacleMode::NearestBoundary,
+        };
+        let h = ground_homography(robot)?;
+        let projector = BevProjector::new(spec, camera.spec.width_px, camera.spec.height_px, &h)?;
+        let bev = projector.new_grid();
+        Ok(Self {
+            projector,
+            bev,
+            morphology: Morphology::new(),
+            closed: Mask::default(),
+            observation: vec![0.5; state.map.geometry().len()],
+            touched: Vec::new(),
+            costs: CostGrid::new(*state.map.geometry()),
+            costs_version: None,
+            astar: AStarPlanner::new(nav.astar.clone()),
+            smoother: PathSmoother::new(nav.smoothing.clone()),
+            dwa: DwaPlanner::new(nav.dwa.clone()),
+        })
+    }
+
+    fn refresh_costs(&mut self, nav: &NavigationModel, state: &NavState) {
+        if self.costs_version != Some(state.map_version) {
+            self.costs.update(&state.map, &nav.inflation);
+            self.costs_version = Some(state.map_version);
+        }
+    }
+}
+
+/// Perceive: closes the floor mask, projects it to the bird's-eye view and fuses it into
+/// the world grid at the robot's pose.
+pub fn map_frame(
+    nav: &NavigationModel,
+    state: &mut NavState,
+    scratch: &mut NavScratch,
+    floor: &Mask,
+    pose: Pose2,
+) -> Result<(), Error> {
+    let s = scratch;
+    let element = StructuringElement::Disc {
+        radius: nav.mask_closing_px,
+    };
+    s.morphology.close(floor, element, &mut s.closed)?;
+    s.projector.project(&s.closed, &mut s.bev)?;
+    for &i in &s.touched {
+        s.observation[i] = 0.5;
+    }
+    s.touched.clear();
+    let (sin, cos) = pose.yaw.sin_cos();
+    let spec = *s.projector.spec();
+    for iy in 0..spec.cells_y {
+        for ix in 0..spec.cells_x {
+            let p = match s.bev.get(ix, iy) {
+                Some(CellObservation::Free) => nav.free_probability,
+                Some(CellObservation::Obstacle) => nav.occupied_probability,
+                _ => continue,
+            };
+            let c = spec.cell_center(ix, iy);
+            let world = [
+                pose.x + cos * c.x - sin * c.y,
+                pose.y + sin * c.x + cos * c.y,
+            ];
+            if let Some(cell) = state.map.world_to_cell(world) {
+                let index = state.map.geometry().index(cell);
+                let o = &mut s.observation[index];
+                if *o == 0.5 {
+                    s.touched.push(index);
+                    *o = p;
+                } else {
+                    // Several view cells land in one map cell: an obstacle wins.
+                    *o = o.max(p);
+                }
+            }
+        }
+    }
+    state
+        .map
+        .fuse_observation(&s.observation)
+        .map_err(|e| Error::Unsupported(format!("map fusion: {e}")))?;
+    state.map_version += 1;
+    Ok(())
+}
+
+/// Plan: A* on the safety-cost grid from the robot to the goal, then pruning and
+/// smoothing. Keeps the old path when no path is found.
+pub fn plan(
+    nav: &NavigationModel,
+    goal_m: [f64; 2],
+    state: &mut NavState,
+    scratch: &mut NavScratch,
+    pose: Pose2,
+) {
+    scratch.refresh_costs(nav, state);
+    state.plans += 1;
+    match scratch.astar.plan(&scratch.costs, [pose.x, pose.y], goal_m) {
+        Some(raw) => {
+            let pruned = scratch.smoother.prune(&scratch.costs, &raw);
+            state.path = scratch.smoother.smooth(&scratch.costs, &pruned);
+            state.dwa = DwaState::default();
+            state.replan = false;
+        }
+        None => state.failed_plans += 1,
+    }
+}
+
+/// Control: one DWA step along the path. Asks for a replan when the way is blocked.
+pub fn control(
+    nav: &NavigationModel,
+    state: &mut NavState,
+    scratch: &mut NavScratch,
+    pose: Pose2,
+    velocity: VelocityCommand,
+) -> VelocityCommand {
+    scratch.refresh_costs(nav, state);
+    state.steering.push_heading(pose.yaw);
+    if state.path.points_m.len() < 2 {
+        state.replan = true;
+        return VelocityCommand::default();
+    }
+    let out = scratch.dwa.step(
+        &mut state.dwa,
+        &DwaInput {
+            pose,
+            velocity,
+            path: &state.path,
+            costs: &scratch.costs,
+        },
+    );
+    if out.blocked {
+        state.replan = true;
+    }
+    out.command
+}
