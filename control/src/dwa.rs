@@ -16,7 +16,9 @@
 //!   robot past it);
 //! - dist (Fox's clearance term): free travel along the sample's curvature before the disc
 //!   would touch an obstacle, from the distance transform, saturating at
-//!   `obstacle_distance_cap_m` (the straight ray from the end pose for a rotation in place);
+//!   `obstacle_distance_cap_m`, or at the distance to the goal when that is shorter (the
+//!   straight ray from the end pose for a rotation in place); a turn that closes its circle
+//!   without touching counts as its length, not the cap, since it goes nowhere;
 //! - velocity: `v / max_speed_mps`;
 //! - path: `1 - d / path_distance_cap_m` for the end point's distance `d` to the path.
 //!
@@ -25,7 +27,8 @@
 //! `min_check_distance_m` (so a slow sample cannot look safe only because it goes nowhere
 //! within the horizon). This is stricter than Fox's braking-distance rule: touching
 //! trajectories are rejected outright. A robot already inside the margin may take
-//! trajectories that never get closer than it already is, so it can leave.
+//! trajectories that never get closer than it already is less half the margin (and never
+//! closer than its radius), so it can leave or graze on past the obstacle.
 //!
 //! *Adaptive DWA* (Binary-SegNet Section 4.4 cites it as its reference 13; the rule is ours):
 //! `crowding` in [0, 1] is the largest of the obstacle-cell fraction within
@@ -35,7 +38,9 @@
 //! counts before it is near); `far` in [0, 1] is the distance to the path over
 //! `path_deviation_saturation_m`. Then `beta *= 1 + clearance_gain * crowding`, the
 //! speed limit scales by `1 - (1 - min_speed_ratio) * crowding`, and `alpha`, `delta *= 1 +
-//! path_gain * far`. The speed limit also ramps down within `goal_slowdown_m` of the goal.
+//! path_gain * far`. Within `goal_slowdown_m` of the goal the speed limit is also capped by
+//! a ramp of `max_speed_mps` down to the goal (the smaller of the two limits, not their
+//! product). The obstruction ahead only counts up to the goal distance.
 //! While the path within reach runs through a cell the robot cannot enter (an obstacle the
 //! global plan did not know), `delta` is 0: the robot leaves the path and, aiming past the
 //! obstruction with the heading term, behaves as Fox's goal-directed DWA until it is back.
@@ -155,6 +160,9 @@ pub struct DwaParams {
     pub path_distance_cap_m: f64,
     /// Distance from the goal within which the speed limit ramps down, metres (0.5).
     pub goal_slowdown_m: f64,
+    /// A rollout that comes this close to the path's end stops there and needs no free
+    /// travel beyond it, metres (default 0.05).
+    pub goal_reached_m: f64,
     /// The objective's weights before adaptation.
     pub weights: DwaWeights,
     /// The adaptation rule.
@@ -181,6 +189,7 @@ impl Default for DwaParams {
             obstacle_distance_cap_m: 1.5,
             path_distance_cap_m: 0.5,
             goal_slowdown_m: 0.5,
+            goal_reached_m: 0.05,
             weights: DwaWeights::default(),
             adaptive: AdaptiveParams::default(),
         }
@@ -322,7 +331,9 @@ impl DwaPlanner {
             let vs = sample(v_lo, v_hi, i, p.linear_samples);
             for j in 0..p.angular_samples.max(1) {
                 let ws = sample(w_lo, w_hi, j, p.angular_samples);
-                let Some(free_m) = simulate(p, input.costs, pose, vs, ws, &mut self.candidate)
+                let goal = points[points.len() - 1];
+                let Some(free_m) =
+                    simulate(p, input.costs, pose, goal, vs, ws, &mut self.candidate)
                 else {
                     continue;
                 };
@@ -380,18 +391,35 @@ fn arc_step(s: Pose2, kappa: f64, ds: f64) -> Pose2 {
     )
 }
 
+/// The least clearance a trajectory from a pose with `start` clearance may reach: the
+/// robot radius plus margin or, inside the margin, a little less than where it stands
+/// (half the margin, never below the radius), so grazing past an obstacle is allowed
+/// (requiring the clearance never to drop at all left only turns in place there, and the
+/// best of those could be standing still).
+fn clearance_limit(p: &DwaParams, start: f64) -> f64 {
+    let tolerance = 0.5 * p.safety_margin_m.max(0.0);
+    let relaxed = (start - tolerance).max(p.robot_radius_m.min(start - 1e-9));
+    (p.robot_radius_m + p.safety_margin_m).min(relaxed)
+}
+
 /// Forward simulates `(v, w)` into `out`; the free travel along the sample's curvature
-/// (capped), or `None` when the sample is not admissible.
+/// (capped, and at most one full circle), or `None` when the sample is not admissible.
+/// Rolls `(v, w)` out over the horizon. `None` when the disc comes closer to an obstacle
+/// than its radius plus margin, or when it would end with less than `min_check_distance_m`
+/// of free travel ahead (or less than its distance to the goal, when that is shorter). A
+/// rollout that reaches the path's end (within
+/// `goal_reached_m`) stops there and counts as fully free: the robot stops at its goal,
+/// so what lies beyond (often a wall) does not matter.
 fn simulate(
     p: &DwaParams,
     costs: &CostGrid,
     pose: Pose2,
+    goal: [f64; 2],
     v: f64,
     w: f64,
     out: &mut Vec<Pose2>,
 ) -> Option<f64> {
-    let start_clearance = costs.clearance_m([pose.x, pose.y]);
-    let limit = (p.robot_radius_m + p.safety_margin_m).min(start_clearance - 1e-9);
+    let limit = clearance_limit(p, costs.clearance_m([pose.x, pose.y]));
     let steps = horizon_steps(p);
     let dt = p.sim_step_secs;
     out.clear();
@@ -408,14 +436,26 @@ fn simulate(
             return None;
         }
         out.push(s);
+        if (s.x - goal[0]).hypot(s.y - goal[1]) <= p.goal_reached_m {
+            return Some(p.obstacle_distance_cap_m.max(p.min_check_distance_m));
+        }
     }
     let command = VelocityCommand {
         linear_mps: v,
         angular_radps: w,
     };
     let free = free_travel(p, costs, s, command, v.max(0.0) * dt * steps as f64);
-    if v > 0.0 && free < p.min_check_distance_m {
+    // Near the goal the robot will stop before the required free travel runs out.
+    let to_goal = (s.x - goal[0]).hypot(s.y - goal[1]) + v.max(0.0) * dt * steps as f64;
+    if v > 0.0 && free < p.min_check_distance_m.min(to_goal) {
         return None;
+    }
+    // A turn that closes its circle without touching is safe but goes nowhere: for the
+    // score it is worth its length, not the cap (else a slow, tight circle beside an
+    // obstacle, where crowding triples the clearance weight, outscores every way forward).
+    if v > 1e-9 && w.abs() > 1e-9 {
+        let circle_m = std::f64::consts::TAU * v / w.abs();
+        return Some(free.min(circle_m.max(v * dt * steps as f64)));
     }
     Some(free)
 }
@@ -431,8 +471,7 @@ fn free_travel(
     cmd: VelocityCommand,
     travelled_m: f64,
 ) -> f64 {
-    let start_clearance = costs.clearance_m([s.x, s.y]);
-    let limit = (p.robot_radius_m + p.safety_margin_m).min(start_clearance - 1e-9);
+    let limit = clearance_limit(p, costs.clearance_m([s.x, s.y]));
     let cap = p.obstacle_distance_cap_m.max(p.min_check_distance_m);
     let (v, w) = (cmd.linear_mps, cmd.angular_radps);
     let kappa = if v > 1e-9 { w / v } else { 0.0 };
@@ -590,7 +629,9 @@ fn adapt(
         let density =
             obstacle_density(costs, q, a.density_radius_m) / a.density_saturation.max(1e-6);
         let cap = p.obstacle_distance_cap_m.max(1e-6);
-        let ahead = 1.0 - free_travel(p, costs, pose, velocity, 0.0) / cap;
+        // An obstacle beyond the goal (often the wall behind it) obstructs nothing.
+        let ahead_cap = cap.min(tracking.goal_distance_m.max(1e-6));
+        let ahead = 1.0 - free_travel(p, costs, pose, velocity, 0.0).min(ahead_cap) / ahead_cap;
         crowding = nearness.max(density).max(ahead).clamp(0.0, 1.0);
         far = (tracking.deviation_m / a.path_deviation_saturation_m.max(1e-6)).clamp(0.0, 1.0);
     }
@@ -607,7 +648,8 @@ fn adapt(
     };
     out.max_speed_mps = p.max_speed_mps * (1.0 - (1.0 - a.min_speed_ratio) * crowding);
     if p.goal_slowdown_m > 0.0 {
-        out.max_speed_mps *= (tracking.goal_distance_m / p.goal_slowdown_m).clamp(0.1, 1.0);
+        let ramp = (tracking.goal_distance_m / p.goal_slowdown_m).clamp(0.1, 1.0);
+        out.max_speed_mps = out.max_speed_mps.min(p.max_speed_mps * ramp);
     }
     out.crowding = crowding;
     out.path_deviation_m = tracking.deviation_m;
@@ -633,7 +675,12 @@ impl Scoring<'_> {
                 1.0
             }
         };
-        let dist = unit(free_m, p.obstacle_distance_cap_m);
+        // Free travel as far as the goal is as good as any: the robot stops there, so what
+        // lies beyond (often a wall) must not make a circle beat the way in.
+        let dist_cap = p
+            .obstacle_distance_cap_m
+            .min(self.tracking.goal_distance_m.max(p.goal_reached_m));
+        let dist = unit(free_m, dist_cap);
         let velocity = if p.max_speed_mps > 0.0 {
             v / p.max_speed_mps
         } else {
