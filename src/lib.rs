@@ -7,6 +7,7 @@
 //! Data flows one way each tick: sense -> perceive -> plan -> control -> actuate ->
 //! physics step (see [`tick`]).
 
+pub mod batch;
 pub mod error;
 pub mod model;
 pub mod navigation;

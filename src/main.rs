@@ -56,6 +56,45 @@ enum Command {
         #[arg(long, default_value = "auto")]
         backend: BackendChoice,
     },
+    /// Run every (scenario, configuration, seed) of an experiment in parallel and write
+    /// DIR/runs.jsonl (one line per finished run) and DIR/summary.json (success rates with
+    /// Wilson 95 % intervals, statistics of every metric). Re-running resumes: finished
+    /// runs are skipped. Exit status 1 when any run ended in error.
+    Batch {
+        /// Scenario files (RON).
+        #[arg(required = true)]
+        scenes: Vec<PathBuf>,
+        /// Seeds as a half-open range A..B.
+        #[arg(long, default_value = "0..10")]
+        seeds: SeedRange,
+        /// Parallel runs [default: the number of cores].
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+        /// Sweep a field over values, PATH=V1,V2,... (repeatable: the grid of all
+        /// combinations), e.g. robots[0].sensors.camera.tilt_down_deg=20,30.
+        #[arg(long = "set")]
+        sets: Vec<roboloop::batch::SweepAxis>,
+        /// Run only share K of N (K in 0..N) of the runs, e.g. --shard
+        /// $SLURM_ARRAY_TASK_ID/8 or --shard $JOB_COMPLETION_INDEX/8; merge the outputs.
+        #[arg(long)]
+        shard: Option<roboloop::batch::Shard>,
+        /// Render backend: auto, gl, vulkan, metal, dx12.
+        #[arg(long, default_value = "auto")]
+        backend: BackendChoice,
+    },
+    /// Merge the runs.jsonl of several batch folders (shards) into OUT/runs.jsonl and
+    /// OUT/summary.json: the same summary an unsharded batch writes.
+    Merge {
+        /// Batch output folders.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Validate scenario files without running them; prints one line per problem.
     Check {
         /// Scenario files (RON).
@@ -83,8 +122,87 @@ fn main() -> ExitCode {
     }
 }
 
+/// A half-open seed range `A..B`.
+#[derive(Clone, Debug)]
+struct SeedRange(std::ops::Range<u64>);
+
+impl std::str::FromStr for SeedRange {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let (a, b) = s
+            .split_once("..")
+            .ok_or_else(|| format!("'{s}' is not A..B"))?;
+        let a: u64 = a
+            .trim()
+            .parse()
+            .map_err(|_| format!("'{a}' is not a seed"))?;
+        let b: u64 = b
+            .trim()
+            .parse()
+            .map_err(|_| format!("'{b}' is not a seed"))?;
+        if b <= a {
+            return Err(format!("'{s}' is empty"));
+        }
+        Ok(Self(a..b))
+    }
+}
+
 fn execute(command: Command) -> anyhow::Result<ExitCode> {
     match command {
+        Command::Batch {
+            scenes,
+            seeds,
+            jobs,
+            out,
+            sets,
+            shard,
+            backend,
+        } => {
+            let plan = roboloop::batch::BatchPlan::new(&scenes, seeds.0, &sets)?;
+            let jobs =
+                jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+            let options = roboloop::batch::BatchOptions {
+                jobs,
+                shard,
+                backend,
+            };
+            let result = roboloop::batch::run_batch(&plan, options, &out)?;
+            let mut stdout = std::io::stdout().lock();
+            let _ = write!(stdout, "{}", result.summary.table());
+            let _ = writeln!(
+                stdout,
+                "{} run(s) done, {} already in {}, {} error(s)",
+                result.ran,
+                result.skipped,
+                out.join("runs.jsonl").display(),
+                result.errors
+            );
+            Ok(if result.errors > 0 {
+                ExitCode::from(1)
+            } else {
+                ExitCode::SUCCESS
+            })
+        }
+        Command::Merge { dirs, out } => {
+            let mut records = Vec::new();
+            for dir in &dirs {
+                records.extend(roboloop::batch::results::read_records(dir)?);
+            }
+            records.sort_by(|a, b| a.key.cmp(&b.key));
+            records.dedup_by(|a, b| a.key == b.key);
+            std::fs::create_dir_all(&out)?;
+            let mut lines = String::new();
+            for r in &records {
+                lines.push_str(&serde_json::to_string(r)?);
+                lines.push('\n');
+            }
+            roboloop::report::write_atomic(&out.join("runs.jsonl"), lines.as_bytes())?;
+            let summary = roboloop::batch::Summary::of(&records);
+            roboloop::batch::runner::write_summary(&summary, &out)?;
+            let _ = write!(std::io::stdout(), "{}", summary.table());
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Render {
             scene,
             frames,

@@ -25,9 +25,15 @@ pub struct CameraOutput {
     scratch: Vec<f32>,
 }
 
+/// Serialises opening and closing render devices across threads. Mesa's EGL display
+/// set-up and tear-down are not reliably thread-safe: a batch of parallel runs crashed
+/// once, rarely, while devices came and went. Rendering itself runs unlocked.
+static DEVICE_LIFECYCLE: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 /// The renderer and per-robot camera outputs of a run.
 pub struct SensorRig {
-    renderer: Renderer,
+    /// Always `Some` until the rig is dropped (under [`DEVICE_LIFECYCLE`]).
+    renderer: Option<Renderer>,
     view: SceneView,
     /// Indexed like the model's robots; `None` for robots without a camera.
     pub outputs: Vec<Option<CameraOutput>>,
@@ -46,7 +52,12 @@ impl SensorRig {
         if model.robots.iter().all(|r| r.camera.is_none()) {
             return Ok(None);
         }
-        let mut renderer = Renderer::new(backend)?;
+        let mut renderer = {
+            let _guard = DEVICE_LIFECYCLE
+                .lock()
+                .unwrap_or_else(std::sync::PoisonError::into_inner);
+            Renderer::new(backend)?
+        };
         let lights: Vec<LightSpec> = model
             .lights
             .directional
@@ -81,7 +92,7 @@ impl SensorRig {
             })
             .collect::<Result<Vec<_>, _>>()?;
         Ok(Some(Self {
-            renderer,
+            renderer: Some(renderer),
             view,
             outputs,
             nav,
@@ -89,8 +100,8 @@ impl SensorRig {
     }
 
     /// What the renderer runs on.
-    pub fn adapter(&self) -> render::AdapterSummary {
-        self.renderer.adapter_info()
+    pub fn adapter(&self) -> Option<render::AdapterSummary> {
+        self.renderer.as_ref().map(Renderer::adapter_info)
     }
 
     /// Takes a frame with every camera that is due at step `n`, then applies its sensor
@@ -123,8 +134,9 @@ impl SensorRig {
                 world_from_camera: world_from_robot
                     * robot_from_camera(spec.mount_position_m, spec.tilt_down_deg.to_radians()),
             };
-            self.renderer
-                .render(self.view.scene(), &render_camera, &mut out.frame)?;
+            if let Some(renderer) = self.renderer.as_mut() {
+                renderer.render(self.view.scene(), &render_camera, &mut out.frame)?;
+            }
             let effects = SensorEffects {
                 noise_std: camera.noise_std as f32,
                 blur_sigma_px: spec.blur_sigma_px as f32,
@@ -140,5 +152,14 @@ impl SensorRig {
             robot.metrics.camera_frames += 1;
         }
         Ok(())
+    }
+}
+
+impl Drop for SensorRig {
+    fn drop(&mut self) {
+        let _guard = DEVICE_LIFECYCLE
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        drop(self.renderer.take());
     }
 }

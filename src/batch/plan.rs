@@ -1,0 +1,244 @@
+//! The runs of a batch and how a scenario is changed by a `--set` sweep.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, ScenarioError};
+use crate::model::{Model, compile};
+use crate::scenario::{self, Scenario, validate};
+
+/// One axis of a sweep: a field path and the values it takes
+/// (`robots[0].sensors.camera.tilt_down_deg=20,30`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SweepAxis {
+    /// Field path, as in error messages; enum variants are skipped like there.
+    pub path: String,
+    /// The values, as written (numbers, `true`/`false`, or enum variant names).
+    pub values: Vec<String>,
+}
+
+impl std::str::FromStr for SweepAxis {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let (path, values) = s
+            .split_once('=')
+            .ok_or_else(|| format!("'{s}' is not PATH=V1,V2,..."))?;
+        let values: Vec<String> = values.split(',').map(|v| v.trim().to_string()).collect();
+        if path.trim().is_empty() || values.iter().any(String::is_empty) {
+            return Err(format!("'{s}' is not PATH=V1,V2,..."));
+        }
+        Ok(Self {
+            path: path.trim().to_string(),
+            values,
+        })
+    }
+}
+
+/// A deterministic share of a batch: the runs whose index in canonical order is `index`
+/// modulo `count` (`--shard K/N`, K in 0..N).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Shard {
+    /// This shard, 0-based.
+    pub index: usize,
+    /// Number of shards.
+    pub count: usize,
+}
+
+impl std::str::FromStr for Shard {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let (k, n) = s
+            .split_once('/')
+            .ok_or_else(|| format!("'{s}' is not K/N"))?;
+        let index: usize = k
+            .trim()
+            .parse()
+            .map_err(|_| format!("'{k}' is not a shard index"))?;
+        let count: usize = n
+            .trim()
+            .parse()
+            .map_err(|_| format!("'{n}' is not a shard count"))?;
+        if count == 0 || index >= count {
+            return Err(format!("shard {index}/{count}: need 0 <= K < N"));
+        }
+        Ok(Self { index, count })
+    }
+}
+
+/// What identifies a run: scenario file, configuration label and seed.
+#[derive(Clone, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+pub struct RunKey {
+    /// The scenario file as given.
+    pub scenario: String,
+    /// `path=value` assignments joined by `;`, empty for the scenario as written.
+    pub config: String,
+    /// The seed.
+    pub seed: u64,
+}
+
+/// One configuration of the sweep grid: its label and its assignments.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Config {
+    /// `path=value;path=value`.
+    pub label: String,
+    /// The assignments.
+    pub assignments: Vec<(String, String)>,
+}
+
+/// Every run of a batch, in canonical order (scenario, configuration, seed).
+#[derive(Clone, Debug)]
+pub struct BatchPlan {
+    /// Scenario files with their loaded scenarios.
+    pub scenarios: Vec<(PathBuf, Scenario)>,
+    /// The sweep grid (one empty configuration without `--set`).
+    pub configs: Vec<Config>,
+    /// Seeds, ascending.
+    pub seeds: Vec<u64>,
+}
+
+impl BatchPlan {
+    /// Loads the scenarios and expands the sweep grid.
+    pub fn new(
+        files: &[PathBuf],
+        seeds: std::ops::Range<u64>,
+        sweep: &[SweepAxis],
+    ) -> Result<Self, Error> {
+        let scenarios = files
+            .iter()
+            .map(|f| scenario::load(f).map(|s| (f.clone(), s)))
+            .collect::<Result<Vec<_>, _>>()?;
+        let mut configs = vec![Config {
+            label: String::new(),
+            assignments: Vec::new(),
+        }];
+        for axis in sweep {
+            let mut next = Vec::new();
+            for c in &configs {
+                for v in &axis.values {
+                    let mut assignments = c.assignments.clone();
+                    assignments.push((axis.path.clone(), v.clone()));
+                    let label = assignments
+                        .iter()
+                        .map(|(p, v)| format!("{p}={v}"))
+                        .collect::<Vec<_>>()
+                        .join(";");
+                    next.push(Config { label, assignments });
+                }
+            }
+            configs = next;
+        }
+        Ok(Self {
+            scenarios,
+            configs,
+            seeds: seeds.collect(),
+        })
+    }
+
+    /// All run keys in canonical order, restricted to `shard`.
+    pub fn keys(&self, shard: Option<Shard>) -> Vec<(usize, usize, RunKey)> {
+        let mut out = Vec::new();
+        let mut index = 0;
+        for (si, (path, _)) in self.scenarios.iter().enumerate() {
+            for (ci, config) in self.configs.iter().enumerate() {
+                for &seed in &self.seeds {
+                    let mine = shard.is_none_or(|s| index % s.count == s.index);
+                    index += 1;
+                    if mine {
+                        let key = RunKey {
+                            scenario: path.display().to_string(),
+                            config: config.label.clone(),
+                            seed,
+                        };
+                        out.push((si, ci, key));
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// The compiled model of one run.
+    pub fn model(&self, scenario: usize, config: usize, seed: u64) -> Result<Model, Error> {
+        let (path, base) = &self.scenarios[scenario];
+        let mut s = apply(base, &self.configs[config].assignments, path)?;
+        s.seed = seed;
+        compile(s, path)
+    }
+}
+
+/// The scenario with each `path=value` assignment applied, validated again.
+pub fn apply(
+    base: &Scenario,
+    assignments: &[(String, String)],
+    file: &Path,
+) -> Result<Scenario, Error> {
+    if assignments.is_empty() {
+        return Ok(base.clone());
+    }
+    let located = |field: &str, message: String| ScenarioError {
+        file: file.to_path_buf(),
+        line_col: None,
+        field: Some(field.to_string()),
+        message,
+    };
+    let mut value = serde_json::to_value(base).map_err(|e| located("", e.to_string()))?;
+    for (path, raw) in assignments {
+        let slot = find_mut(&mut value, path)
+            .ok_or_else(|| located(path, "--set: no such field".into()))?;
+        *slot = parse_value(raw);
+    }
+    let scenario: Scenario =
+        serde_json::from_value(value).map_err(|e| located("--set", e.to_string()))?;
+    let problems = validate::validate(&scenario, &scenario::load::asset_base(file));
+    if let Some(p) = problems.into_iter().next() {
+        return Err(located(&p.field, format!("{} (set by --set)", p.message)).into());
+    }
+    Ok(scenario)
+}
+
+fn parse_value(raw: &str) -> serde_json::Value {
+    if let Ok(b) = raw.parse::<bool>() {
+        return serde_json::Value::Bool(b);
+    }
+    if let Ok(i) = raw.parse::<i64>() {
+        return serde_json::Value::from(i);
+    }
+    if let Ok(f) = raw.parse::<f64>() {
+        return serde_json::Value::from(f);
+    }
+    serde_json::Value::String(raw.to_string())
+}
+
+/// The value at a dotted path with `[i]` indices. Enum wrappers (objects with one key that
+/// is not the next segment) are descended transparently, as in error messages.
+fn find_mut<'a>(mut v: &'a mut serde_json::Value, path: &str) -> Option<&'a mut serde_json::Value> {
+    for segment in path.split('.') {
+        let (name, indices) = match segment.find('[') {
+            Some(i) => (&segment[..i], &segment[i..]),
+            None => (segment, ""),
+        };
+        if !name.is_empty() {
+            v = field_mut(v, name)?;
+        }
+        for index in indices.split('[').filter(|s| !s.is_empty()) {
+            let i: usize = index.trim_end_matches(']').parse().ok()?;
+            v = v.get_mut(i)?;
+        }
+    }
+    Some(v)
+}
+
+fn field_mut<'a>(v: &'a mut serde_json::Value, name: &str) -> Option<&'a mut serde_json::Value> {
+    let obj = v.as_object_mut()?;
+    if obj.contains_key(name) {
+        return obj.get_mut(name);
+    }
+    if obj.len() == 1 {
+        let inner = obj.values_mut().next()?;
+        return field_mut(inner, name);
+    }
+    None
+}

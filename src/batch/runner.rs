@@ -1,0 +1,174 @@
+//! Running a batch: the runs not yet in `runs.jsonl`, in parallel on a rayon pool of
+//! `jobs` threads, each isolated (a panic or an error is recorded as an `error` run and the
+//! batch goes on), each appended to `runs.jsonl` as it finishes.
+
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::path::Path;
+use std::sync::mpsc;
+use std::time::Instant;
+
+use indicatif::{ProgressBar, ProgressStyle};
+use rayon::prelude::*;
+use roboloop_sim::render::BackendChoice;
+
+use crate::batch::plan::{BatchPlan, RunKey, Shard};
+use crate::batch::results::{ResultsFile, RunRecord};
+use crate::batch::summary::Summary;
+use crate::error::Error;
+use crate::report::write_atomic;
+use crate::run::simulate_from;
+use crate::state::RunState;
+use crate::tick::Outcome;
+
+/// How to run a batch.
+#[derive(Clone, Copy, Debug)]
+pub struct BatchOptions {
+    /// Parallel runs.
+    pub jobs: usize,
+    /// Only this share of the runs.
+    pub shard: Option<Shard>,
+    /// Render backend of every run.
+    pub backend: BackendChoice,
+}
+
+/// What a batch did.
+#[derive(Clone, Debug)]
+pub struct BatchOutcome {
+    /// The summary over every run in `runs.jsonl` (earlier ones included).
+    pub summary: Summary,
+    /// Runs done now.
+    pub ran: usize,
+    /// Runs skipped because `runs.jsonl` already had them.
+    pub skipped: usize,
+    /// Runs in `runs.jsonl` whose outcome is `error`.
+    pub errors: usize,
+}
+
+/// Runs the batch into `out_dir` (`runs.jsonl`, `summary.json`), resuming what is there.
+pub fn run_batch(
+    plan: &BatchPlan,
+    options: BatchOptions,
+    out_dir: &Path,
+) -> Result<BatchOutcome, Error> {
+    let mut results = ResultsFile::open(out_dir)?;
+    let done: std::collections::BTreeSet<RunKey> =
+        results.records.iter().map(|r| r.key.clone()).collect();
+    let all = plan.keys(options.shard);
+    let total = all.len();
+    let todo: Vec<_> = all
+        .into_iter()
+        .filter(|(_, _, k)| !done.contains(k))
+        .collect();
+    let skipped = total - todo.len();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(options.jobs.max(1))
+        .build()
+        .map_err(|e| Error::Unsupported(format!("thread pool: {e}")))?;
+    let bar = ProgressBar::new(todo.len() as u64);
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} runs, ETA {eta} {msg}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let (sender, receiver) = mpsc::channel::<RunRecord>();
+    let ran = todo.len();
+    let mut write_error = None;
+    std::thread::scope(|scope| {
+        scope.spawn(|| {
+            pool.install(|| {
+                todo.par_iter().for_each_with(sender, |tx, (si, ci, key)| {
+                    let _ = tx.send(one_run(plan, *si, *ci, key, options.backend));
+                });
+            });
+        });
+        let (mut finished, mut successes) = (0u64, 0u64);
+        for record in receiver {
+            finished += 1;
+            successes += u64::from(record.outcome == Outcome::Success);
+            if write_error.is_none() {
+                if let Err(e) = results.append(&record) {
+                    write_error = Some(e);
+                }
+            }
+            results.records.push(record);
+            bar.set_message(format!(
+                "{:.0} % success",
+                100.0 * successes as f64 / finished as f64
+            ));
+            bar.inc(1);
+        }
+    });
+    bar.finish_and_clear();
+    if let Some(e) = write_error {
+        return Err(e);
+    }
+    let summary = Summary::of(&results.records);
+    write_summary(&summary, out_dir)?;
+    let errors = results
+        .records
+        .iter()
+        .filter(|r| r.outcome == Outcome::Error)
+        .count();
+    Ok(BatchOutcome {
+        summary,
+        ran,
+        skipped,
+        errors,
+    })
+}
+
+/// Writes `dir/summary.json` atomically.
+pub fn write_summary(summary: &Summary, dir: &Path) -> Result<(), Error> {
+    let path = dir.join("summary.json");
+    let json = serde_json::to_vec_pretty(summary).map_err(|e| Error::Io {
+        path: path.clone(),
+        source: e.into(),
+    })?;
+    write_atomic(&path, &json)
+}
+
+fn one_run(
+    plan: &BatchPlan,
+    si: usize,
+    ci: usize,
+    key: &RunKey,
+    backend: BackendChoice,
+) -> RunRecord {
+    let start = Instant::now();
+    let name = plan.scenarios[si].1.name.clone();
+    let attempt = catch_unwind(AssertUnwindSafe(|| -> Result<_, Error> {
+        let model = plan.model(si, ci, key.seed)?;
+        let state = RunState::initial(&model)?;
+        Ok(simulate_from(&model, state, backend, std::io::sink())?.0)
+    }));
+    let failed = |reason: String| RunRecord {
+        key: key.clone(),
+        scenario_name: name.clone(),
+        outcome: Outcome::Error,
+        reason,
+        metrics: Default::default(),
+        sim_time_secs: 0.0,
+        wall_time_secs: start.elapsed().as_secs_f64(),
+        trace_sha256: String::new(),
+    };
+    match attempt {
+        Ok(Ok(report)) => RunRecord {
+            key: key.clone(),
+            scenario_name: name.clone(),
+            outcome: report.outcome,
+            reason: report.reason,
+            metrics: report.metrics,
+            sim_time_secs: report.sim_time_secs,
+            wall_time_secs: report.wall_time_secs,
+            trace_sha256: report.trace_sha256,
+        },
+        Ok(Err(e)) => failed(e.to_string()),
+        Err(panic) => {
+            let message = panic
+                .downcast_ref::<String>()
+                .cloned()
+                .or_else(|| panic.downcast_ref::<&str>().map(|s| s.to_string()))
+                .unwrap_or_else(|| "unknown panic".into());
+            failed(format!("panicked: {message}"))
+        }
+    }
+}
