@@ -1,0 +1,54 @@
+//! The camera pipeline (binary-segnet-mobile-robot.txt Scenario 2): floor labels ->
+//! bird's-eye grid -> A* with a safety cost -> smoothing -> adaptive DWA drives the robot
+//! from S to G without a collision, with the steering-angle variation the papers report
+//! (< 0.2 rad; irdc-net-mobile-robot.txt: < 0.05 rad) over several seeds of obstacle jitter.
+
+use std::path::Path;
+
+use roboloop::Outcome;
+
+#[test]
+fn reaches_the_goal_on_the_camera_alone_over_seeds() {
+    for seed in [0, 3, 7] {
+        let m = roboloop::prepare(Path::new("scenes/mr_scenario2.ron"), Some(seed)).expect("loads");
+        let (report, _) = roboloop::simulate(&m, std::io::sink()).expect("runs");
+        let metric = |k: &str| report.metrics.get(k).copied().unwrap_or(f64::NAN);
+        assert_eq!(
+            report.outcome,
+            Outcome::Success,
+            "seed {seed}: {}",
+            report.reason
+        );
+        assert_eq!(metric("collisions"), 0.0, "seed {seed}");
+        assert!(
+            metric("time_to_goal_secs") < 25.0,
+            "seed {seed}: {}",
+            metric("time_to_goal_secs")
+        );
+        assert!(
+            metric("steering_variation_rad") < 0.05,
+            "seed {seed}: {}",
+            metric("steering_variation_rad")
+        );
+        assert!(
+            metric("global_plans") >= 2.0 && metric("failed_plans") == 0.0,
+            "seed {seed}"
+        );
+    }
+}
+
+#[test]
+fn without_obstacle_boundaries_in_the_map_it_collides() {
+    // A mask closing so large that it paints every obstacle as floor: the map stays empty,
+    // the planners see nothing, and the robot drives into obstacle2 on its way to G. This
+    // shows the pipeline's success above depends on what the camera sees.
+    let path = Path::new("scenes/mr_scenario2.ron");
+    let src = std::fs::read_to_string(path).expect("scene").replace(
+        "planner_rate_hz: 2.0,",
+        "planner_rate_hz: 2.0, mask_closing_px: 32, occupied_probability: 0.51, free_probability: 0.49,",
+    );
+    let scenario = roboloop::scenario::parse_str(&src, path).expect("valid");
+    let m = roboloop::model::compile(scenario, path).expect("compiles");
+    let (report, _) = roboloop::simulate(&m, std::io::sink()).expect("runs");
+    assert!(report.metrics["collisions"] >= 1.0, "{:?}", report.metrics);
+}
