@@ -7,7 +7,9 @@
 //! `ROBOLOOP_BLESS=1 cargo test --test determinism` and commit the updated
 //! `tests/data/golden/*.sha256` together with the change, saying why in the commit.
 //! The digests hold for this build on x86_64 Linux (rapier's `enhanced-determinism`
-//! makes them portable across such machines; other architectures are not checked).
+//! makes them portable across such machines; other architectures are not checked). For
+//! scenarios whose control depends on the camera (`mr_scenario2`), they also hold only for
+//! the render backend and adapter they were blessed on: GL on Mesa llvmpipe.
 
 use std::path::Path;
 use std::process::Command;
@@ -20,8 +22,11 @@ fn model(scene: &str, seed: Option<u64>) -> roboloop::Model {
     roboloop::prepare(Path::new(scene), seed).expect("scenario loads")
 }
 
+/// Runs on the GL backend: a camera-driven scenario's trace depends on the rendered labels,
+/// which are byte-identical on one backend and adapter, not across them.
 fn trace_of(model: &roboloop::Model) -> (Vec<u8>, roboloop::Report) {
-    let (report, bytes) = roboloop::simulate(model, Vec::new()).expect("run");
+    let state = RunState::initial(model).expect("initial state");
+    let (report, bytes) = roboloop::run::simulate_from(model, state, GL, Vec::new()).expect("run");
     (bytes, report)
 }
 
