@@ -8,6 +8,7 @@
 //! physics step (see [`tick`]).
 
 pub mod batch;
+pub mod bench;
 pub mod error;
 pub mod model;
 pub mod navigation;

@@ -95,6 +95,17 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+    /// Measure this machine: renderer frames/s at 128x96..640x480 with readback, and the
+    /// closed-loop real-time factor and per-stage split of each shipped scenario. Build
+    /// with --release for meaningful numbers.
+    Bench {
+        /// Print JSON instead of the table.
+        #[arg(long)]
+        json: bool,
+        /// Render backend: auto, gl, vulkan, metal, dx12.
+        #[arg(long, default_value = "auto")]
+        backend: BackendChoice,
+    },
     /// Validate scenario files without running them; prints one line per problem.
     Check {
         /// Scenario files (RON).
@@ -183,6 +194,20 @@ fn execute(command: Command) -> anyhow::Result<ExitCode> {
             } else {
                 ExitCode::SUCCESS
             })
+        }
+        Command::Bench { json, backend } => {
+            let scenes = [
+                std::path::Path::new("scenes/mr_go_to_goal.ron"),
+                std::path::Path::new("scenes/mr_scenario2.ron"),
+            ];
+            let report = roboloop::bench::run_bench(&scenes, backend)?;
+            let text = if json {
+                serde_json::to_string_pretty(&report)? + "\n"
+            } else {
+                report.table()
+            };
+            let _ = write!(std::io::stdout(), "{text}");
+            Ok(ExitCode::SUCCESS)
         }
         Command::Merge { dirs, out } => {
             let mut records = Vec::new();

@@ -191,12 +191,10 @@ fn plan(model: &Model, state: &mut RunState, rig: &mut SensorRig, n: u64) {
         let robot = &mut state.robots[i];
         if let (Controller::Navigation(nav), Some(nav_state), Some(Some(scratch))) =
             (&r.controller, robot.nav.as_mut(), rig.nav.get_mut(i))
+            && robot.status == TaskStatus::Running
+            && (n.is_multiple_of(nav.plan_period) || nav_state.replan)
         {
-            if robot.status == TaskStatus::Running
-                && (n.is_multiple_of(nav.plan_period) || nav_state.replan)
-            {
-                navigation::plan(nav, r.goal_m, nav_state, scratch, robot.ground_truth);
-            }
+            navigation::plan(nav, r.goal_m, nav_state, scratch, robot.ground_truth);
         }
     }
 }

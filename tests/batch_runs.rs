@@ -92,7 +92,7 @@ fn a_killed_batch_resumes_without_losing_or_repeating_runs() {
         String::from_utf8_lossy(&resumed.stderr)
     );
     let stdout = String::from_utf8_lossy(&resumed.stdout);
-    assert!(stdout.contains(&format!("already in")), "{stdout}");
+    assert!(stdout.contains("already in"), "{stdout}");
     let after = records(&out);
     let seeds: BTreeSet<u64> = after.iter().map(|r| r.key.seed).collect();
     assert_eq!(after.len(), 10, "each run exactly once");

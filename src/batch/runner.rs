@@ -84,10 +84,10 @@ pub fn run_batch(
         for record in receiver {
             finished += 1;
             successes += u64::from(record.outcome == Outcome::Success);
-            if write_error.is_none() {
-                if let Err(e) = results.append(&record) {
-                    write_error = Some(e);
-                }
+            if write_error.is_none()
+                && let Err(e) = results.append(&record)
+            {
+                write_error = Some(e);
             }
             results.records.push(record);
             bar.set_message(format!(

@@ -1,0 +1,193 @@
+//! `roboloop bench`: a fixed set of measurements in one process, printed as one table
+//! with the machine it ran on. Timings are wall-clock measurements, never inputs to a
+//! simulation, and never asserted in tests.
+
+use std::fmt::Write as _;
+use std::path::Path;
+use std::time::Instant;
+
+use serde::Serialize;
+
+use crate::error::Error;
+use crate::run::simulate_from;
+use crate::state::RunState;
+use roboloop_sim::render::{BackendChoice, BenchScene, Frame, RenderScene, Renderer};
+
+/// Everything `roboloop bench` measured.
+#[derive(Clone, Debug, Serialize)]
+pub struct BenchReport {
+    /// CPU model, SIMD features, threads, render adapter.
+    pub machine: Machine,
+    /// Renderer frames/s with readback of colour, labels and depth, per resolution.
+    pub render: Vec<RenderBench>,
+    /// Closed-loop runs of the shipped scenarios.
+    pub scenarios: Vec<ScenarioBench>,
+}
+
+/// The machine.
+#[derive(Clone, Debug, Serialize)]
+pub struct Machine {
+    /// `model name` of /proc/cpuinfo.
+    pub cpu: String,
+    /// Detected SIMD features that the kernels can use.
+    pub simd: Vec<String>,
+    /// Threads available to the process.
+    pub threads: usize,
+    /// Render adapter, backend and device type.
+    pub render_adapter: String,
+}
+
+/// Renderer speed at one resolution.
+#[derive(Clone, Debug, Serialize)]
+pub struct RenderBench {
+    /// Width x height.
+    pub resolution: [u32; 2],
+    /// Median milliseconds per frame (render + readback of all three targets).
+    pub median_ms: f64,
+    /// `1000 / median_ms`.
+    pub frames_per_sec: f64,
+}
+
+/// One closed-loop run.
+#[derive(Clone, Debug, Serialize)]
+pub struct ScenarioBench {
+    /// Scenario file.
+    pub scenario: String,
+    /// Simulated seconds per wall second.
+    pub real_time_factor: f64,
+    /// Physics steps per wall second (the whole loop, not physics alone).
+    pub loop_steps_per_sec: f64,
+    /// Wall milliseconds per simulated second, per stage.
+    pub stage_ms_per_sim_sec: Vec<(String, f64)>,
+}
+
+fn machine(adapter: String) -> Machine {
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|t| {
+            t.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split(':').nth(1))
+                .map(|s| s.trim().to_string())
+        })
+        .unwrap_or_else(|| std::env::consts::ARCH.to_string());
+    let mut simd = Vec::new();
+    #[cfg(target_arch = "x86_64")]
+    {
+        for (name, on) in [
+            ("avx2", std::arch::is_x86_feature_detected!("avx2")),
+            ("avx512f", std::arch::is_x86_feature_detected!("avx512f")),
+            (
+                "avx512vpopcntdq",
+                std::arch::is_x86_feature_detected!("avx512vpopcntdq"),
+            ),
+        ] {
+            if on {
+                simd.push(name.to_string());
+            }
+        }
+    }
+    Machine {
+        cpu,
+        simd,
+        threads: std::thread::available_parallelism().map_or(1, |n| n.get()),
+        render_adapter: adapter,
+    }
+}
+
+fn render_bench(renderer: &mut Renderer) -> Result<Vec<RenderBench>, Error> {
+    let scene_meshes = BenchScene::upload(renderer)?;
+    let mut scene = RenderScene::default();
+    let mut frame = Frame::new();
+    let mut out = Vec::new();
+    for (w, h) in [(128, 96), (160, 120), (320, 240), (640, 480)] {
+        let camera = scene_meshes.camera(w, h)?;
+        let mut times = Vec::new();
+        for k in 0..60 {
+            scene_meshes.fill(k as f32 * 0.033, &mut scene);
+            let start = Instant::now();
+            renderer.render(&scene, &camera, &mut frame)?;
+            if k >= 10 {
+                times.push(start.elapsed().as_secs_f64() * 1e3);
+            }
+        }
+        times.sort_by(f64::total_cmp);
+        let median_ms = times[times.len() / 2];
+        out.push(RenderBench {
+            resolution: [w, h],
+            median_ms,
+            frames_per_sec: 1e3 / median_ms,
+        });
+    }
+    Ok(out)
+}
+
+/// Runs the fixed set: renderer speed, then each scenario file once.
+pub fn run_bench(scenarios: &[&Path], backend: BackendChoice) -> Result<BenchReport, Error> {
+    let mut renderer = Renderer::new(backend)?;
+    let info = renderer.adapter_info();
+    let adapter = format!("{info:?}");
+    let render = render_bench(&mut renderer)?;
+    drop(renderer);
+    let mut runs = Vec::new();
+    for path in scenarios {
+        let model = crate::run::prepare(path, None)?;
+        let state = RunState::initial(&model)?;
+        let (report, _) = simulate_from(&model, state, backend, std::io::sink())?;
+        let sim = report.sim_time_secs.max(1e-9);
+        runs.push(ScenarioBench {
+            scenario: path.display().to_string(),
+            real_time_factor: report.real_time_factor,
+            loop_steps_per_sec: report.steps as f64 / report.wall_time_secs.max(1e-9),
+            stage_ms_per_sim_sec: report
+                .stage_wall_secs
+                .iter()
+                .map(|(k, v)| (k.clone(), 1e3 * v / sim))
+                .collect(),
+        });
+    }
+    Ok(BenchReport {
+        machine: machine(adapter),
+        render,
+        scenarios: runs,
+    })
+}
+
+impl BenchReport {
+    /// The table.
+    pub fn table(&self) -> String {
+        let m = &self.machine;
+        let mut out = String::new();
+        let _ = writeln!(
+            out,
+            "cpu: {} ({} threads; simd: {})",
+            m.cpu,
+            m.threads,
+            m.simd.join(" ")
+        );
+        let _ = writeln!(out, "render adapter: {}", m.render_adapter);
+        let _ = writeln!(out, "\nrenderer, colour + labels + depth with readback:");
+        for r in &self.render {
+            let _ = writeln!(
+                out,
+                "  {:>4}x{:<4} {:>8.3} ms/frame {:>8.0} frames/s",
+                r.resolution[0], r.resolution[1], r.median_ms, r.frames_per_sec
+            );
+        }
+        let _ = writeln!(out, "\nclosed loop (one run each):");
+        for s in &self.scenarios {
+            let _ = writeln!(
+                out,
+                "  {:<28} {:>7.1}x real time {:>9.0} steps/s",
+                s.scenario, s.real_time_factor, s.loop_steps_per_sec
+            );
+            let stages: Vec<String> = s
+                .stage_ms_per_sim_sec
+                .iter()
+                .map(|(k, v)| format!("{k} {v:.1}"))
+                .collect();
+            let _ = writeln!(out, "    ms per simulated second: {}", stages.join(", "));
+        }
+        out
+    }
+}
