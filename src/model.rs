@@ -86,28 +86,12 @@ pub enum Controller {
 pub struct NavigationModel {
     /// A* reruns every this many physics steps.
     pub plan_period: u64,
-    /// World grid minimum corner, metres.
+    /// World grid minimum corner, metres (the ground's corner).
     pub map_origin_m: [f64; 2],
-    /// World grid cell side, metres.
-    pub map_resolution_m: f64,
-    /// World grid size, cells.
+    /// World grid size, cells (the ground at `tuning.map_resolution_m`).
     pub map_cells: [usize; 2],
-    /// Bird's-eye view range, metres.
-    pub view_range_m: f64,
-    /// Mask closing radius, pixels.
-    pub mask_closing_px: u32,
-    /// Occupancy probability of a cell seen as floor.
-    pub free_probability: f32,
-    /// Occupancy probability of a cell seen as an obstacle.
-    pub occupied_probability: f32,
-    /// Inflation.
-    pub inflation: roboloop_control::InflationParams,
-    /// A*.
-    pub astar: roboloop_control::AStarParams,
-    /// Smoothing.
-    pub smoothing: roboloop_control::SmoothingParams,
-    /// DWA, with its control period set from the controller rate.
-    pub dwa: roboloop_control::DwaParams,
+    /// The scenario's tuning, with `dwa.control_period_secs` set from the controller rate.
+    pub tuning: crate::scenario::NavigationSpec,
 }
 
 /// A compiled camera.
@@ -279,22 +263,14 @@ fn compile_robot(
         ControllerSpec::Navigation(n) => {
             let g = &scenario.world.ground;
             let cells = |size: f64| (size / n.map_resolution_m).ceil() as usize;
-            let mut dwa = n.dwa.clone();
-            dwa.control_period_secs = 1.0 / n.rate_hz;
+            let mut tuning = n.clone();
+            tuning.dwa.control_period_secs = 1.0 / n.rate_hz;
             (
                 Controller::Navigation(Box::new(NavigationModel {
                     plan_period: period_steps(dt, n.planner_rate_hz),
                     map_origin_m: [-0.5 * g.size_m[0], -0.5 * g.size_m[1]],
-                    map_resolution_m: n.map_resolution_m,
                     map_cells: [cells(g.size_m[0]), cells(g.size_m[1])],
-                    view_range_m: n.view_range_m,
-                    mask_closing_px: n.mask_closing_px,
-                    free_probability: n.free_probability,
-                    occupied_probability: n.occupied_probability,
-                    inflation: n.inflation.clone(),
-                    astar: n.astar.clone(),
-                    smoothing: n.smoothing.clone(),
-                    dwa,
+                    tuning,
                 })),
                 n.rate_hz,
             )

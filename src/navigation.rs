@@ -56,7 +56,7 @@ impl NavState {
     pub fn new(nav: &NavigationModel) -> Result<Self, Error> {
         let map = GridMap::new(
             nav.map_origin_m,
-            nav.map_resolution_m,
+            nav.tuning.map_resolution_m,
             nav.map_cells[0],
             nav.map_cells[1],
         )
@@ -121,13 +121,13 @@ impl NavScratch {
             .camera
             .as_ref()
             .ok_or_else(|| Error::Unsupported(format!("robot '{}' has no camera", robot.name)))?;
-        let cells = (nav.view_range_m / nav.map_resolution_m).ceil() as u32;
+        let cells = (nav.tuning.view_range_m / nav.tuning.map_resolution_m).ceil() as u32;
         let spec = BevSpec {
             cells_x: cells,
             cells_y: 2 * cells,
-            cell_m: nav.map_resolution_m,
-            origin_m: Point2::new(0.0, -(cells as f64) * nav.map_resolution_m),
-            max_range_m: nav.view_range_m,
+            cell_m: nav.tuning.map_resolution_m,
+            origin_m: Point2::new(0.0, -(cells as f64) * nav.tuning.map_resolution_m),
+            max_range_m: nav.tuning.view_range_m,
             obstacles: ObstacleMode::NearestBoundary,
         };
         let h = ground_homography(robot)?;
@@ -142,15 +142,15 @@ impl NavScratch {
             touched: Vec::new(),
             costs: CostGrid::new(*state.map.geometry()),
             costs_version: None,
-            astar: AStarPlanner::new(nav.astar.clone()),
-            smoother: PathSmoother::new(nav.smoothing.clone()),
-            dwa: DwaPlanner::new(nav.dwa.clone()),
+            astar: AStarPlanner::new(nav.tuning.astar.clone()),
+            smoother: PathSmoother::new(nav.tuning.smoothing.clone()),
+            dwa: DwaPlanner::new(nav.tuning.dwa.clone()),
         })
     }
 
     fn refresh_costs(&mut self, nav: &NavigationModel, state: &NavState) {
         if self.costs_version != Some(state.map_version) {
-            self.costs.update(&state.map, &nav.inflation);
+            self.costs.update(&state.map, &nav.tuning.inflation);
             self.costs_version = Some(state.map_version);
         }
     }
@@ -167,7 +167,7 @@ pub fn map_frame(
 ) -> Result<(), Error> {
     let s = scratch;
     let element = StructuringElement::Disc {
-        radius: nav.mask_closing_px,
+        radius: nav.tuning.mask_closing_px,
     };
     s.morphology.close(floor, element, &mut s.closed)?;
     s.projector.project(&s.closed, &mut s.bev)?;
@@ -180,8 +180,8 @@ pub fn map_frame(
     for iy in 0..spec.cells_y {
         for ix in 0..spec.cells_x {
             let p = match s.bev.get(ix, iy) {
-                Some(CellObservation::Free) => nav.free_probability,
-                Some(CellObservation::Obstacle) => nav.occupied_probability,
+                Some(CellObservation::Free) => nav.tuning.free_probability,
+                Some(CellObservation::Obstacle) => nav.tuning.occupied_probability,
                 _ => continue,
             };
             let c = spec.cell_center(ix, iy);
