@@ -21,12 +21,14 @@
 //! The planners compose: `GridMap -> CostGrid -> AStarPlanner -> PathSmoother -> Path ->
 //! DwaPlanner -> VelocityCommand`, with [`SteeringStats`] measuring the result.
 
+pub mod arm;
 pub mod astar;
 pub mod diff_drive;
 pub mod dwa;
 pub mod go_to_goal;
 pub mod grid;
 pub mod messages;
+pub mod px4;
 pub mod smoothing;
 pub mod steering;
 

@@ -39,33 +39,9 @@ impl SemanticClass {
     }
 }
 
-/// A procedural texture, computed by the renderer from the surface position.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-pub enum TextureKind {
-    /// One flat colour.
-    #[default]
-    Plain,
-    /// A two-colour checkerboard (also the homography calibration target).
-    Checkerboard,
-    /// Square floor tiles with grout lines.
-    FloorTiles,
-    /// A patterned carpet.
-    Carpet,
-    /// Painted wall with faint noise.
-    Wall,
-    /// Asphalt.
-    Asphalt,
-    /// Asphalt with lane markings.
-    RoadMarkings,
-    /// Grass.
-    Grass,
-    /// Soil.
-    Soil,
-    /// Dark reflective carbon-fibre weave.
-    CarbonFibre,
-    /// Wood grain.
-    Wood,
-}
+/// A procedural texture, computed by the renderer from the surface position: the
+/// renderer's own enum, named as it is in scenario files.
+pub type TextureKind = roboloop_render::Texture;
 
 /// How a body looks.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]

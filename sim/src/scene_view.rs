@@ -11,10 +11,10 @@ use rapier3d::parry::shape::TypedShape;
 use rapier3d::prelude::ColliderHandle;
 use roboloop_render::{
     DirectionalLight, Instance, Lighting, Material, Mesh, MeshId, RenderError, RenderScene,
-    Renderer, Texture,
+    Renderer,
 };
 
-use crate::appearance::{Appearance, TextureKind};
+use crate::appearance::Appearance;
 use crate::convert::{from_pose, from_vec3};
 use crate::world::SimWorld;
 
@@ -156,20 +156,7 @@ fn vec3(v: rapier3d::math::Vector) -> Vector3<f32> {
 
 /// The renderer's material for an appearance.
 pub fn material(a: &Appearance) -> Material {
-    let texture = match a.texture {
-        TextureKind::Plain => Texture::Plain,
-        TextureKind::Checkerboard => Texture::Checkerboard,
-        TextureKind::FloorTiles => Texture::FloorTiles,
-        TextureKind::Carpet => Texture::Carpet,
-        TextureKind::Wall => Texture::Wall,
-        TextureKind::Asphalt => Texture::Asphalt,
-        TextureKind::RoadMarkings => Texture::RoadMarkings,
-        TextureKind::Grass => Texture::Grass,
-        TextureKind::Soil => Texture::Soil,
-        TextureKind::CarbonFibre => Texture::CarbonFibre,
-        TextureKind::Wood => Texture::Wood,
-    };
-    Material::textured(texture, a.color, a.secondary_color, a.texture_scale_m)
+    Material::textured(a.texture, a.color, a.secondary_color, a.texture_scale_m)
         .with_specular(a.specular)
 }
 

@@ -127,7 +127,9 @@ impl Material {
 }
 
 /// Procedural surface patterns, computed in the fragment shader.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize,
+)]
 pub enum Texture {
     /// Uniform `color`.
     #[default]
