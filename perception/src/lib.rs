@@ -31,6 +31,7 @@ pub mod mask;
 pub mod metrics;
 pub mod morphology;
 pub mod pointcloud;
+pub mod segnet;
 #[cfg(test)]
 mod test_support;
 

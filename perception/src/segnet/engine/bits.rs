@@ -1,0 +1,447 @@
+//! Bit-packed activations and the binary convolution built on [`super::simd`].
+//!
+//! Layout: a [`Packed`] map stores 64 channels per `u64`, pixel-major
+//! (`data[(y * w + x) * words + c / 64]`, bit `c % 64`), bit 1 meaning +1 (x >= 0, sign(0)
+//! = +1 as in Binary-SegNet Eq. 2) and 0 meaning -1; unused channel bits are 0. Weights use
+//! the same encoding, so a bit that differs is a product of -1 and, over the valid taps,
+//! `acc = n_valid - 2 popcount(patch ^ w)` with `n_valid = valid_taps * cin` (padding
+//! channels agree, contributing 0). Taps outside the image (zero padding in training)
+//! contribute 0: their patch words are 0, and the popcount of the weight words they were
+//! compared with is subtracted again.
+//!
+//! Epilogues: [`affine`] (`scale * acc + bias`, f32 out) or the sign of it as one output bit.
+//! The sign is an integer threshold on `acc` found by bisection on the very f32 expression
+//! [`sign_bit`] evaluates (`scale * acc + bias` is monotone in `acc`), so the two agree for
+//! every `acc`, bit for bit: batch norm folded into per-channel sign thresholds.
+
+use super::fold::{FoldedConv, FoldedKind};
+use super::simd::{Fields, KernelPath, pack_signs_row, threshold_bits, xor_popcount_fields};
+
+/// `scale * acc + bias` (the epilogue both the engine and the reference use).
+pub fn affine(acc: i32, scale: f32, bias: f32) -> f32 {
+    scale * acc as f32 + bias
+}
+
+/// Whether `affine(acc, scale, bias) >= 0`: the output bit (sign(0) = +1).
+pub fn sign_bit(acc: i32, scale: f32, bias: f32) -> bool {
+    affine(acc, scale, bias) >= 0.0
+}
+
+/// A bit-packed activation map with a zero border (see the module docs).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Packed {
+    /// Channels.
+    pub c: usize,
+    /// Height (without the border).
+    pub h: usize,
+    /// Width (without the border).
+    pub w: usize,
+    /// Border width in pixels: the padding of the convolutions that read this map.
+    pub pad: usize,
+    /// Words per pixel, `ceil(c / 64)`.
+    pub words: usize,
+    /// `(h + 2 pad) * (w + 2 pad) * words` words; the border stays zero.
+    pub data: Vec<u64>,
+}
+
+impl Packed {
+    /// A zeroed map of `c` channels, `h x w` pixels and a `pad`-pixel zero border.
+    pub fn new(c: usize, h: usize, w: usize, pad: usize) -> Self {
+        let words = c.div_ceil(64);
+        Self {
+            c,
+            h,
+            w,
+            pad,
+            words,
+            data: vec![0; (h + 2 * pad) * (w + 2 * pad) * words],
+        }
+    }
+
+    /// Offset of pixel (y, x)'s first word.
+    pub fn offset(&self, y: usize, x: usize) -> usize {
+        ((y + self.pad) * (self.w + 2 * self.pad) + x + self.pad) * self.words
+    }
+
+    /// Packs the signs of a `[c, h, w]` f32 map (same size as `self`) into `self`. Works
+    /// channel by channel over one image row at a time (contiguous reads, vectorisable),
+    /// then moves the row's words into place.
+    pub fn pack_from(&mut self, x: &[f32], row: &mut [u64]) {
+        let plane = self.h * self.w;
+        assert_eq!(x.len(), self.c * plane, "pack: input size");
+        assert!(row.len() >= self.w, "pack: row buffer");
+        let row = &mut row[..self.w];
+        for y in 0..self.h {
+            for wi in 0..self.words {
+                row.fill(0);
+                for (b, ch) in (wi * 64..(wi * 64 + 64).min(self.c)).enumerate() {
+                    let src = &x[ch * plane + y * self.w..ch * plane + (y + 1) * self.w];
+                    for (r, &v) in row.iter_mut().zip(src) {
+                        *r |= u64::from(v >= 0.0) << b;
+                    }
+                }
+                let o = self.offset(y, 0) + wi;
+                for (xx, &r) in row.iter().enumerate() {
+                    self.data[o + xx * self.words] = r;
+                }
+            }
+        }
+    }
+
+    /// Packs the signs of a pixel-major `[h, w, c]` f32 map into `self`.
+    pub fn pack_from_hwc(&mut self, x: &[f32]) {
+        assert_eq!(x.len(), self.c * self.h * self.w, "pack: input size");
+        let row = self.w * self.c;
+        for y in 0..self.h {
+            let o = self.offset(y, 0);
+            let dst = &mut self.data[o..o + self.w * self.words];
+            pack_signs_row(&x[y * row..(y + 1) * row], self.c, self.words, dst);
+        }
+    }
+
+    /// The +1/-1 value of channel `ch` at interior pixel `p = y * w + x`.
+    pub fn get(&self, ch: usize, p: usize) -> bool {
+        let o = self.offset(p / self.w, p % self.w);
+        self.data[o + ch / 64] >> (ch % 64) & 1 == 1
+    }
+}
+
+/// How an output bit follows from `acc`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Threshold {
+    AtLeast(i32),
+    AtMost(i32),
+    Never,
+}
+
+impl Threshold {
+    /// The threshold equivalent to [`sign_bit`] for `acc` in `[-n, n]`.
+    fn find(scale: f32, bias: f32, n: i32) -> Self {
+        let pred = |a: i32| sign_bit(a, scale, bias);
+        let (lo_true, hi_true) = (pred(-n), pred(n));
+        if !lo_true && !hi_true && !(-n..=n).any(pred) {
+            return Threshold::Never;
+        }
+        if hi_true && (!lo_true || scale > 0.0) {
+            // Non-decreasing: smallest a with pred(a).
+            let (mut lo, mut hi) = (-n, n);
+            while lo < hi {
+                let mid = lo + (hi - lo) / 2;
+                if pred(mid) { hi = mid } else { lo = mid + 1 }
+            }
+            Threshold::AtLeast(lo)
+        } else {
+            // Non-increasing: largest a with pred(a).
+            let (mut lo, mut hi) = (-n, n);
+            while lo < hi {
+                let mid = lo + (hi - lo + 1) / 2;
+                if pred(mid) { lo = mid } else { hi = mid - 1 }
+            }
+            Threshold::AtMost(lo)
+        }
+    }
+
+    #[cfg(test)]
+    fn bit(self, acc: i32) -> bool {
+        let (t, flip) = self.branchless();
+        (acc >= t) != flip
+    }
+
+    /// `(t, flip)` with `bit = (acc >= t) != flip` (acc is never near `i32::MAX`).
+    fn branchless(self) -> (i32, bool) {
+        match self {
+            Threshold::AtLeast(t) => (t, false),
+            Threshold::AtMost(t) => (t + 1, true),
+            Threshold::Never => (i32::MAX, false),
+        }
+    }
+}
+
+/// A binary convolution for one input size, with preallocated scratch (see the module
+/// docs). Border handling is precomputed: each output pixel has a pattern (which taps fall
+/// outside the image), and each pattern an integer offset per channel such that
+/// `acc = offset - 2 popcount(patch ^ w)`, and for bit outputs a popcount limit such that
+/// `bit = (popcount <= limit) != flip`, equivalent to the threshold on `acc`.
+#[derive(Clone, Debug)]
+pub struct BinConv {
+    /// Input channels.
+    pub cin: usize,
+    /// Output channels.
+    pub cout: usize,
+    /// Kernel size.
+    pub k: usize,
+    /// Stride.
+    pub stride: usize,
+    /// Padding.
+    pub pad: usize,
+    h: usize,
+    w: usize,
+    ho: usize,
+    wo: usize,
+    words: usize,
+    cout_pad: usize,
+    /// `[tap * words + j][cout_pad]` weight words.
+    weights: Vec<u64>,
+    /// Pattern index of each output pixel, `ho * wo`.
+    pattern: Vec<u16>,
+    /// `[pattern][cout_pad]`: `acc = offset - 2 pop`.
+    offsets: Vec<i32>,
+    /// `[pattern][cout_pad]`: output bit before `flip` is `pop <= limit`.
+    limits: Vec<i32>,
+    /// Per output word, the channels whose bit is inverted (thresholds of the "at most" kind).
+    flips: Vec<u64>,
+    scale: Vec<f32>,
+    bias: Vec<f32>,
+    pops: Vec<u32>,
+    vals: Vec<f32>,
+}
+
+impl BinConv {
+    /// Packs a folded binary convolution for `h x w` inputs; `None` for a real one.
+    pub fn new(f: &FoldedConv, h: usize, w: usize) -> Option<Self> {
+        let FoldedKind::Binary { signs, scale, bias } = &f.kind else {
+            return None;
+        };
+        Some(Self::from_parts(f, signs, scale, bias, h, w))
+    }
+
+    /// Packs the geometry of `f` with the given weight signs and affine.
+    pub fn from_parts(
+        f: &FoldedConv,
+        signs: &[i8],
+        scale: &[f32],
+        bias: &[f32],
+        h: usize,
+        w: usize,
+    ) -> Self {
+        let words = f.cin.div_ceil(64);
+        let cout_pad = f.cout.div_ceil(8) * 8;
+        let taps = f.k * f.k;
+        let mut weights = vec![0u64; taps * words * cout_pad];
+        let mut tap_pop = vec![0i32; taps * cout_pad];
+        for co in 0..f.cout {
+            for ci in 0..f.cin {
+                for t in 0..taps {
+                    if signs[(co * f.cin + ci) * taps + t] > 0 {
+                        weights[(t * words + ci / 64) * cout_pad + co] |= 1 << (ci % 64);
+                        tap_pop[t * cout_pad + co] += 1;
+                    }
+                }
+            }
+        }
+        let (ho, wo) = f.out_hw(h, w);
+        // Valid-tap mask of every output pixel, deduplicated into patterns.
+        let mut masks: Vec<u32> = Vec::new();
+        let mut pattern = Vec::with_capacity(ho * wo);
+        for oy in 0..ho {
+            for ox in 0..wo {
+                let mut mask = 0u32;
+                for ky in 0..f.k {
+                    for kx in 0..f.k {
+                        let iy = (oy * f.stride + ky) as isize - f.pad as isize;
+                        let ix = (ox * f.stride + kx) as isize - f.pad as isize;
+                        if iy >= 0 && ix >= 0 && iy < h as isize && ix < w as isize {
+                            mask |= 1 << (ky * f.k + kx);
+                        }
+                    }
+                }
+                let idx = masks.iter().position(|&m| m == mask).unwrap_or_else(|| {
+                    masks.push(mask);
+                    masks.len() - 1
+                });
+                pattern.push(idx as u16);
+            }
+        }
+        let n = (taps * f.cin) as i32;
+        let thresholds: Vec<(i32, bool)> = (0..f.cout)
+            .map(|c| Threshold::find(scale[c], bias[c], n).branchless())
+            .collect();
+        let mut offsets = vec![0i32; masks.len() * cout_pad];
+        let mut limits = vec![-1i32; masks.len() * cout_pad];
+        for (p, &mask) in masks.iter().enumerate() {
+            let n_valid = mask.count_ones() as i32 * f.cin as i32;
+            for co in 0..f.cout {
+                let corr: i32 = (0..taps)
+                    .filter(|t| mask >> t & 1 == 0)
+                    .map(|t| tap_pop[t * cout_pad + co])
+                    .sum();
+                let off = n_valid + 2 * corr;
+                offsets[p * cout_pad + co] = off;
+                // off - 2 pop >= t  <=>  pop <= floor((off - t) / 2).
+                let lim = (i64::from(off) - i64::from(thresholds[co].0)).div_euclid(2);
+                limits[p * cout_pad + co] = lim.clamp(-1, i64::from(i32::MAX)) as i32;
+            }
+        }
+        let out_words = f.cout.div_ceil(64);
+        let mut flips = vec![0u64; out_words];
+        for (co, &(_, flip)) in thresholds.iter().enumerate() {
+            flips[co / 64] |= u64::from(flip) << (co % 64);
+        }
+        Self {
+            cin: f.cin,
+            cout: f.cout,
+            k: f.k,
+            stride: f.stride,
+            pad: f.pad,
+            h,
+            w,
+            ho,
+            wo,
+            words,
+            cout_pad,
+            weights,
+            pattern,
+            offsets,
+            limits,
+            flips,
+            scale: scale.to_vec(),
+            bias: bias.to_vec(),
+            pops: vec![0; wo * cout_pad],
+            vals: vec![0.0; wo * cout_pad],
+        }
+    }
+
+    /// Output size `(ho, wo)`.
+    pub fn out_hw(&self) -> (usize, usize) {
+        (self.ho, self.wo)
+    }
+
+    /// Runs the kernel over output row `oy`, reading the receptive fields straight from
+    /// the bordered input, leaving the popcounts in `pops`.
+    fn row(&mut self, path: KernelPath, x: &Packed, oy: usize) {
+        let d = x.pad - self.pad;
+        let row_words = (x.w + 2 * x.pad) * self.words;
+        let start = ((oy * self.stride + d) * (x.w + 2 * x.pad) + d) * self.words;
+        let fields = Fields {
+            n: self.wo,
+            px_stride: self.stride * self.words,
+            segs: self.k,
+            seg_stride: row_words,
+            seg_len: self.k * self.words,
+        };
+        xor_popcount_fields(
+            path,
+            &x.data[start..],
+            fields,
+            &self.weights,
+            self.cout_pad,
+            &mut self.pops,
+        );
+    }
+
+    fn check_input(&self, x: &Packed) {
+        assert_eq!(x.c, self.cin, "binary conv channels");
+        assert_eq!((x.h, x.w), (self.h, self.w), "binary conv input size");
+        assert!(x.pad >= self.pad, "binary conv input border too narrow");
+    }
+
+    /// Convolves `x` into bits: `out` gets sign(scale acc + bias) per channel.
+    pub fn run_bits(&mut self, path: KernelPath, x: &Packed, out: &mut Packed) {
+        self.check_input(x);
+        assert_eq!(
+            (out.c, out.h, out.w),
+            (self.cout, self.ho, self.wo),
+            "binary conv output"
+        );
+        let cp = self.cout_pad;
+        for oy in 0..self.ho {
+            self.row(path, x, oy);
+            for ox in 0..self.wo {
+                let pat = usize::from(self.pattern[oy * self.wo + ox]);
+                let lim = &self.limits[pat * cp..(pat + 1) * cp];
+                let pop = &self.pops[ox * cp..(ox + 1) * cp];
+                let base = out.offset(oy, ox);
+                let words = &mut out.data[base..base + out.words];
+                threshold_bits(&pop[..self.cout], &lim[..self.cout], &self.flips, words);
+            }
+        }
+    }
+
+    /// Convolves `x` into pixel-major f32 values `[ho, wo, cout]`: `scale acc + bias`.
+    pub fn run_f32_hwc(&mut self, path: KernelPath, x: &Packed, out: &mut [f32]) {
+        self.check_input(x);
+        let (wo, cout, cp) = (self.wo, self.cout, self.cout_pad);
+        assert_eq!(out.len(), cout * self.ho * wo, "binary conv output size");
+        for oy in 0..self.ho {
+            self.row(path, x, oy);
+            let (scale, bias) = (&self.scale[..cout], &self.bias[..cout]);
+            for ox in 0..wo {
+                let p = oy * wo + ox;
+                let pat = usize::from(self.pattern[p]);
+                let off = &self.offsets[pat * cp..pat * cp + cout];
+                let pop = &self.pops[ox * cp..ox * cp + cout];
+                let dst = &mut out[p * cout..(p + 1) * cout];
+                for i in 0..cout {
+                    dst[i] = affine(off[i] - 2 * pop[i] as i32, scale[i], bias[i]);
+                }
+            }
+        }
+    }
+
+    /// Convolves `x` into f32 values `[cout, ho, wo]`: `scale acc + bias`.
+    pub fn run_f32(&mut self, path: KernelPath, x: &Packed, out: &mut [f32]) {
+        self.check_input(x);
+        let (wo, plane) = (self.wo, self.ho * self.wo);
+        assert_eq!(out.len(), self.cout * plane, "binary conv output size");
+        let cp = self.cout_pad;
+        for oy in 0..self.ho {
+            self.row(path, x, oy);
+            // Pixel-major values for the row (vectorisable), then channel-major stores.
+            let cout = self.cout;
+            let (scale, bias) = (&self.scale[..cout], &self.bias[..cout]);
+            for ox in 0..wo {
+                let pat = usize::from(self.pattern[oy * wo + ox]);
+                let off = &self.offsets[pat * cp..pat * cp + cout];
+                let pop = &self.pops[ox * cp..ox * cp + cout];
+                let vals = &mut self.vals[ox * cp..ox * cp + cout];
+                for i in 0..cout {
+                    vals[i] = affine(off[i] - 2 * pop[i] as i32, scale[i], bias[i]);
+                }
+            }
+            for co in 0..self.cout {
+                let dst = &mut out[co * plane + oy * wo..co * plane + (oy + 1) * wo];
+                for (ox, d) in dst.iter_mut().enumerate() {
+                    *d = self.vals[ox * cp + co];
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn thresholds_agree_with_the_f32_predicate() {
+        let cases = [
+            (0.37, -1.2),
+            (-0.8, 3.3),
+            (1e-3, 0.0),
+            (-2.0, -0.0),
+            (0.0, 1.0),
+            (0.0, -1.0),
+            (f32::NAN, 0.0),
+            (3.0, 1e6),
+            (0.1, -0.1),
+        ];
+        for (s, b) in cases {
+            let t = Threshold::find(s, b, 300);
+            for a in -300..=300 {
+                assert_eq!(t.bit(a), sign_bit(a, s, b), "scale {s} bias {b} acc {a}");
+            }
+        }
+    }
+
+    #[test]
+    fn packing_round_trips_signs() {
+        let x: Vec<f32> = (0..70 * 6).map(|i| ((i * 37) % 11) as f32 - 5.0).collect();
+        let mut p = Packed::new(70, 2, 3, 1);
+        p.pack_from(&x, &mut [0; 3]);
+        for ch in 0..70 {
+            for px in 0..6 {
+                assert_eq!(p.get(ch, px), x[ch * 6 + px] >= 0.0);
+            }
+        }
+    }
+}

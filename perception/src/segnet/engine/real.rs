@@ -1,0 +1,196 @@
+//! Real-valued convolution for inference, batch norm already folded into weights and bias,
+//! into preallocated buffers. Two backends:
+//! - [`Backend::Direct`]: im2col then a register-blocked product ([`dense`]); no
+//!   allocation at all. Used for the stem and the head, which every architecture has.
+//! - [`Backend::Gemm`]: im2col + the `gemm` crate, several times faster on wide layers, but
+//!   gemm 0.19 allocates its packing buffer inside larger products. Used for the twin's
+//!   encoder and decoder, so that its timing is that of a good f32 implementation.
+//!
+//! The reference implementation uses the same layers with the same backends, so that the
+//! engine and the reference differ only in how they compute binary layers.
+
+use super::super::layers::ConvGeom;
+use super::super::layers::conv::{im2col, valid_cols};
+use super::super::matmul::matmul;
+use super::dense::dense;
+use super::fold::{FoldedConv, FoldedKind};
+
+/// How a [`RealConv`] multiplies (see the module docs).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Backend {
+    /// im2col + a register-blocked product, allocation-free.
+    Direct,
+    /// im2col + gemm.
+    Gemm,
+}
+
+/// A folded real-valued convolution with its im2col scratch buffer.
+#[derive(Clone, Debug)]
+pub struct RealConv {
+    backend: Backend,
+    geom: ConvGeom,
+    cout: usize,
+    weight: Vec<f32>,
+    bias: Vec<f32>,
+    cols: Vec<f32>,
+    /// Parity-split normalised planes for [`RealConv::run_rgb`].
+    phases: Vec<f32>,
+}
+
+impl RealConv {
+    /// Prepares `f` for an `h x w` input; `None` if `f` is binary.
+    pub fn new(f: &FoldedConv, h: usize, w: usize, backend: Backend) -> Option<Self> {
+        let FoldedKind::Real { weight, bias } = &f.kind else {
+            return None;
+        };
+        Some(Self::from_parts(f, weight, bias, h, w, backend))
+    }
+
+    /// Prepares the geometry of `f` with the given folded weights and bias.
+    pub fn from_parts(
+        f: &FoldedConv,
+        weight: &[f32],
+        bias: &[f32],
+        h: usize,
+        w: usize,
+        backend: Backend,
+    ) -> Self {
+        let geom = ConvGeom {
+            c: f.cin,
+            h,
+            w,
+            k: f.k,
+            stride: f.stride,
+            pad: f.pad,
+        };
+        let cols = if geom.is_pointwise() {
+            Vec::new()
+        } else {
+            vec![0.0; geom.rows() * geom.ho() * geom.wo()]
+        };
+        Self {
+            backend,
+            geom,
+            cout: f.cout,
+            weight: weight.to_vec(),
+            bias: bias.to_vec(),
+            cols,
+            phases: if f.cin == 3 {
+                vec![0.0; 6 * h * w.div_ceil(2)]
+            } else {
+                Vec::new()
+            },
+        }
+    }
+
+    /// Output size.
+    pub fn out_hw(&self) -> (usize, usize) {
+        (self.geom.ho(), self.geom.wo())
+    }
+
+    /// Output values, `cout * ho * wo`.
+    pub fn out_len(&self) -> usize {
+        self.cout * self.geom.ho() * self.geom.wo()
+    }
+
+    /// `out = W x + bias` for one `[cin, h, w]` input.
+    pub fn run(&mut self, x: &[f32], out: &mut [f32]) {
+        let g = self.geom;
+        assert_eq!(x.len(), g.c * g.h * g.w, "real conv input size");
+        if g.is_pointwise() {
+            self.product(x, out);
+        } else {
+            let mut cols = std::mem::take(&mut self.cols);
+            im2col(x, &g, false, &mut cols);
+            self.product(&cols, out);
+            self.cols = cols;
+        }
+    }
+
+    /// [`RealConv::run`] on an interleaved RGB u8 frame (3 input channels), normalising
+    /// while building the im2col matrix: `lut[v]` must be
+    /// [`normalize_value`](super::super::models::normalize_value)`(v)`, so the
+    /// values, and the result, are those of `normalize_rgb` followed by `run`.
+    pub fn run_rgb(&mut self, rgb: &[u8], lut: &[f32; 256], out: &mut [f32]) {
+        let g = self.geom;
+        assert!(
+            g.c == 3 && rgb.len() == 3 * g.h * g.w,
+            "real conv rgb input size"
+        );
+        assert!(!g.is_pointwise(), "run_rgb needs an im2col convolution");
+        // Normalise into per-channel planes split by column parity: with stride 2 every tap
+        // row of im2col is then a contiguous slice of one parity plane.
+        let half = g.w.div_ceil(2);
+        let mut phases = std::mem::take(&mut self.phases);
+        phases.resize(3 * 2 * g.h * half, 0.0);
+        for y in 0..g.h {
+            for x in 0..g.w {
+                for ci in 0..3 {
+                    let v = lut[usize::from(rgb[(y * g.w + x) * 3 + ci])];
+                    phases[((ci * 2 + x % 2) * g.h + y) * half + x / 2] = v;
+                }
+            }
+        }
+        let (ho, wo) = (g.ho(), g.wo());
+        let mut cols = std::mem::take(&mut self.cols);
+        for ci in 0..3 {
+            for ky in 0..g.k {
+                for kx in 0..g.k {
+                    let row = (ci * g.k + ky) * g.k + kx;
+                    let dst = &mut cols[row * ho * wo..(row + 1) * ho * wo];
+                    let (lo, hi) = valid_cols(&g, kx, wo);
+                    for oy in 0..ho {
+                        let iy = (oy * g.stride + ky) as isize - g.pad as isize;
+                        let out_row = &mut dst[oy * wo..(oy + 1) * wo];
+                        if iy < 0 || iy >= g.h as isize {
+                            out_row.fill(0.0);
+                            continue;
+                        }
+                        out_row[..lo].fill(0.0);
+                        out_row[hi..].fill(0.0);
+                        let first = lo * g.stride + kx - g.pad;
+                        if g.stride == 2 {
+                            let plane =
+                                &phases[((ci * 2 + first % 2) * g.h + iy as usize) * half..];
+                            let start = first / 2;
+                            out_row[lo..hi].copy_from_slice(&plane[start..start + hi - lo]);
+                        } else {
+                            for (i, o) in out_row[lo..hi].iter_mut().enumerate() {
+                                let x = first + i * g.stride;
+                                *o = phases[((ci * 2 + x % 2) * g.h + iy as usize) * half + x / 2];
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        self.product(&cols, out);
+        self.cols = cols;
+        self.phases = phases;
+    }
+
+    fn product(&self, cols: &[f32], out: &mut [f32]) {
+        let g = self.geom;
+        let plane = g.ho() * g.wo();
+        assert_eq!(out.len(), self.cout * plane, "real conv output size");
+        match self.backend {
+            Backend::Gemm => {
+                matmul(
+                    out,
+                    self.cout,
+                    plane,
+                    g.rows(),
+                    &self.weight,
+                    false,
+                    cols,
+                    false,
+                    false,
+                );
+                for (p, &b) in out.chunks_mut(plane).zip(&self.bias) {
+                    p.iter_mut().for_each(|v| *v += b);
+                }
+            }
+            Backend::Direct => dense(&self.weight, &self.bias, cols, plane, out),
+        }
+    }
+}

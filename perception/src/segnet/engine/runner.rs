@@ -1,0 +1,405 @@
+//! The [`Engine`]: buffers for every stage, allocated once, and the per-frame pass (the
+//! stages are listed in [`super`]).
+
+use super::super::error::{Result, SegnetError};
+use super::super::layers::Bilinear;
+use super::super::layers::act::tanh_in_place;
+use super::super::layers::resample::{
+    adaptive_avg_pool_hwc, adaptive_avg_pool_image, maxpool2_image,
+};
+use super::super::models::{Model, normalize_value};
+use super::bits::{BinConv, Packed};
+use super::fold::{self, FoldedConv, FoldedKind, FoldedNet};
+use super::real::{Backend, RealConv};
+use super::simd::KernelPath;
+use crate::mask::Mask;
+
+/// Fails unless `rgb` holds `width * height * 3` bytes.
+pub(crate) fn check_frame(rgb: &[u8], width: u32, height: u32) -> Result<()> {
+    let need = width as usize * height as usize * 3;
+    if rgb.len() == need {
+        Ok(())
+    } else {
+        Err(SegnetError::Dataset(format!(
+            "rgb frame {width}x{height} needs {need} bytes, got {}",
+            rgb.len()
+        )))
+    }
+}
+
+/// A convolution stage with f32 input and output: binary (packs its input) or real.
+#[derive(Clone, Debug)]
+#[allow(clippy::large_enum_variant)] // reason: a handful per engine, built once; no moves per frame
+enum Stage {
+    Binary {
+        conv: BinConv,
+        input: Packed,
+        row: Vec<u64>,
+    },
+    Real(RealConv),
+}
+
+impl Stage {
+    fn new(f: &FoldedConv, h: usize, w: usize) -> Self {
+        match &f.kind {
+            FoldedKind::Binary { signs, scale, bias } => Stage::Binary {
+                conv: BinConv::from_parts(f, signs, scale, bias, h, w),
+                input: Packed::new(f.cin, h, w, f.pad),
+                row: vec![0; w],
+            },
+            FoldedKind::Real { weight, bias } => {
+                Stage::Real(RealConv::from_parts(f, weight, bias, h, w, Backend::Gemm))
+            }
+        }
+    }
+
+    fn run(&mut self, path: KernelPath, x: &[f32], out: &mut [f32]) {
+        match self {
+            Stage::Binary { conv, input, row } => {
+                input.pack_from(x, row);
+                conv.run_f32(path, input, out);
+            }
+            Stage::Real(r) => r.run(x, out),
+        }
+    }
+}
+
+/// One basic block with its buffers.
+#[derive(Clone, Debug)]
+#[allow(clippy::large_enum_variant)] // reason: a handful per engine, built once; no moves per frame
+enum Block {
+    Binary {
+        conv1: BinConv,
+        conv2: BinConv,
+        down: Option<BinConv>,
+        x_bits: Packed,
+        h_bits: Packed,
+        shortcut: Vec<f32>,
+    },
+    Real {
+        conv1: RealConv,
+        conv2: RealConv,
+        down: Option<RealConv>,
+        hidden: Vec<f32>,
+        shortcut: Vec<f32>,
+    },
+}
+
+/// Output `(c, h, w)` of a block on a `(c, h, w)` input.
+fn block_out(b: &fold::FoldedBlock, h: usize, w: usize) -> (usize, usize, usize) {
+    let (ho, wo) = b.conv1.out_hw(h, w);
+    (b.conv2.cout, ho, wo)
+}
+
+impl Block {
+    fn new(b: &fold::FoldedBlock, h: usize, w: usize) -> Result<Self> {
+        let (c, ho, wo) = block_out(b, h, w);
+        let down = b.down.as_ref();
+        let kinds = (&b.conv1.kind, &b.conv2.kind, down.map(|d| &d.kind));
+        match kinds {
+            (
+                FoldedKind::Binary { .. },
+                FoldedKind::Binary { .. },
+                None | Some(FoldedKind::Binary { .. }),
+            ) => Ok(Block::Binary {
+                conv1: BinConv::new(&b.conv1, h, w).ok_or_else(mixed_block)?,
+                conv2: BinConv::new(&b.conv2, ho, wo).ok_or_else(mixed_block)?,
+                down: down.and_then(|d| BinConv::new(d, h, w)),
+                x_bits: Packed::new(b.conv1.cin, h, w, b.conv1.pad),
+                h_bits: Packed::new(b.conv1.cout, ho, wo, b.conv2.pad),
+                shortcut: vec![0.0; c * ho * wo],
+            }),
+            (
+                FoldedKind::Real { .. },
+                FoldedKind::Real { .. },
+                None | Some(FoldedKind::Real { .. }),
+            ) => Ok(Block::Real {
+                conv1: RealConv::new(&b.conv1, h, w, Backend::Gemm).ok_or_else(mixed_block)?,
+                conv2: RealConv::new(&b.conv2, ho, wo, Backend::Gemm).ok_or_else(mixed_block)?,
+                down: down.and_then(|d| RealConv::new(d, h, w, Backend::Gemm)),
+                hidden: vec![0.0; b.conv1.cout * ho * wo],
+                shortcut: vec![0.0; c * ho * wo],
+            }),
+            _ => Err(mixed_block()),
+        }
+    }
+
+    fn run(&mut self, path: KernelPath, x: &[f32], out: &mut [f32]) {
+        match self {
+            Block::Binary {
+                conv1,
+                conv2,
+                down,
+                x_bits,
+                h_bits,
+                shortcut,
+            } => {
+                x_bits.pack_from_hwc(x);
+                conv1.run_bits(path, x_bits, h_bits);
+                conv2.run_f32_hwc(path, h_bits, out);
+                match down {
+                    Some(d) => {
+                        d.run_f32_hwc(path, x_bits, shortcut);
+                        add(out, shortcut);
+                    }
+                    None => add(out, x),
+                }
+            }
+            Block::Real {
+                conv1,
+                conv2,
+                down,
+                hidden,
+                shortcut,
+            } => {
+                conv1.run(x, hidden);
+                tanh_in_place(hidden);
+                conv2.run(hidden, out);
+                match down {
+                    Some(d) => {
+                        d.run(x, shortcut);
+                        add(out, shortcut);
+                    }
+                    None => add(out, x),
+                }
+            }
+        }
+    }
+}
+
+fn mixed_block() -> SegnetError {
+    SegnetError::Engine("a block mixes binary and real-valued convolutions".into())
+}
+
+/// `dst[j * rows + i] = src[i * cols + j]` for a `rows x cols` row-major `src`.
+fn transpose(src: &[f32], rows: usize, cols: usize, dst: &mut [f32]) {
+    for (i, row) in src.chunks_exact(cols).take(rows).enumerate() {
+        for (j, &v) in row.iter().enumerate() {
+            dst[j * rows + i] = v;
+        }
+    }
+}
+
+fn add(a: &mut [f32], b: &[f32]) {
+    for (x, y) in a.iter_mut().zip(b) {
+        *x += y;
+    }
+}
+
+/// One PSP level with its buffers.
+#[derive(Clone, Debug)]
+struct PspLevel {
+    bins: usize,
+    stage: Stage,
+    pooled: Vec<f32>,
+    out: Vec<f32>,
+    up: Bilinear,
+}
+
+/// The engine (see the module docs).
+#[derive(Clone, Debug)]
+pub struct Engine {
+    path: KernelPath,
+    width: usize,
+    height: usize,
+    /// `normalize_value` of every byte.
+    lut: [f32; 256],
+    stem: RealConv,
+    stem_out: Vec<f32>,
+    stem_c: usize,
+    /// The pooled stem output `[c, h, w]`.
+    pooled: Vec<f32>,
+    /// Whether the encoder's blocks are binary: they then pass pixel-major `[h, w, c]`
+    /// streams (contiguous packing and stores), transposed from and back to `[c, h, w]`
+    /// at the encoder's ends.
+    pixel_major: bool,
+    /// `streams[0]` is the encoder input, `streams[i + 1]` block i's output.
+    streams: Vec<Vec<f32>>,
+    /// The encoder output `[c, h, w]` when `pixel_major`.
+    feat_chw: Vec<f32>,
+    /// Per-channel sums of one PSP bin.
+    pool_acc: Vec<f32>,
+    blocks: Vec<Block>,
+    feat: (usize, usize, usize),
+    psp: Vec<PspLevel>,
+    concat: Vec<f32>,
+    fuse: Stage,
+    fused: Vec<f32>,
+    head: RealConv,
+    logits: Vec<f32>,
+    diff: Vec<f32>,
+    up: Bilinear,
+    out: Vec<f32>,
+}
+
+impl Engine {
+    /// Builds an engine for `width x height` frames on kernel `path`.
+    pub fn new(net: &FoldedNet, width: u32, height: u32, path: KernelPath) -> Result<Self> {
+        if !path.is_available() {
+            return Err(SegnetError::Engine(format!(
+                "kernel path {} is not available on this CPU",
+                path.name()
+            )));
+        }
+        let (w, h) = (width as usize, height as usize);
+        let stem = RealConv::new(&net.stem, h, w, Backend::Direct)
+            .ok_or_else(|| SegnetError::Engine("the stem must be real-valued".into()))?;
+        let (sh, sw) = stem.out_hw();
+        let (ph, pw) = (sh / 2, sw / 2);
+        if ph == 0 || pw == 0 {
+            return Err(SegnetError::Engine(format!(
+                "frame {width}x{height} is too small"
+            )));
+        }
+        let pixel_major = net.blocks.first().is_some_and(|b| b.conv1.is_binary());
+        let mut streams = vec![vec![0.0; net.stem.cout * ph * pw]];
+        let mut blocks = Vec::new();
+        let (mut c, mut fh, mut fw) = (net.stem.cout, ph, pw);
+        for b in &net.blocks {
+            blocks.push(Block::new(b, fh, fw)?);
+            (c, fh, fw) = block_out(b, fh, fw);
+            streams.push(vec![0.0; c * fh * fw]);
+        }
+        let plane = fh * fw;
+        let psp: Vec<PspLevel> = net
+            .psp
+            .iter()
+            .map(|(bins, f)| PspLevel {
+                bins: *bins,
+                stage: Stage::new(f, *bins, *bins),
+                pooled: vec![0.0; c * bins * bins],
+                out: vec![0.0; f.cout * bins * bins],
+                up: Bilinear::new(*bins, *bins, fh, fw),
+            })
+            .collect();
+        let cat_c = c + net.psp.iter().map(|(_, f)| f.cout).sum::<usize>();
+        let head = RealConv::new(&net.head, fh, fw, Backend::Direct)
+            .ok_or_else(|| SegnetError::Engine("the head must be real-valued".into()))?;
+        Ok(Self {
+            path,
+            width: w,
+            height: h,
+            lut: std::array::from_fn(|v| normalize_value(v as u8)),
+            stem_out: vec![0.0; stem.out_len()],
+            stem,
+            stem_c: net.stem.cout,
+            pooled: vec![0.0; net.stem.cout * ph * pw],
+            pixel_major,
+            pool_acc: vec![0.0; c],
+            feat_chw: if pixel_major {
+                vec![0.0; c * plane]
+            } else {
+                Vec::new()
+            },
+            streams,
+            blocks,
+            feat: (c, fh, fw),
+            psp,
+            concat: vec![0.0; cat_c * plane],
+            fuse: Stage::new(&net.fuse, fh, fw),
+            fused: vec![0.0; net.fuse.cout * plane],
+            logits: vec![0.0; 2 * plane],
+            head,
+            diff: vec![0.0; plane],
+            up: Bilinear::new(fh, fw, h, w),
+            out: vec![0.0; w * h],
+        })
+    }
+
+    /// Folds `model` and builds an engine on the fastest kernel path.
+    pub fn from_model(model: &Model, width: u32, height: u32) -> Result<Self> {
+        Self::new(
+            &FoldedNet::from_model(model)?,
+            width,
+            height,
+            KernelPath::detect(),
+        )
+    }
+
+    /// The kernel path in use.
+    pub fn path(&self) -> KernelPath {
+        self.path
+    }
+
+    /// Segments one frame into `mask` (resized to the frame; no allocation once it is).
+    pub fn segment(&mut self, rgb: &[u8], width: u32, height: u32, mask: &mut Mask) -> Result<()> {
+        if (width as usize, height as usize) != (self.width, self.height) {
+            return Err(SegnetError::FrameSize {
+                what: "engine input",
+                expected_width: self.width as u32,
+                expected_height: self.height as u32,
+                width,
+                height,
+            });
+        }
+        check_frame(rgb, width, height)?;
+        self.forward(rgb);
+        mask.resize(width, height);
+        for (m, &d) in mask.data.iter_mut().zip(&self.out) {
+            *m = u8::from(d > 0.0);
+        }
+        Ok(())
+    }
+
+    /// The last frame's logit difference (class 1 - class 0) at input resolution.
+    pub fn logit_diff(&self) -> &[f32] {
+        &self.out
+    }
+
+    fn forward(&mut self, rgb: &[u8]) {
+        let path = self.path;
+        self.stem.run_rgb(rgb, &self.lut, &mut self.stem_out);
+        let (sh, sw) = self.stem.out_hw();
+        // Pooling first: max pooling commutes with the monotone tanh (4x fewer tanh).
+        maxpool2_image(&self.stem_out, self.stem_c, sh, sw, &mut self.pooled);
+        tanh_in_place(&mut self.pooled);
+        if self.pixel_major {
+            transpose(
+                &self.pooled,
+                self.stem_c,
+                sh / 2 * (sw / 2),
+                &mut self.streams[0],
+            );
+        } else {
+            self.streams[0].copy_from_slice(&self.pooled);
+        }
+        for (i, b) in self.blocks.iter_mut().enumerate() {
+            let (prev, next) = self.streams.split_at_mut(i + 1);
+            b.run(path, &prev[i], &mut next[0]);
+        }
+        let (c, fh, fw) = self.feat;
+        let plane = fh * fw;
+        let last = &self.streams[self.blocks.len()];
+        let feat = if self.pixel_major {
+            transpose(last, plane, c, &mut self.feat_chw);
+            &self.feat_chw
+        } else {
+            last
+        };
+        let pixel_major = self.pixel_major;
+        self.concat[..c * plane].copy_from_slice(feat);
+        let mut off = c * plane;
+        for level in &mut self.psp {
+            if pixel_major {
+                let (b, acc) = (level.bins, &mut self.pool_acc);
+                adaptive_avg_pool_hwc(last, c, fh, fw, b, &mut level.pooled, acc);
+            } else {
+                adaptive_avg_pool_image(feat, c, fh, fw, level.bins, &mut level.pooled);
+            }
+            level.stage.run(path, &level.pooled, &mut level.out);
+            tanh_in_place(&mut level.out);
+            let bb = level.bins * level.bins;
+            for src in level.out.chunks(bb) {
+                level.up.plane(src, &mut self.concat[off..off + plane]);
+                off += plane;
+            }
+        }
+        self.fuse.run(path, &self.concat, &mut self.fused);
+        tanh_in_place(&mut self.fused);
+        self.head.run(&self.fused, &mut self.logits);
+        for (i, d) in self.diff.iter_mut().enumerate() {
+            *d = self.logits[plane + i] - self.logits[i];
+        }
+        self.up.plane(&self.diff, &mut self.out);
+    }
+}

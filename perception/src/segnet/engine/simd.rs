@@ -1,0 +1,482 @@
+//! XNOR-popcount kernels with runtime CPU dispatch.
+//!
+//! One kernel: for one output pixel, `pop[co] = sum_j popcount(patch[j] ^ w[j][co])` over
+//! the `kw` 64-bit words of the pixel's bit-packed receptive field, for every output
+//! channel `co` (weights stored `[j][co]`, `cout_pad` a multiple of 8, so that the vector
+//! paths load 8 (AVX-512) or 4 (AVX2) output channels per register). Three paths:
+//! - [`KernelPath::Avx512`]: `vpxorq` + `vpopcntq` (`_mm512_popcnt_epi64`, AVX-512
+//!   VPOPCNTDQ), 32 output channels per pass.
+//! - [`KernelPath::Avx2`]: nibble-lookup popcount (`vpshufb` on a 16-entry table, summed
+//!   with `vpsadbw`).
+//! - [`KernelPath::Scalar`]: `u64::count_ones`, portable.
+//!
+//! All three compute the same integers; `tests/segnet_engine.rs` checks each path that
+//! the CPU has against the plain reference. Two helpers around the kernel, packing signs
+//! ([`pack_signs_row`]) and turning popcounts into output bits ([`threshold_bits`]), use
+//! AVX-512F whenever the CPU has it, whatever the path; their versions give identical bits
+//! (unit tests below), so the path choice changes speed only.
+// Unsafe code is confined to this file. Invariants: (1) a `#[target_feature]` function is
+// only called after `KernelPath::is_available` saw the feature at run time
+// (`is_x86_feature_detected!`), which `Engine::new` enforces and `xor_popcount` re-checks
+// with a debug assertion; (2) every unaligned load/store stays inside slices whose lengths
+// are asserted at the top of `xor_popcount` (`weights.len() >= kw * cout_pad`,
+// `pop.len() >= cout_pad`, `cout_pad % 8 == 0`).
+#![allow(unsafe_code)]
+
+/// Which popcount implementation runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum KernelPath {
+    /// Portable `count_ones`.
+    Scalar,
+    /// AVX2 nibble-lookup popcount.
+    Avx2,
+    /// AVX-512 VPOPCNTDQ.
+    Avx512,
+}
+
+impl KernelPath {
+    /// All paths, fastest first.
+    pub const ALL: [KernelPath; 3] = [KernelPath::Avx512, KernelPath::Avx2, KernelPath::Scalar];
+
+    /// Whether this CPU can run the path (detected at run time).
+    pub fn is_available(self) -> bool {
+        match self {
+            KernelPath::Scalar => true,
+            KernelPath::Avx2 => x86::has_avx2(),
+            KernelPath::Avx512 => x86::has_avx512_popcnt(),
+        }
+    }
+
+    /// The fastest available path.
+    pub fn detect() -> Self {
+        Self::ALL
+            .into_iter()
+            .find(|p| p.is_available())
+            .unwrap_or(KernelPath::Scalar)
+    }
+
+    /// A short name (`avx512`, `avx2`, `scalar`).
+    pub fn name(self) -> &'static str {
+        match self {
+            KernelPath::Scalar => "scalar",
+            KernelPath::Avx2 => "avx2",
+            KernelPath::Avx512 => "avx512",
+        }
+    }
+}
+
+/// `pop[co] = sum_{j < kw} popcount(patch[j] ^ weights[j * cout_pad + co])` for
+/// `co < cout_pad` (see the module docs). `path` must be available.
+pub fn xor_popcount(
+    path: KernelPath,
+    patch: &[u64],
+    weights: &[u64],
+    cout_pad: usize,
+    pop: &mut [u32],
+) {
+    let f = Fields {
+        n: 1,
+        px_stride: 0,
+        segs: 1,
+        seg_stride: 0,
+        seg_len: patch.len(),
+    };
+    xor_popcount_fields(path, patch, f, weights, cout_pad, pop);
+}
+
+/// Where the receptive fields of a row of output pixels lie in a bordered bit map: pixel
+/// `i` reads `segs` segments of `seg_len` words, segment `s` starting at
+/// `i * px_stride + s * seg_stride`; word `jj` of segment `s` meets weight row
+/// `s * seg_len + jj` (for a k x k conv: one segment per kernel row, `k * words` long).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Fields {
+    /// Pixels in the row.
+    pub n: usize,
+    /// Words between consecutive pixels' fields (stride times words per pixel).
+    pub px_stride: usize,
+    /// Segments per field (kernel rows).
+    pub segs: usize,
+    /// Words between segments (one bordered image row).
+    pub seg_stride: usize,
+    /// Words per segment.
+    pub seg_len: usize,
+}
+
+/// [`xor_popcount`] for a row of pixels whose fields are read in place (see [`Fields`]):
+/// `pops` gets `f.n` rows of `cout_pad` counts. One dispatch for the whole row.
+pub fn xor_popcount_fields(
+    path: KernelPath,
+    src: &[u64],
+    f: Fields,
+    weights: &[u64],
+    cout_pad: usize,
+    pops: &mut [u32],
+) {
+    if f.n == 0 {
+        return;
+    }
+    let kw = f.segs * f.seg_len;
+    assert!(
+        (f.n - 1) * f.px_stride + (f.segs.max(1) - 1) * f.seg_stride + f.seg_len <= src.len(),
+        "fields outside the source"
+    );
+    assert!(
+        cout_pad.is_multiple_of(8),
+        "cout_pad must be a multiple of 8"
+    );
+    assert!(weights.len() >= kw * cout_pad, "weights too short");
+    assert!(pops.len() >= f.n * cout_pad, "pops too short");
+    debug_assert!(path.is_available(), "kernel path {path:?} not available");
+    match path {
+        KernelPath::Scalar => scalar_fields(src, f, weights, cout_pad, pops),
+        KernelPath::Avx2 => x86::avx2(src, f, weights, cout_pad, pops),
+        KernelPath::Avx512 => x86::avx512(src, f, weights, cout_pad, pops),
+    }
+}
+
+/// Packs one image row of pixel-major floats (`x`: `n` pixels of `c` values) into sign bits,
+/// `words` per pixel (`out`: `n * words`), bit 1 where the value is `>= 0` (NaN gives 0).
+/// AVX-512F when available (one compare per 16 channels), portable otherwise; the bits are
+/// the same either way.
+pub fn pack_signs_row(x: &[f32], c: usize, words: usize, out: &mut [u64]) {
+    assert!(c > 0 && words == c.div_ceil(64), "pack: words per pixel");
+    assert!(x.len().is_multiple_of(c), "pack: whole pixels");
+    let n = x.len() / c;
+    assert!(out.len() >= n * words, "pack: output row");
+    if x86::has_avx512f() {
+        x86::pack_avx512(x, c, words, out);
+    } else {
+        pack_scalar(x, c, words, out);
+    }
+}
+
+/// Output bits of one pixel: bit `co % 64` of `out[co / 64]` is
+/// `(pop[co] <= lim[co]) != flip`, with `flips` holding the flip bits per word.
+/// AVX-512F when available (one compare per 16 channels), portable otherwise.
+pub fn threshold_bits(pop: &[u32], lim: &[i32], flips: &[u64], out: &mut [u64]) {
+    let cout = pop.len();
+    assert!(
+        lim.len() == cout && out.len() == cout.div_ceil(64),
+        "threshold: sizes"
+    );
+    assert!(flips.len() >= out.len(), "threshold: flips");
+    if x86::has_avx512f() {
+        x86::threshold_avx512(pop, lim, flips, out);
+    } else {
+        threshold_scalar(pop, lim, flips, out);
+    }
+}
+
+fn threshold_scalar(pop: &[u32], lim: &[i32], flips: &[u64], out: &mut [u64]) {
+    for (((p, l), &f), word) in pop.chunks(64).zip(lim.chunks(64)).zip(flips).zip(out) {
+        let mut bits = 0u64;
+        for (b, (&p, &l)) in p.iter().zip(l).enumerate() {
+            bits |= u64::from(p as i32 <= l) << b;
+        }
+        *word = bits ^ f;
+    }
+}
+
+fn pack_scalar(x: &[f32], c: usize, words: usize, out: &mut [u64]) {
+    for (px, o) in x.chunks_exact(c).zip(out.chunks_exact_mut(words)) {
+        for (chunk, word) in px.chunks(64).zip(o.iter_mut()) {
+            let mut bits = 0u64;
+            for (b, &v) in chunk.iter().enumerate() {
+                bits |= u64::from(v >= 0.0) << b;
+            }
+            *word = bits;
+        }
+    }
+}
+
+fn scalar_fields(src: &[u64], f: Fields, weights: &[u64], cout_pad: usize, pops: &mut [u32]) {
+    for (i, pop) in pops.chunks_exact_mut(cout_pad).take(f.n).enumerate() {
+        pop.fill(0);
+        for s in 0..f.segs {
+            let seg = &src[i * f.px_stride + s * f.seg_stride..][..f.seg_len];
+            for (jj, &a) in seg.iter().enumerate() {
+                let j = s * f.seg_len + jj;
+                let row = &weights[j * cout_pad..(j + 1) * cout_pad];
+                for (p, &w) in pop.iter_mut().zip(row) {
+                    *p += (a ^ w).count_ones();
+                }
+            }
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+mod x86 {
+    use std::arch::x86_64::*;
+
+    pub fn has_avx2() -> bool {
+        is_x86_feature_detected!("avx2")
+    }
+
+    pub fn has_avx512_popcnt() -> bool {
+        is_x86_feature_detected!("avx512f") && is_x86_feature_detected!("avx512vpopcntdq")
+    }
+
+    use super::Fields;
+
+    pub fn has_avx512f() -> bool {
+        is_x86_feature_detected!("avx512f")
+    }
+
+    pub fn threshold_avx512(pop: &[u32], lim: &[i32], flips: &[u64], out: &mut [u64]) {
+        assert!(has_avx512f(), "AVX-512F not available");
+        // SAFETY: feature checked just above; bounds asserted by the caller.
+        unsafe { threshold_avx512_impl(pop, lim, flips, out) }
+    }
+
+    #[target_feature(enable = "avx512f")]
+    unsafe fn threshold_avx512_impl(pop: &[u32], lim: &[i32], flips: &[u64], out: &mut [u64]) {
+        for (((p, l), &f), word) in pop.chunks(64).zip(lim.chunks(64)).zip(flips).zip(out) {
+            let mut bits = 0u64;
+            for (k, (p, l)) in p.chunks(16).zip(l.chunks(16)).enumerate() {
+                let lanes: u16 = if p.len() == 16 {
+                    u16::MAX
+                } else {
+                    (1 << p.len()) - 1
+                };
+                // SAFETY: the mask limits both loads to the `p.len()` valid lanes.
+                let (pv, lv) = unsafe {
+                    (
+                        _mm512_maskz_loadu_epi32(lanes, p.as_ptr().cast()),
+                        _mm512_maskz_loadu_epi32(lanes, l.as_ptr()),
+                    )
+                };
+                // pop fits in i31 (at most 9 * 2304 bits), so a signed compare is exact.
+                let le = _mm512_cmple_epi32_mask(pv, lv) & lanes;
+                bits |= u64::from(le) << (16 * k);
+            }
+            *word = bits ^ f;
+        }
+    }
+
+    pub fn pack_avx512(x: &[f32], c: usize, words: usize, out: &mut [u64]) {
+        assert!(has_avx512f(), "AVX-512F not available");
+        // SAFETY: feature checked just above; bounds asserted by the caller.
+        unsafe { pack_avx512_impl(x, c, words, out) }
+    }
+
+    #[target_feature(enable = "avx512f")]
+    unsafe fn pack_avx512_impl(x: &[f32], c: usize, words: usize, out: &mut [u64]) {
+        let zero = _mm512_setzero_ps();
+        for (px, o) in x.chunks_exact(c).zip(out.chunks_exact_mut(words)) {
+            for (chunk, word) in px.chunks(64).zip(o.iter_mut()) {
+                let mut bits = 0u64;
+                for (k, part) in chunk.chunks(16).enumerate() {
+                    let lanes: u16 = if part.len() == 16 {
+                        u16::MAX
+                    } else {
+                        (1 << part.len()) - 1
+                    };
+                    // SAFETY: the mask limits the load to the `part.len()` valid floats.
+                    let v = unsafe { _mm512_maskz_loadu_ps(lanes, part.as_ptr()) };
+                    let ge = _mm512_cmp_ps_mask::<_CMP_GE_OQ>(v, zero) & lanes;
+                    bits |= u64::from(ge) << (16 * k);
+                }
+                *word = bits;
+            }
+        }
+    }
+
+    pub fn avx512(src: &[u64], f: Fields, weights: &[u64], cout_pad: usize, pops: &mut [u32]) {
+        assert!(has_avx512_popcnt(), "AVX-512 VPOPCNTDQ not available");
+        // SAFETY: features checked just above; bounds asserted by the caller.
+        unsafe { avx512_impl(src, f, weights, cout_pad, pops) }
+    }
+
+    pub fn avx2(src: &[u64], f: Fields, weights: &[u64], cout_pad: usize, pops: &mut [u32]) {
+        assert!(has_avx2(), "AVX2 not available");
+        // SAFETY: feature checked just above; bounds asserted by the caller.
+        unsafe { avx2_impl(src, f, weights, cout_pad, pops) }
+    }
+
+    #[target_feature(enable = "avx512f,avx512vpopcntdq")]
+    unsafe fn avx512_impl(
+        src: &[u64],
+        f: Fields,
+        weights: &[u64],
+        cout_pad: usize,
+        pops: &mut [u32],
+    ) {
+        let w = weights.as_ptr();
+        for (i, pop) in pops.chunks_exact_mut(cout_pad).take(f.n).enumerate() {
+            let mut co = 0;
+            while co < cout_pad {
+                // Up to 4 registers of 8 channels each per pass.
+                let regs = ((cout_pad - co) / 8).min(4);
+                let mut acc = [_mm512_setzero_si512(); 4];
+                for s in 0..f.segs {
+                    let seg = &src[i * f.px_stride + s * f.seg_stride..][..f.seg_len];
+                    for (jj, &a) in seg.iter().enumerate() {
+                        let a = _mm512_set1_epi64(a as i64);
+                        let row = (s * f.seg_len + jj) * cout_pad + co;
+                        for (r, acc) in acc.iter_mut().enumerate().take(regs) {
+                            // SAFETY: row + 8 r + 8 <= kw * cout_pad <= weights.len().
+                            let v = unsafe { _mm512_loadu_si512(w.add(row + 8 * r).cast()) };
+                            *acc =
+                                _mm512_add_epi64(*acc, _mm512_popcnt_epi64(_mm512_xor_si512(a, v)));
+                        }
+                    }
+                }
+                for (r, acc) in acc.iter().enumerate().take(regs) {
+                    // SAFETY: co + 8 r + 8 <= cout_pad = pop.len().
+                    unsafe {
+                        _mm256_storeu_si256(
+                            pop.as_mut_ptr().add(co + 8 * r).cast(),
+                            _mm512_cvtepi64_epi32(*acc),
+                        );
+                    }
+                }
+                co += 8 * regs;
+            }
+        }
+    }
+
+    #[target_feature(enable = "avx2")]
+    unsafe fn avx2_impl(
+        src: &[u64],
+        f: Fields,
+        weights: &[u64],
+        cout_pad: usize,
+        pops: &mut [u32],
+    ) {
+        let lut = _mm256_setr_epi8(
+            0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4, 0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2,
+            3, 3, 4,
+        );
+        let low = _mm256_set1_epi8(0x0f);
+        let zero = _mm256_setzero_si256();
+        let w = weights.as_ptr();
+        let kw = f.segs * f.seg_len;
+        for (i, pop) in pops.chunks_exact_mut(cout_pad).take(f.n).enumerate() {
+            let mut co = 0;
+            while co + 8 <= cout_pad {
+                let mut acc = [zero; 2];
+                // Byte counts grow by at most 8 per word: flush to 64-bit sums every 31 words.
+                for start in (0..kw).step_by(31) {
+                    let mut bytes = [zero; 2];
+                    for j in start..(start + 31).min(kw) {
+                        let (s, jj) = (j / f.seg_len, j % f.seg_len);
+                        let a =
+                            _mm256_set1_epi64x(src[i * f.px_stride + s * f.seg_stride + jj] as i64);
+                        for (r, b) in bytes.iter_mut().enumerate() {
+                            // SAFETY: j * cout_pad + co + 4 r + 4 <= kw * cout_pad <= weights.len().
+                            let v = unsafe {
+                                _mm256_loadu_si256(w.add(j * cout_pad + co + 4 * r).cast())
+                            };
+                            let x = _mm256_xor_si256(a, v);
+                            let lo = _mm256_shuffle_epi8(lut, _mm256_and_si256(x, low));
+                            let hi = _mm256_shuffle_epi8(
+                                lut,
+                                _mm256_and_si256(_mm256_srli_epi16(x, 4), low),
+                            );
+                            *b = _mm256_add_epi8(*b, _mm256_add_epi8(lo, hi));
+                        }
+                    }
+                    for (a, b) in acc.iter_mut().zip(bytes) {
+                        *a = _mm256_add_epi64(*a, _mm256_sad_epu8(b, zero));
+                    }
+                }
+                for (r, a) in acc.iter().enumerate() {
+                    let mut lanes = [0u64; 4];
+                    // SAFETY: `lanes` is 32 bytes.
+                    unsafe { _mm256_storeu_si256(lanes.as_mut_ptr().cast(), *a) };
+                    for (l, p) in lanes.iter().zip(&mut pop[co + 4 * r..co + 4 * r + 4]) {
+                        *p = *l as u32;
+                    }
+                }
+                co += 8;
+            }
+        }
+    }
+}
+
+#[cfg(not(target_arch = "x86_64"))]
+mod x86 {
+    pub fn has_avx512f() -> bool {
+        false
+    }
+    pub fn pack_avx512(x: &[f32], c: usize, words: usize, out: &mut [u64]) {
+        super::pack_scalar(x, c, words, out)
+    }
+    pub fn threshold_avx512(pop: &[u32], lim: &[i32], flips: &[u64], out: &mut [u64]) {
+        super::threshold_scalar(pop, lim, flips, out)
+    }
+    pub fn has_avx2() -> bool {
+        false
+    }
+    pub fn has_avx512_popcnt() -> bool {
+        false
+    }
+    pub fn avx512(src: &[u64], f: super::Fields, w: &[u64], cout_pad: usize, pops: &mut [u32]) {
+        super::scalar_fields(src, f, w, cout_pad, pops)
+    }
+    pub fn avx2(src: &[u64], f: super::Fields, w: &[u64], cout_pad: usize, pops: &mut [u32]) {
+        super::scalar_fields(src, f, w, cout_pad, pops)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn threshold_paths_agree() {
+        for cout in [1usize, 8, 17, 64, 100, 128] {
+            let pop: Vec<u32> = (0..cout).map(|i| (i * 37 % 23) as u32).collect();
+            let lim: Vec<i32> = (0..cout).map(|i| (i * 11 % 25) as i32 - 2).collect();
+            let flips: Vec<u64> = (0..cout.div_ceil(64))
+                .map(|i| 0x5555_0f0f_u64 << i)
+                .collect();
+            let (mut a, mut b) = (vec![0; flips.len()], vec![0; flips.len()]);
+            threshold_bits(&pop, &lim, &flips, &mut a);
+            threshold_scalar(&pop, &lim, &flips, &mut b);
+            assert_eq!(a, b, "cout = {cout}");
+        }
+    }
+
+    #[test]
+    fn packing_paths_agree() {
+        for c in [1usize, 5, 16, 17, 64, 70, 128] {
+            let x: Vec<f32> = (0..c * 9)
+                .map(|i| match i % 7 {
+                    0 => -0.0,
+                    1 => f32::NAN,
+                    2 => 0.0,
+                    k => (k as f32 - 4.5) * (i as f32).sin(),
+                })
+                .collect();
+            let words = c.div_ceil(64);
+            let (mut a, mut b) = (vec![0; 9 * words], vec![0; 9 * words]);
+            pack_signs_row(&x, c, words, &mut a);
+            pack_scalar(&x, c, words, &mut b);
+            assert_eq!(a, b, "c = {c}");
+        }
+    }
+
+    #[test]
+    fn every_available_path_matches_scalar() {
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        for (kw, cout_pad) in [(1, 8), (9, 16), (18, 128), (40, 40), (72, 64)] {
+            let patch: Vec<u64> = (0..kw).map(|_| next()).collect();
+            let weights: Vec<u64> = (0..kw * cout_pad).map(|_| next()).collect();
+            let mut want = vec![0; cout_pad];
+            xor_popcount(KernelPath::Scalar, &patch, &weights, cout_pad, &mut want);
+            for path in KernelPath::ALL.into_iter().filter(|p| p.is_available()) {
+                let mut got = vec![0; cout_pad];
+                xor_popcount(path, &patch, &weights, cout_pad, &mut got);
+                assert_eq!(got, want, "{path:?} kw {kw} cout {cout_pad}");
+            }
+        }
+    }
+}

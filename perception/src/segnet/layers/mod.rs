@@ -1,0 +1,16 @@
+//! The layers a segmentation network is built from, each a forward and a backward pass
+//! over NCHW [`Tensor`](super::Tensor)s with parameters in a
+//! [`ParamStore`](super::ParamStore). Every backward is checked against finite differences
+//! in `tests/segnet_gradients.rs`.
+
+pub mod act;
+pub mod conv;
+pub mod depthwise;
+pub mod norm;
+pub mod resample;
+
+pub use act::{Relu6, SignSte, Tanh, tanh_fast};
+pub use conv::{Conv2d, ConvGeom};
+pub use depthwise::DepthwiseConv2d;
+pub use norm::BatchNorm2d;
+pub use resample::{AdaptiveAvgPool, Bilinear, MaxPool2, concat_channels, split_channels};

@@ -1,0 +1,322 @@
+//! Pooling, bilinear resizing and channel concatenation, each with its backward pass.
+//!
+//! - [`MaxPool2`]: 2x2 max pooling, stride 2 (ResNet's stem pooling; floor for odd sizes).
+//! - [`AdaptiveAvgPool`]: average pooling to `b x b` bins, PyTorch's bin edges
+//!   (`floor(i h / b)` to `ceil((i + 1) h / b)`): the PSP pyramid (bins 1, 2, 3, 6).
+//! - [`Bilinear`]: bilinear resizing with `align_corners = false`; one [`Bilinear`] value
+//!   holds the interpolation tables so the engine resizes without allocating.
+//! - [`concat_channels`] / [`split_channels`]: the PSP concat and its gradient.
+
+use super::super::tensor::Tensor;
+
+/// 2x2 / stride-2 max pooling; caches the argmax of each window.
+#[derive(Clone, Debug, Default)]
+pub struct MaxPool2 {
+    argmax: Vec<usize>,
+    in_shape: (usize, usize, usize, usize),
+}
+
+/// Max-pools one `[c, h, w]` image into `out` (`[c, h / 2, w / 2]`), writing the flat input
+/// index of each maximum into `argmax` when given. Ties keep the first (row-major) element.
+pub fn maxpool2_image(x: &[f32], c: usize, h: usize, w: usize, out: &mut [f32]) {
+    let (ho, wo) = (h / 2, w / 2);
+    for ch in 0..c {
+        for oy in 0..ho {
+            for ox in 0..wo {
+                let base = ch * h * w + 2 * oy * w + 2 * ox;
+                let m = x[base]
+                    .max(x[base + 1])
+                    .max(x[base + w].max(x[base + w + 1]));
+                out[(ch * ho + oy) * wo + ox] = m;
+            }
+        }
+    }
+}
+
+impl MaxPool2 {
+    /// Forward pass.
+    pub fn forward(&mut self, x: &Tensor, train: bool) -> Tensor {
+        let (ho, wo) = (x.h / 2, x.w / 2);
+        let mut out = Tensor::zeros(x.n, x.c, ho, wo);
+        let mut argmax = vec![0; out.data.len()];
+        for b in 0..x.n {
+            let xi = x.item(b);
+            for ch in 0..x.c {
+                for oy in 0..ho {
+                    for ox in 0..wo {
+                        let base = ch * x.h * x.w + 2 * oy * x.w + 2 * ox;
+                        let mut best = base;
+                        for j in [base + 1, base + x.w, base + x.w + 1] {
+                            if xi[j] > xi[best] {
+                                best = j;
+                            }
+                        }
+                        let o = ((b * x.c + ch) * ho + oy) * wo + ox;
+                        out.data[o] = xi[best];
+                        argmax[o] = b * x.item_len() + best;
+                    }
+                }
+            }
+        }
+        if train {
+            self.argmax = argmax;
+            self.in_shape = x.shape();
+        }
+        out
+    }
+
+    /// Backward pass: each output gradient goes to its window's maximum.
+    pub fn backward(&mut self, dy: &Tensor) -> Tensor {
+        let (n, c, h, w) = self.in_shape;
+        let mut dx = Tensor::zeros(n, c, h, w);
+        for (&i, &d) in self.argmax.iter().zip(&dy.data) {
+            dx.data[i] += d;
+        }
+        dx
+    }
+}
+
+/// PyTorch's adaptive-pooling bin `[start, end)` for bin `i` of `bins` over `len` cells.
+pub fn adaptive_bin(i: usize, bins: usize, len: usize) -> (usize, usize) {
+    (i * len / bins, ((i + 1) * len).div_ceil(bins))
+}
+
+/// Average-pools one `[c, h, w]` image to `[c, bins, bins]`.
+pub fn adaptive_avg_pool_image(
+    x: &[f32],
+    c: usize,
+    h: usize,
+    w: usize,
+    bins: usize,
+    out: &mut [f32],
+) {
+    for ch in 0..c {
+        for by in 0..bins {
+            let (y0, y1) = adaptive_bin(by, bins, h);
+            for bx in 0..bins {
+                let (x0, x1) = adaptive_bin(bx, bins, w);
+                let mut s = 0.0;
+                for y in y0..y1 {
+                    for xx in x0..x1 {
+                        s += x[ch * h * w + y * w + xx];
+                    }
+                }
+                out[(ch * bins + by) * bins + bx] = s / ((y1 - y0) * (x1 - x0)) as f32;
+            }
+        }
+    }
+}
+
+/// [`adaptive_avg_pool_image`] of a pixel-major `[h, w, c]` image, into `[c, bins, bins]`:
+/// the same sums in the same order (rows, then columns), so the same bits, but summed one
+/// contiguous channel vector at a time. `acc` is scratch of at least `c` values.
+#[allow(clippy::too_many_arguments)] // reason: image geometry plus two buffers, named at the call
+pub fn adaptive_avg_pool_hwc(
+    x: &[f32],
+    c: usize,
+    h: usize,
+    w: usize,
+    bins: usize,
+    out: &mut [f32],
+    acc: &mut [f32],
+) {
+    let acc = &mut acc[..c];
+    for by in 0..bins {
+        let (y0, y1) = adaptive_bin(by, bins, h);
+        for bx in 0..bins {
+            let (x0, x1) = adaptive_bin(bx, bins, w);
+            acc.fill(0.0);
+            for y in y0..y1 {
+                for xx in x0..x1 {
+                    let px = &x[(y * w + xx) * c..(y * w + xx + 1) * c];
+                    for (a, &v) in acc.iter_mut().zip(px) {
+                        *a += v;
+                    }
+                }
+            }
+            let n = ((y1 - y0) * (x1 - x0)) as f32;
+            for (ch, &a) in acc.iter().enumerate() {
+                out[(ch * bins + by) * bins + bx] = a / n;
+            }
+        }
+    }
+}
+
+/// Adaptive average pooling to `bins x bins`.
+#[derive(Clone, Debug)]
+pub struct AdaptiveAvgPool {
+    /// Output bins per side.
+    pub bins: usize,
+    in_shape: (usize, usize, usize, usize),
+}
+
+impl AdaptiveAvgPool {
+    /// Pooling to `bins x bins`.
+    pub fn new(bins: usize) -> Self {
+        Self {
+            bins,
+            in_shape: (0, 0, 0, 0),
+        }
+    }
+
+    /// Forward pass.
+    pub fn forward(&mut self, x: &Tensor) -> Tensor {
+        let b = self.bins;
+        let mut out = Tensor::zeros(x.n, x.c, b, b);
+        for i in 0..x.n {
+            adaptive_avg_pool_image(x.item(i), x.c, x.h, x.w, b, out.item_mut(i));
+        }
+        self.in_shape = x.shape();
+        out
+    }
+
+    /// Backward pass: each bin's gradient is spread evenly over its cells.
+    pub fn backward(&mut self, dy: &Tensor) -> Tensor {
+        let (n, c, h, w) = self.in_shape;
+        let b = self.bins;
+        let mut dx = Tensor::zeros(n, c, h, w);
+        for i in 0..n {
+            let (d, o) = (dy.item(i), dx.item_mut(i));
+            for ch in 0..c {
+                for by in 0..b {
+                    let (y0, y1) = adaptive_bin(by, b, h);
+                    for bx in 0..b {
+                        let (x0, x1) = adaptive_bin(bx, b, w);
+                        let g = d[(ch * b + by) * b + bx] / ((y1 - y0) * (x1 - x0)) as f32;
+                        for y in y0..y1 {
+                            for xx in x0..x1 {
+                                o[ch * h * w + y * w + xx] += g;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        dx
+    }
+}
+
+/// Bilinear resizing from `h x w` to `ho x wo`, `align_corners = false`.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Bilinear {
+    /// Source height.
+    pub h: usize,
+    /// Source width.
+    pub w: usize,
+    /// Output height.
+    pub ho: usize,
+    /// Output width.
+    pub wo: usize,
+    rows: Vec<(usize, usize, f32)>,
+    cols: Vec<(usize, usize, f32)>,
+}
+
+fn taps(src: usize, dst: usize) -> Vec<(usize, usize, f32)> {
+    let scale = src as f32 / dst as f32;
+    (0..dst)
+        .map(|i| {
+            let s = ((i as f32 + 0.5) * scale - 0.5).max(0.0);
+            let i0 = (s as usize).min(src - 1);
+            let i1 = (i0 + 1).min(src - 1);
+            (i0, i1, s - i0 as f32)
+        })
+        .collect()
+}
+
+impl Bilinear {
+    /// The tables for resizing `h x w` to `ho x wo`.
+    pub fn new(h: usize, w: usize, ho: usize, wo: usize) -> Self {
+        Self {
+            h,
+            w,
+            ho,
+            wo,
+            rows: taps(h, ho),
+            cols: taps(w, wo),
+        }
+    }
+
+    /// Resizes one plane `src` (`h x w`) into `dst` (`ho x wo`).
+    pub fn plane(&self, src: &[f32], dst: &mut [f32]) {
+        for (oy, &(y0, y1, fy)) in self.rows.iter().enumerate() {
+            let (r0, r1) = (&src[y0 * self.w..], &src[y1 * self.w..]);
+            let out = &mut dst[oy * self.wo..(oy + 1) * self.wo];
+            for (o, &(x0, x1, fx)) in out.iter_mut().zip(&self.cols) {
+                let top = r0[x0] + fx * (r0[x1] - r0[x0]);
+                let bot = r1[x0] + fx * (r1[x1] - r1[x0]);
+                *o = top + fy * (bot - top);
+            }
+        }
+    }
+
+    /// Resizes every plane of a tensor.
+    pub fn forward(&self, x: &Tensor) -> Tensor {
+        let mut out = Tensor::zeros(x.n, x.c, self.ho, self.wo);
+        for (s, d) in x
+            .data
+            .chunks(self.h * self.w)
+            .zip(out.data.chunks_mut(self.ho * self.wo))
+        {
+            self.plane(s, d);
+        }
+        out
+    }
+
+    /// Backward pass: the transpose of the interpolation.
+    pub fn backward(&self, dy: &Tensor) -> Tensor {
+        let mut dx = Tensor::zeros(dy.n, dy.c, self.h, self.w);
+        for (d, g) in dx
+            .data
+            .chunks_mut(self.h * self.w)
+            .zip(dy.data.chunks(self.ho * self.wo))
+        {
+            for (oy, &(y0, y1, fy)) in self.rows.iter().enumerate() {
+                for (ox, &(x0, x1, fx)) in self.cols.iter().enumerate() {
+                    let v = g[oy * self.wo + ox];
+                    let (top, bot) = (v * (1.0 - fy), v * fy);
+                    d[y0 * self.w + x0] += top * (1.0 - fx);
+                    d[y0 * self.w + x1] += top * fx;
+                    d[y1 * self.w + x0] += bot * (1.0 - fx);
+                    d[y1 * self.w + x1] += bot * fx;
+                }
+            }
+        }
+        dx
+    }
+}
+
+/// Concatenates tensors of equal `n, h, w` along channels.
+pub fn concat_channels(parts: &[&Tensor]) -> Tensor {
+    let (n, h, w) = (parts[0].n, parts[0].h, parts[0].w);
+    let c: usize = parts.iter().map(|p| p.c).sum();
+    let mut out = Tensor::zeros(n, c, h, w);
+    for b in 0..n {
+        let mut off = 0;
+        let o = out.item_mut(b);
+        for p in parts {
+            assert_eq!((p.n, p.h, p.w), (n, h, w), "concat shapes");
+            let src = p.item(b);
+            o[off..off + src.len()].copy_from_slice(src);
+            off += src.len();
+        }
+    }
+    out
+}
+
+/// Splits a gradient along channels into parts of `channels[i]` channels each.
+pub fn split_channels(dy: &Tensor, channels: &[usize]) -> Vec<Tensor> {
+    let mut parts: Vec<Tensor> = channels
+        .iter()
+        .map(|&c| Tensor::zeros(dy.n, c, dy.h, dy.w))
+        .collect();
+    for b in 0..dy.n {
+        let src = dy.item(b);
+        let mut off = 0;
+        for p in &mut parts {
+            let dst = p.item_mut(b);
+            dst.copy_from_slice(&src[off..off + dst.len()]);
+            off += dst.len();
+        }
+    }
+    parts
+}

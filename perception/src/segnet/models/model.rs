@@ -1,0 +1,125 @@
+//! [`Model`]: one of the architectures with its [`ParamStore`], and the input
+//! normalisation shared by training and inference.
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use super::super::error::{Result, SegnetError};
+use super::super::param::ParamStore;
+use super::super::tensor::Tensor;
+use super::config::{Arch, ModelConfig};
+use super::{irdc, segnet};
+use crate::mask::Mask;
+
+#[derive(Clone, Debug)]
+enum Net {
+    Seg(segnet::SegNet),
+    Irdc(irdc::IrdcNet),
+}
+
+/// A network with its parameters.
+#[derive(Clone, Debug)]
+pub struct Model {
+    /// What it is.
+    pub config: ModelConfig,
+    /// All parameters and running statistics.
+    pub params: ParamStore,
+    net: Net,
+}
+
+/// Per-channel normalisation of input pixels: `(v / 255 - 0.5) / 0.25`.
+pub fn normalize_value(v: u8) -> f32 {
+    (f32::from(v) / 255.0 - 0.5) * 4.0
+}
+
+/// Interleaved RGB (`h * w * 3` bytes, row-major) into planar `[3, h, w]` floats.
+pub fn normalize_rgb(rgb: &[u8], width: usize, height: usize, out: &mut [f32]) {
+    let plane = width * height;
+    for (i, px) in rgb.chunks_exact(3).take(plane).enumerate() {
+        for c in 0..3 {
+            out[c * plane + i] = normalize_value(px[c]);
+        }
+    }
+}
+
+impl Model {
+    /// A freshly initialised model; weights drawn from ChaCha8 seeded with `seed`.
+    pub fn new(config: ModelConfig, seed: u64) -> Result<Self> {
+        config.validate()?;
+        let mut ps = ParamStore::default();
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let net = match config.arch {
+            Arch::BinarySegnet => Net::Seg(segnet::SegNet::new(
+                &mut ps,
+                &mut rng,
+                config.width,
+                config.binary_encoder,
+                true,
+            )),
+            Arch::RealSegnet => Net::Seg(segnet::SegNet::new(
+                &mut ps,
+                &mut rng,
+                config.width,
+                false,
+                false,
+            )),
+            Arch::Irdc => Net::Irdc(irdc::IrdcNet::new(&mut ps, &mut rng, config.width)),
+        };
+        Ok(Self {
+            config,
+            params: ps,
+            net,
+        })
+    }
+
+    /// Forward pass on normalised images `[n, 3, h, w]`; `train` uses batch statistics and
+    /// caches activations for [`Model::backward`].
+    pub fn forward(&mut self, x: &Tensor, train: bool) -> Tensor {
+        match &mut self.net {
+            Net::Seg(n) => n.forward(&mut self.params, x, train),
+            Net::Irdc(n) => n.forward(&mut self.params, x, train),
+        }
+    }
+
+    /// Backward pass from the gradient of the logits; adds into the parameters' gradients.
+    pub fn backward(&mut self, dlogits: &Tensor) {
+        match &mut self.net {
+            Net::Seg(n) => n.backward(&mut self.params, dlogits),
+            Net::Irdc(n) => n.backward(&mut self.params, dlogits),
+        }
+    }
+
+    /// The Binary-SegNet structure, for the inference engine (`None` for IRDC).
+    pub fn segnet(&self) -> Option<&segnet::SegNet> {
+        match &self.net {
+            Net::Seg(n) => Some(n),
+            Net::Irdc(_) => None,
+        }
+    }
+
+    /// Number of trainable scalars.
+    pub fn parameter_count(&self) -> usize {
+        self.params.trainable_count()
+    }
+
+    /// Segments one RGB frame (eval mode, allocating): class 1 where logit 1 > logit 0.
+    pub fn predict(&mut self, rgb: &[u8], width: u32, height: u32, mask: &mut Mask) -> Result<()> {
+        let (w, h) = (width as usize, height as usize);
+        if rgb.len() != w * h * 3 {
+            return Err(SegnetError::Dataset(format!(
+                "rgb frame {width}x{height} needs {} bytes, got {}",
+                w * h * 3,
+                rgb.len()
+            )));
+        }
+        let mut x = Tensor::zeros(1, 3, h, w);
+        normalize_rgb(rgb, w, h, &mut x.data);
+        let logits = self.forward(&x, false);
+        mask.resize(width, height);
+        let plane = w * h;
+        for (i, m) in mask.data.iter_mut().enumerate() {
+            *m = u8::from(logits.data[plane + i] > logits.data[i]);
+        }
+        Ok(())
+    }
+}

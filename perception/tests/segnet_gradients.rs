@@ -1,0 +1,339 @@
+//! Finite-difference checks of every layer's backward pass (the training code is
+//! hand-written, so these are what stands between a sign error and a model that silently
+//! does not learn). Each check perturbs inputs and parameters of `L = sum r_i y_i` (fixed
+//! random `r`) by +-eps and compares the centred difference with the analytic gradient.
+//! Binary layers are checked through the parts that have a derivative (the XNOR scale)
+//! plus the straight-through rule.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use roboloop_perception::segnet::layers::conv::{binarize_weights, sign};
+use roboloop_perception::segnet::layers::{
+    AdaptiveAvgPool, BatchNorm2d, Bilinear, Conv2d, DepthwiseConv2d, MaxPool2, Relu6, Tanh,
+    concat_channels, split_channels,
+};
+use roboloop_perception::segnet::{Model, ModelConfig, ParamStore, Tensor};
+
+fn random_tensor(rng: &mut ChaCha8Rng, n: usize, c: usize, h: usize, w: usize) -> Tensor {
+    let data = (0..n * c * h * w)
+        .map(|_| rng.random_range(-1.5..1.5))
+        .collect();
+    Tensor::from_vec(n, c, h, w, data)
+}
+
+fn dot(a: &Tensor, b: &[f32]) -> f64 {
+    a.data
+        .iter()
+        .zip(b)
+        .map(|(x, y)| f64::from(*x) * f64::from(*y))
+        .sum()
+}
+
+/// Compares `analytic` with centred differences of `f` over `x` (at most `max` entries).
+fn check(
+    what: &str,
+    x: &mut [f32],
+    analytic: &[f32],
+    eps: f32,
+    tol: f64,
+    mut f: impl FnMut(&[f32]) -> f64,
+) {
+    let step = (x.len() / 40).max(1);
+    for i in (0..x.len()).step_by(step) {
+        let orig = x[i];
+        x[i] = orig + eps;
+        let up = f(x);
+        x[i] = orig - eps;
+        let down = f(x);
+        x[i] = orig;
+        let fd = (up - down) / (2.0 * f64::from(eps));
+        let a = f64::from(analytic[i]);
+        let err = (fd - a).abs() / (1.0f64).max(fd.abs()).max(a.abs());
+        assert!(
+            err < tol,
+            "{what}[{i}]: finite difference {fd:.6}, analytic {a:.6}"
+        );
+    }
+}
+
+fn check_conv(k: usize, stride: usize, cin: usize, cout: usize, bias: bool) {
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let mut ps = ParamStore::default();
+    let mut conv = Conv2d::new(&mut ps, &mut rng, "c", cin, cout, k, stride, false, bias);
+    let x = random_tensor(&mut rng, 2, cin, 7, 6);
+    let y = conv.forward(&ps, &x, true);
+    let r: Vec<f32> = (0..y.data.len())
+        .map(|_| rng.random_range(-1.0..1.0))
+        .collect();
+    let dy = Tensor::from_vec(y.n, y.c, y.h, y.w, r.clone());
+    ps.zero_grad();
+    let dx = conv.backward(&mut ps, &dy);
+    let mut xv = x.data.clone();
+    let (ps0, conv0) = (ps.clone(), conv.clone());
+    check("conv dx", &mut xv, &dx.data, 1e-2, 2e-3, |v| {
+        let mut c = conv0.clone();
+        dot(
+            &c.forward(&ps0, &Tensor::from_vec(2, cin, 7, 6, v.to_vec()), false),
+            &r,
+        )
+    });
+    let mut wv = ps.data(conv.weight).to_vec();
+    let gw = ps.params[conv.weight.0].grad.clone();
+    check("conv dW", &mut wv, &gw, 1e-2, 2e-3, |v| {
+        let mut p = ps0.clone();
+        p.get_mut(conv0.weight).data = v.to_vec();
+        dot(&conv0.clone().forward(&p, &x, false), &r)
+    });
+    if let Some(b) = conv.bias {
+        let mut bv = ps.data(b).to_vec();
+        let gb = ps.params[b.0].grad.clone();
+        check("conv db", &mut bv, &gb, 1e-2, 2e-3, |v| {
+            let mut p = ps0.clone();
+            p.get_mut(b).data = v.to_vec();
+            dot(&conv0.clone().forward(&p, &x, false), &r)
+        });
+    }
+}
+
+#[test]
+fn conv_3x3_stride_1_and_2_and_1x1() {
+    check_conv(3, 1, 3, 4, false);
+    check_conv(3, 2, 2, 3, true);
+    check_conv(1, 1, 4, 3, true);
+    check_conv(1, 2, 3, 2, false);
+}
+
+#[test]
+fn binary_conv_scale_gradient_and_straight_through_rule() {
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    let mut ps = ParamStore::default();
+    let (cin, cout) = (3, 4);
+    let mut conv = Conv2d::new(&mut ps, &mut rng, "b", cin, cout, 3, 1, true, false);
+    // Spread the weights past +-1 so the STE mask matters.
+    for v in &mut ps.get_mut(conv.weight).data {
+        *v = 3.0 * *v + 0.1 * v.signum();
+    }
+    let x = random_tensor(&mut rng, 2, cin, 5, 5);
+    let y = conv.forward(&ps, &x, true);
+    let r: Vec<f32> = (0..y.data.len())
+        .map(|_| rng.random_range(-1.0..1.0))
+        .collect();
+    let dy = Tensor::from_vec(y.n, y.c, y.h, y.w, r.clone());
+    ps.zero_grad();
+    let dx = conv.backward(&mut ps, &dy);
+    let w = ps.data(conv.weight).to_vec();
+    let gw = ps.params[conv.weight.0].grad.clone();
+
+    // The same convolution, real-valued, on sign(x) with weights alpha sign(W).
+    let mut ps_r = ParamStore::default();
+    let mut real = Conv2d::new(&mut ps_r, &mut rng, "r", cin, cout, 3, 1, false, false);
+    let (wb, alpha) = binarize_weights(&w, cout);
+    ps_r.get_mut(real.weight).data = wb;
+    let xs = Tensor::from_vec(2, cin, 5, 5, x.data.iter().map(|&v| sign(v)).collect());
+    let yr = real.forward(&ps_r, &xs, true);
+    assert_eq!(yr.data, y.data, "binary forward = real conv of the signs");
+    ps_r.zero_grad();
+    let dxs = real.backward(&mut ps_r, &dy);
+    let gwb = ps_r.params[real.weight.0].grad.clone();
+    for i in 0..x.data.len() {
+        let want = if x.data[i].abs() <= 1.0 {
+            dxs.data[i]
+        } else {
+            0.0
+        };
+        assert_eq!(dx.data[i], want, "STE input gradient at {i}");
+    }
+    // Finite differences that flip no sign see only the scale term; the rest is the STE
+    // term alpha * gwb * 1{|W| <= 1}.
+    let per = cin * 9;
+    let ste: Vec<f32> = (0..w.len())
+        .map(|i| {
+            let pass = if w[i].abs() <= 1.0 { 1.0 } else { 0.0 };
+            gw[i] - alpha[i / per] * gwb[i] * pass
+        })
+        .collect();
+    let mut wv = w.clone();
+    let (ps0, conv0) = (ps.clone(), conv.clone());
+    check("binary dW scale term", &mut wv, &ste, 1e-3, 5e-3, |v| {
+        let mut p = ps0.clone();
+        p.get_mut(conv0.weight).data = v.to_vec();
+        dot(&conv0.clone().forward(&p, &x, false), &r)
+    });
+}
+
+#[test]
+fn depthwise_conv() {
+    for stride in [1, 2] {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let mut ps = ParamStore::default();
+        let mut dw = DepthwiseConv2d::new(&mut ps, &mut rng, "d", 3, stride);
+        let x = random_tensor(&mut rng, 2, 3, 6, 7);
+        let y = dw.forward(&ps, &x, true);
+        let r: Vec<f32> = (0..y.data.len())
+            .map(|_| rng.random_range(-1.0..1.0))
+            .collect();
+        ps.zero_grad();
+        let dx = dw.backward(&mut ps, &Tensor::from_vec(y.n, y.c, y.h, y.w, r.clone()));
+        let (ps0, dw0) = (ps.clone(), dw.clone());
+        let mut xv = x.data.clone();
+        check("depthwise dx", &mut xv, &dx.data, 1e-2, 2e-3, |v| {
+            dot(
+                &dw0.clone()
+                    .forward(&ps0, &Tensor::from_vec(2, 3, 6, 7, v.to_vec()), false),
+                &r,
+            )
+        });
+        let mut wv = ps.data(dw.weight).to_vec();
+        let gw = ps.params[dw.weight.0].grad.clone();
+        check("depthwise dW", &mut wv, &gw, 1e-2, 2e-3, |v| {
+            let mut p = ps0.clone();
+            p.get_mut(dw0.weight).data = v.to_vec();
+            dot(&dw0.clone().forward(&p, &x, false), &r)
+        });
+    }
+}
+
+#[test]
+fn batch_norm_training_mode() {
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    let mut ps = ParamStore::default();
+    let mut bn = BatchNorm2d::new(&mut ps, "bn", 3);
+    ps.get_mut(bn.gamma).data = vec![0.5, 1.5, -1.0];
+    ps.get_mut(bn.beta).data = vec![0.1, -0.2, 0.3];
+    let x = random_tensor(&mut rng, 2, 3, 3, 4);
+    let y = bn.forward(&mut ps, &x, true);
+    let r: Vec<f32> = (0..y.data.len())
+        .map(|_| rng.random_range(-1.0..1.0))
+        .collect();
+    ps.zero_grad();
+    let dx = bn.backward(&mut ps, &Tensor::from_vec(y.n, y.c, y.h, y.w, r.clone()));
+    let (ps0, bn0) = (ps.clone(), bn.clone());
+    let mut xv = x.data.clone();
+    check("bn dx", &mut xv, &dx.data, 1e-2, 5e-3, |v| {
+        let mut p = ps0.clone();
+        dot(
+            &bn0.clone()
+                .forward(&mut p, &Tensor::from_vec(2, 3, 3, 4, v.to_vec()), true),
+            &r,
+        )
+    });
+    for (id, what) in [(bn.gamma, "bn dgamma"), (bn.beta, "bn dbeta")] {
+        let mut v0 = ps.data(id).to_vec();
+        let g = ps.params[id.0].grad.clone();
+        check(what, &mut v0, &g, 1e-2, 5e-3, |v| {
+            let mut p = ps0.clone();
+            p.get_mut(id).data = v.to_vec();
+            dot(&bn0.clone().forward(&mut p, &x, true), &r)
+        });
+    }
+}
+
+fn check_unary(
+    what: &str,
+    x: &Tensor,
+    f: impl Fn(&Tensor, bool) -> (Tensor, Box<dyn FnOnce(Tensor) -> Tensor>),
+) {
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let (y, back) = f(x, true);
+    let r: Vec<f32> = (0..y.data.len())
+        .map(|_| rng.random_range(-1.0..1.0))
+        .collect();
+    let dx = back(Tensor::from_vec(y.n, y.c, y.h, y.w, r.clone()));
+    let mut xv = x.data.clone();
+    check(what, &mut xv, &dx.data, 1e-3, 5e-3, |v| {
+        dot(
+            &f(&Tensor::from_vec(x.n, x.c, x.h, x.w, v.to_vec()), false).0,
+            &r,
+        )
+    });
+}
+
+#[test]
+fn activations_pooling_resizing_and_concat() {
+    let mut rng = ChaCha8Rng::seed_from_u64(6);
+    let x = random_tensor(&mut rng, 2, 3, 6, 8);
+    check_unary("tanh", &x, |x, _| {
+        let mut t = Tanh::default();
+        let y = t.forward(x.clone(), true);
+        (y, Box::new(move |d| t.backward(d)))
+    });
+    let x6 = Tensor::from_vec(2, 3, 6, 8, x.data.iter().map(|v| v * 5.0 + 2.0).collect());
+    check_unary("relu6", &x6, |x, _| {
+        let mut t = Relu6::default();
+        let y = t.forward(x.clone(), true);
+        (y, Box::new(move |d| t.backward(d)))
+    });
+    check_unary("maxpool", &x, |x, _| {
+        let mut p = MaxPool2::default();
+        let y = p.forward(x, true);
+        (y, Box::new(move |d| p.backward(&d)))
+    });
+    for bins in [1, 2, 3, 6] {
+        check_unary("adaptive avg pool", &x, move |x, _| {
+            let mut p = AdaptiveAvgPool::new(bins);
+            let y = p.forward(x);
+            (y, Box::new(move |d| p.backward(&d)))
+        });
+    }
+    for (ho, wo) in [(12, 16), (13, 5), (6, 8), (1, 1)] {
+        check_unary("bilinear", &x, move |x, _| {
+            let up = Bilinear::new(x.h, x.w, ho, wo);
+            let y = up.forward(x);
+            (y, Box::new(move |d| up.backward(&d)))
+        });
+    }
+    // Concat then split is the identity on gradients.
+    let a = random_tensor(&mut rng, 2, 2, 3, 3);
+    let b = random_tensor(&mut rng, 2, 3, 3, 3);
+    let cat = concat_channels(&[&a, &b]);
+    let parts = split_channels(&cat, &[2, 3]);
+    assert_eq!((&parts[0], &parts[1]), (&a, &b));
+}
+
+/// Whole networks: max pooling and ReLU6 have kinks that a finite difference can straddle
+/// (a perturbed stem weight moves every activation), so here at least 90 % (tanh network)
+/// or 80 % (ReLU6 network, with many more kinks) of the sampled entries must agree within
+/// 3 %; a wrong backward anywhere fails most of the entries upstream of it.
+#[test]
+fn whole_real_segnet_and_irdc_agree_with_finite_differences() {
+    for (config, percent) in [
+        (ModelConfig::real_segnet(2), 90),
+        (ModelConfig::irdc(2), 80),
+    ] {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let mut model = Model::new(config, 7).expect("valid config");
+        let x = random_tensor(&mut rng, 2, 3, 24, 32);
+        let y = model.forward(&x, true);
+        assert_eq!(y.shape(), (2, 2, 24, 32));
+        let r: Vec<f32> = (0..y.data.len())
+            .map(|_| rng.random_range(-1.0..1.0))
+            .collect();
+        model.params.zero_grad();
+        model.backward(&Tensor::from_vec(2, 2, 24, 32, r.clone()));
+        let loss = |m: &Model| dot(&m.clone().forward(&x, true), &r);
+        let (mut good, mut total) = (0, 0);
+        for idx in 0..model.params.params.len() {
+            if !model.params.params[idx].trainable {
+                continue;
+            }
+            for j in [0, model.params.params[idx].data.len() / 2] {
+                let eps = 1e-3;
+                let mut m = model.clone();
+                m.params.params[idx].data[j] += eps;
+                let up = loss(&m);
+                m.params.params[idx].data[j] -= 2.0 * eps;
+                let down = loss(&m);
+                let fd = (up - down) / (2.0 * f64::from(eps));
+                let a = f64::from(model.params.params[idx].grad[j]);
+                let err = (fd - a).abs() / 1.0f64.max(fd.abs()).max(a.abs());
+                total += 1;
+                good += usize::from(err < 3e-2);
+            }
+        }
+        assert!(
+            good * 100 >= total * percent,
+            "{:?}: only {good} of {total} gradient entries agree",
+            config.arch
+        );
+    }
+}

@@ -1,0 +1,98 @@
+//! Training on procedurally generated floor scenes: a tiny Binary-SegNet lowers its
+//! balanced cross-entropy within a few dozen steps (so forward, backward, the loss and
+//! Adam fit together), the same seed gives bit-identical weights for 1 and 2 threads, and
+//! resuming from an epoch checkpoint reproduces the uninterrupted run bit for bit.
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use roboloop_perception::segnet::{
+    Augment, Checkpoint, Control, Dataset, ModelConfig, Progress, TrainConfig,
+    synthetic_floor_scene, train,
+};
+
+fn scenes(n: usize, w: u32, h: u32, seed: u64) -> Dataset {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let samples = (0..n)
+        .map(|_| synthetic_floor_scene(w, h, &mut rng))
+        .collect();
+    Dataset::new(w, h, samples).expect("consistent sizes")
+}
+
+fn bits(m: &roboloop_perception::segnet::Model) -> Vec<u32> {
+    m.params
+        .params
+        .iter()
+        .flat_map(|p| p.data.iter().map(|v| v.to_bits()))
+        .collect()
+}
+
+#[test]
+fn a_tiny_binary_segnet_lowers_its_loss() {
+    let data = scenes(24, 48, 32, 1);
+    let mut config = TrainConfig::new(ModelConfig::binary_segnet(4), 8, 3);
+    config.batch_size = 4;
+    config.augment = Augment::none();
+    let mut losses = Vec::new();
+    let trained = train(&config, &data, |p| {
+        if let Progress::Step { loss, .. } = p {
+            losses.push(loss);
+        }
+        Control::Continue
+    })
+    .expect("training runs");
+    assert!(losses.len() >= 30, "{} steps", losses.len());
+    let first: f32 = losses[..5].iter().sum::<f32>() / 5.0;
+    let last: f32 = losses[losses.len() - 5..].iter().sum::<f32>() / 5.0;
+    assert!(last < 0.8 * first, "loss {first} -> {last}: {losses:?}");
+    assert_eq!(trained.history.len(), 8);
+    let iou = trained.history[7]
+        .val
+        .iou_positive()
+        .expect("validation floor pixels");
+    assert!(iou > 0.3, "validation IoU {iou}");
+}
+
+#[test]
+fn same_seed_same_weights_for_one_and_two_threads() {
+    let data = scenes(10, 32, 24, 2);
+    let mut config = TrainConfig::new(ModelConfig::binary_segnet(4), 2, 5);
+    config.batch_size = 3;
+    let run = |threads| {
+        let mut c = config.clone();
+        c.threads = threads;
+        train(&c, &data, |_| Control::Continue)
+            .expect("trains")
+            .model
+    };
+    let (a, b) = (run(1), run(2));
+    assert_eq!(bits(&a), bits(&b));
+    let mut other = config.clone();
+    other.seed = 6;
+    let c = train(&other, &data, |_| Control::Continue)
+        .expect("trains")
+        .model;
+    assert_ne!(bits(&a), bits(&c), "the seed matters");
+}
+
+#[test]
+fn resuming_from_a_checkpoint_reproduces_the_run() {
+    let data = scenes(10, 32, 24, 3);
+    let mut config = TrainConfig::new(ModelConfig::real_segnet(4), 3, 9);
+    config.batch_size = 4;
+    let mut saved = None;
+    let full = train(&config, &data, |p| {
+        if let Progress::Epoch { checkpoint, .. } = p
+            && checkpoint.epochs_done == 1
+        {
+            saved = Some(checkpoint.to_safetensors().expect("serialises"));
+        }
+        Control::Continue
+    })
+    .expect("trains");
+    let bytes = saved.expect("an epoch-1 checkpoint");
+    let mut resumed = config.clone();
+    resumed.resume = Some(Checkpoint::from_safetensors(&bytes).expect("loads"));
+    let rest = train(&resumed, &data, |_| Control::Continue).expect("resumes");
+    assert_eq!(bits(&full.model), bits(&rest.model));
+    assert_eq!(full.history, rest.history);
+}
