@@ -97,6 +97,13 @@ impl Report {
                 "distance_to_goal_m".into(),
                 (gt.x - r.goal_m[0]).hypot(gt.y - r.goal_m[1]),
             );
+            if let Some(d) = robot.metrics.min_clearance_m {
+                m.insert("min_clearance_m".into(), d);
+            }
+            m.insert(
+                "reached_goal".into(),
+                f64::from(u8::from(matches!(robot.status, TaskStatus::Succeeded(_)))),
+            );
             let (outcome, reason) = match &robot.status {
                 TaskStatus::Succeeded(t) => {
                     m.insert("time_to_goal_secs".into(), *t);

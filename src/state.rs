@@ -79,6 +79,9 @@ pub struct RobotMetrics {
     pub first_collision: Option<(String, f64)>,
     /// Camera frames taken.
     pub camera_frames: u64,
+    /// Smallest distance between the robot and an obstacle, wall or other robot, sampled
+    /// at the controller rate, metres (`None` until measured).
+    pub min_clearance_m: Option<f64>,
 }
 
 impl RunState {

@@ -142,7 +142,10 @@ pub fn tick(
         state.world.drive_kinematics(t_next);
         state.world.step();
     });
-    timers.time(Stage::Evaluate, || evaluate(model, state))
+    timers.time(Stage::Evaluate, || {
+        measure_clearance(model, state, n);
+        evaluate(model, state)
+    })
 }
 
 fn sense(model: &Model, state: &mut RunState) {
@@ -246,6 +249,24 @@ fn control(
         robot.held_wheels = r.params.geometry().wheel_command(cmd);
     }
     None
+}
+
+/// Ground-truth clearance of each robot (any of its colliders), sampled at its controller
+/// rate.
+fn measure_clearance(model: &Model, state: &mut RunState, n: u64) {
+    for (i, (robot, r)) in state.robots.iter_mut().zip(&model.robots).enumerate() {
+        if !n.is_multiple_of(r.control_period) {
+            continue;
+        }
+        let chassis = robot.body.colliders[0];
+        let d = state.world.min_distance(chassis, |t| {
+            t.robot != Some(i) && t.class != SemanticClass::Floor
+        });
+        if let Some(d) = d {
+            let m = &mut robot.metrics.min_clearance_m;
+            *m = Some(m.map_or(d, |old| old.min(d)));
+        }
+    }
 }
 
 fn actuate(model: &Model, state: &mut RunState) {

@@ -53,4 +53,11 @@ fn driving_into_a_box_counts_a_collision_and_can_fail_the_task() {
         report.reason
     );
     assert!(report.metrics["collisions"] >= 1.0);
+    // Sampled at the 60 Hz controller rate: within one sample's travel of the contact.
+    assert!(
+        report.metrics["min_clearance_m"] < 0.01,
+        "{:?}",
+        report.metrics
+    );
+    assert_eq!(report.metrics["reached_goal"], 0.0);
 }

@@ -341,6 +341,26 @@ impl SimWorld {
             })
     }
 
+    /// The smallest exact distance from `collider` to any tagged collider that `counts`,
+    /// metres (`None` when nothing counts). Ground truth for clearance metrics.
+    pub fn min_distance(
+        &self,
+        collider: ColliderHandle,
+        counts: impl Fn(&BodyTag) -> bool,
+    ) -> Option<f64> {
+        let a = self.physics.colliders.get(collider)?;
+        self.tags
+            .iter()
+            .filter(|t| t.collider != collider && counts(t))
+            .filter_map(|t| {
+                let b = self.physics.colliders.get(t.collider)?;
+                rapier3d::parry::query::distance(a.position(), a.shape(), b.position(), b.shape())
+                    .ok()
+                    .map(|d| f64::from(d.distance))
+            })
+            .min_by(f64::total_cmp)
+    }
+
     /// A byte snapshot of the whole world.
     pub fn snapshot(&self) -> Result<Vec<u8>, SimError> {
         bincode::serde::encode_to_vec(self, bincode::config::standard())
