@@ -1,0 +1,196 @@
+//! The inflated cost grid (ROS costmap_2d's inflation layer).
+
+use serde::{Deserialize, Serialize};
+
+use super::*;
+
+/// Tuning of the inflation that turns obstacles into a cost grid (ROS `costmap_2d`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct InflationParams {
+    /// Robot disc radius, metres: cells nearer an obstacle get [`INSCRIBED_COST`]
+    /// (default 0.2).
+    pub robot_radius_m: f64,
+    /// Safety band outer radius, metres: beyond it the cost is 0 (default 0.6).
+    pub inflation_radius_m: f64,
+    /// Decay rate of the safety cost with distance beyond the robot radius, 1/m
+    /// (default 5.0: the cost halves every 0.14 m).
+    pub cost_scaling_per_m: f64,
+}
+
+impl Default for InflationParams {
+    fn default() -> Self {
+        Self {
+            robot_radius_m: 0.2,
+            inflation_radius_m: 0.6,
+            cost_scaling_per_m: 5.0,
+        }
+    }
+}
+
+/// Per-cell traversal cost and obstacle distance, derived from a [`GridMap`].
+#[derive(Clone, Debug, Serialize)]
+pub struct CostGrid {
+    geometry: GridGeometry,
+    costs: Vec<u8>,
+    distance_m: Vec<f64>,
+    #[serde(skip)]
+    scratch: EdtScratch,
+}
+
+/// Per-metre step weight of a cell: `1 + safety_weight * cost / 252`. A* and the path
+/// smoother integrate it along the path, so with weight 1 a metre through the highest
+/// safety cost counts as two metres of free floor.
+pub fn safety_cost_per_m(cost: u8, safety_weight: f64) -> f64 {
+    1.0 + safety_weight * f64::from(cost) / f64::from(MAX_SAFETY_COST)
+}
+
+impl CostGrid {
+    /// An all-free cost grid (no obstacle, infinite clearance).
+    pub fn new(geometry: GridGeometry) -> Self {
+        Self {
+            geometry,
+            costs: vec![0; geometry.len()],
+            distance_m: vec![f64::INFINITY; geometry.len()],
+            scratch: EdtScratch::default(),
+        }
+    }
+
+    /// Recomputes costs and distances from a map, reusing this grid's buffers (no
+    /// allocation when the geometry is unchanged). Cost of a cell at centre distance `d`
+    /// from the nearest obstacle: lethal at 0, inscribed up to the robot radius,
+    /// `252 * exp(-k (d - r))` up to the inflation radius, 0 beyond.
+    pub fn update(&mut self, map: &GridMap, params: &InflationParams) {
+        self.geometry = *map.geometry();
+        distance_transform_into(
+            &self.geometry,
+            |i| map.occupied_at(i),
+            &mut self.distance_m,
+            &mut self.scratch,
+        );
+        self.costs.resize(self.geometry.len(), 0);
+        for (cost, &d) in self.costs.iter_mut().zip(&self.distance_m) {
+            *cost = if d <= 0.0 {
+                LETHAL_COST
+            } else if d <= params.robot_radius_m {
+                INSCRIBED_COST
+            } else if d <= params.inflation_radius_m {
+                let decay = (-params.cost_scaling_per_m * (d - params.robot_radius_m)).exp();
+                (f64::from(MAX_SAFETY_COST) * decay)
+                    .round()
+                    .clamp(0.0, 252.0) as u8
+            } else {
+                0
+            };
+        }
+    }
+
+    /// Placement and size.
+    pub fn geometry(&self) -> &GridGeometry {
+        &self.geometry
+    }
+
+    /// Costs, row-major (for rendering and recording).
+    pub fn costs(&self) -> &[u8] {
+        &self.costs
+    }
+
+    /// Cost of a cell; [`LETHAL_COST`] outside the grid.
+    pub fn cost(&self, cell: Cell) -> u8 {
+        if self.geometry.contains(cell) {
+            self.costs[self.geometry.index(cell)]
+        } else {
+            LETHAL_COST
+        }
+    }
+
+    /// Whether the robot's centre may occupy a cell (inside and below [`INSCRIBED_COST`]).
+    pub fn is_traversable(&self, cell: Cell) -> bool {
+        self.cost(cell) < INSCRIBED_COST
+    }
+
+    /// Centre distance from a cell to the nearest obstacle cell, metres (0 outside).
+    pub fn distance_m(&self, cell: Cell) -> f64 {
+        if self.geometry.contains(cell) {
+            self.distance_m[self.geometry.index(cell)]
+        } else {
+            0.0
+        }
+    }
+
+    /// Approximate distance from a world point to the nearest obstacle cell's boundary,
+    /// metres: the bilinear interpolation of the centre distances minus half a cell
+    /// (exact next to an axis-aligned obstacle face). 0 outside the grid.
+    pub fn clearance_m(&self, point_m: [f64; 2]) -> f64 {
+        let g = &self.geometry;
+        let fx = (point_m[0] - g.origin_m[0]) / g.resolution_m - 0.5;
+        let fy = (point_m[1] - g.origin_m[1]) / g.resolution_m - 0.5;
+        if g.world_to_cell(point_m).is_none() {
+            return 0.0;
+        }
+        let x0 = fx.floor().clamp(0.0, (g.width - 1) as f64);
+        let y0 = fy.floor().clamp(0.0, (g.height - 1) as f64);
+        let (ix, iy) = (x0 as usize, y0 as usize);
+        let (ix1, iy1) = ((ix + 1).min(g.width - 1), (iy + 1).min(g.height - 1));
+        let (tx, ty) = ((fx - x0).clamp(0.0, 1.0), (fy - y0).clamp(0.0, 1.0));
+        let d = |ix, iy| self.distance_m[iy * g.width + ix];
+        let (d00, d10, d01, d11) = (d(ix, iy), d(ix1, iy), d(ix, iy1), d(ix1, iy1));
+        if !(d00.is_finite() && d10.is_finite() && d01.is_finite() && d11.is_finite()) {
+            return d00.min(d10).min(d01).min(d11).max(0.0);
+        }
+        let top = d00 + (d10 - d00) * tx;
+        let bottom = d01 + (d11 - d01) * tx;
+        (top + (bottom - top) * ty - 0.5 * g.resolution_m).max(0.0)
+    }
+
+    /// Integrated cost of the straight segment `a -> b`: the sum over every cell it passes
+    /// through (Amanatides-Woo traversal, so no cell is skipped, corners included) of the
+    /// length inside the cell times [`safety_cost_per_m`]. `None` when the segment leaves
+    /// the grid or touches a cell the robot's centre must not enter.
+    pub fn segment_cost(&self, a: [f64; 2], b: [f64; 2], safety_weight: f64) -> Option<f64> {
+        let g = &self.geometry;
+        let start = g.world_to_cell(a)?;
+        let end = g.world_to_cell(b)?;
+        let length = (b[0] - a[0]).hypot(b[1] - a[1]);
+        let (mut ix, mut iy) = (start.ix as i64, start.iy as i64);
+        let axis = |p: f64, q: f64, o: f64, i: i64| {
+            let d = q - p;
+            if d.abs() < 1e-15 {
+                return (0, f64::INFINITY, f64::INFINITY);
+            }
+            let step = if d > 0.0 { 1 } else { -1 };
+            let edge = o + (i + i64::from(d > 0.0)) as f64 * g.resolution_m;
+            (step, (edge - p) / d, g.resolution_m / d.abs())
+        };
+        let (sx, mut tmx, tdx) = axis(a[0], b[0], g.origin_m[0], ix);
+        let (sy, mut tmy, tdy) = axis(a[1], b[1], g.origin_m[1], iy);
+        let (mut t, mut total) = (0.0_f64, 0.0);
+        let max_steps = start.ix.abs_diff(end.ix) + start.iy.abs_diff(end.iy) + 1;
+        for _ in 0..=max_steps {
+            let cost = self.cost(Cell {
+                ix: ix as usize,
+                iy: iy as usize,
+            });
+            if cost >= INSCRIBED_COST {
+                return None;
+            }
+            let done = ix == end.ix as i64 && iy == end.iy as i64;
+            let t_next = if done { 1.0 } else { tmx.min(tmy).min(1.0) };
+            total += (t_next - t).max(0.0) * length * safety_cost_per_m(cost, safety_weight);
+            if done {
+                return Some(total);
+            }
+            t = t_next;
+            if tmx < tmy {
+                (ix, tmx) = (ix + sx, tmx + tdx);
+            } else {
+                (iy, tmy) = (iy + sy, tmy + tdy);
+            }
+            if ix < 0 || iy < 0 {
+                return None;
+            }
+        }
+        // Rounding stopped the walk short of the end cell: check that cell too.
+        (self.cost(end) < INSCRIBED_COST).then_some(total)
+    }
+}

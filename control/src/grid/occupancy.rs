@@ -1,0 +1,206 @@
+//! The occupancy grid: fused log-odds per cell.
+
+use serde::{Deserialize, Serialize};
+
+use super::*;
+
+/// Tuning of occupancy fusion in [`GridMap`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OccupancyParams {
+    /// A cell counts as occupied above this probability (default 0.65).
+    pub occupied_probability: f32,
+    /// Lower clamp on a cell's log-odds (default -2.0, as OctoMap), so a cell seen free many
+    /// times still turns occupied after a few hits (a dynamic obstacle).
+    pub min_log_odds: f32,
+    /// Upper clamp on a cell's log-odds (default 3.5, as OctoMap).
+    pub max_log_odds: f32,
+    /// One observation's probability is clamped to `[1 - p, p]` (default 0.9) so a single
+    /// frame adds at most `logit(p)` (2.2) and never an infinite amount.
+    pub max_observation_probability: f32,
+}
+
+impl Default for OccupancyParams {
+    fn default() -> Self {
+        Self {
+            occupied_probability: 0.65,
+            min_log_odds: -2.0,
+            max_log_odds: 3.5,
+            max_observation_probability: 0.9,
+        }
+    }
+}
+
+/// Raw serialized form of [`GridMap`], validated on the way in.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct GridMapData {
+    geometry: GridGeometry,
+    params: OccupancyParams,
+    log_odds: Vec<f32>,
+}
+
+/// A 2D occupancy grid storing the log-odds of occupancy per cell (`0` = unknown, p = 0.5).
+///
+/// Unknown cells count as free (optimistic planning in an unexplored room); obstacles are
+/// the cells whose probability exceeds [`OccupancyParams::occupied_probability`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "GridMapData")]
+pub struct GridMap {
+    geometry: GridGeometry,
+    /// Fusion tuning.
+    pub params: OccupancyParams,
+    log_odds: Vec<f32>,
+}
+
+impl TryFrom<GridMapData> for GridMap {
+    type Error = GridError;
+    fn try_from(data: GridMapData) -> Result<Self, GridError> {
+        let g = data.geometry;
+        let geometry = GridGeometry::new(g.origin_m, g.resolution_m, g.width, g.height)?;
+        if data.log_odds.len() != geometry.len() {
+            return Err(GridError::Cells {
+                expected: geometry.len(),
+                actual: data.log_odds.len(),
+            });
+        }
+        Ok(Self {
+            geometry,
+            params: data.params,
+            log_odds: data.log_odds,
+        })
+    }
+}
+
+impl GridMap {
+    /// An all-unknown grid.
+    pub fn new(
+        origin_m: [f64; 2],
+        resolution_m: f64,
+        width: usize,
+        height: usize,
+    ) -> Result<Self, GridError> {
+        let geometry = GridGeometry::new(origin_m, resolution_m, width, height)?;
+        Ok(Self {
+            geometry,
+            params: OccupancyParams::default(),
+            log_odds: vec![0.0; geometry.len()],
+        })
+    }
+
+    /// Placement and size.
+    pub fn geometry(&self) -> &GridGeometry {
+        &self.geometry
+    }
+
+    /// The cell containing a world point (see [`GridGeometry::world_to_cell`]).
+    pub fn world_to_cell(&self, point_m: [f64; 2]) -> Option<Cell> {
+        self.geometry.world_to_cell(point_m)
+    }
+
+    /// World xy of a cell's centre (see [`GridGeometry::cell_to_world`]).
+    pub fn cell_to_world(&self, cell: Cell) -> [f64; 2] {
+        self.geometry.cell_to_world(cell)
+    }
+
+    /// Probability of occupancy of a cell; 0.5 outside the grid (unknown).
+    pub fn probability(&self, cell: Cell) -> f32 {
+        if !self.geometry.contains(cell) {
+            return 0.5;
+        }
+        let l = self.log_odds[self.geometry.index(cell)];
+        1.0 / (1.0 + (-l).exp())
+    }
+
+    /// Whether the cell at a row-major index is an obstacle.
+    pub(super) fn occupied_at(&self, index: usize) -> bool {
+        let p = self.params.occupied_probability.clamp(1e-6, 1.0 - 1e-6);
+        self.log_odds[index] > (p / (1.0 - p)).ln()
+    }
+
+    /// Whether a cell is an obstacle (false outside the grid).
+    pub fn is_occupied(&self, cell: Cell) -> bool {
+        self.geometry.contains(cell) && self.occupied_at(self.geometry.index(cell))
+    }
+
+    /// Whether a cell is inside the grid and not an obstacle (unknown counts as free).
+    pub fn is_free(&self, cell: Cell) -> bool {
+        self.geometry.contains(cell) && !self.occupied_at(self.geometry.index(cell))
+    }
+
+    /// Marks a cell as a certain obstacle (log-odds at the upper clamp); ignored outside.
+    pub fn set_obstacle(&mut self, cell: Cell) {
+        if self.geometry.contains(cell) {
+            let i = self.geometry.index(cell);
+            self.log_odds[i] = self.params.max_log_odds;
+        }
+    }
+
+    /// Marks every cell whose centre lies in the world rectangle `[min_m, max_m]` as an
+    /// obstacle. A rectangle whose edges lie on cell edges is covered exactly.
+    pub fn set_obstacle_rect_m(&mut self, min_m: [f64; 2], max_m: [f64; 2]) {
+        for index in 0..self.geometry.len() {
+            let [x, y] = self.geometry.cell_to_world(self.geometry.cell(index));
+            if x >= min_m[0] && x <= max_m[0] && y >= min_m[1] && y <= max_m[1] {
+                self.log_odds[index] = self.params.max_log_odds;
+            }
+        }
+    }
+
+    /// Fuses one observation: a probability of occupancy per cell, row-major, with 0.5
+    /// where the cell was not observed (it adds nothing). Bayesian log-odds update with a
+    /// uniform prior, `l += logit(p)`, clamped; non-finite values are skipped.
+    pub fn fuse_observation(&mut self, probabilities: &[f32]) -> Result<(), GridError> {
+        if probabilities.len() != self.log_odds.len() {
+            return Err(GridError::Cells {
+                expected: self.log_odds.len(),
+                actual: probabilities.len(),
+            });
+        }
+        let p_max = self
+            .params
+            .max_observation_probability
+            .clamp(0.5, 1.0 - 1e-6);
+        let (lo, hi) = (self.params.min_log_odds, self.params.max_log_odds);
+        for (l, &p) in self.log_odds.iter_mut().zip(probabilities) {
+            if p.is_finite() {
+                let p = p.clamp(1.0 - p_max, p_max);
+                *l = (*l + (p / (1.0 - p)).ln()).clamp(lo.min(hi), hi.max(lo));
+            }
+        }
+        Ok(())
+    }
+
+    /// Forgets old evidence: every log-odds is multiplied by `retain` in [0, 1] (1 keeps
+    /// everything, 0 resets to unknown), so obstacles that moved away fade out.
+    pub fn decay(&mut self, retain: f32) {
+        let retain = if retain.is_finite() {
+            retain.clamp(0.0, 1.0)
+        } else {
+            1.0
+        };
+        self.log_odds.iter_mut().for_each(|l| *l *= retain);
+    }
+
+    /// Distance from each cell centre to the nearest obstacle cell centre, metres,
+    /// row-major; `f64::INFINITY` everywhere when there is no obstacle. Exact Euclidean
+    /// (Felzenszwalb and Huttenlocher 2012), O(cells).
+    pub fn distance_transform(&self) -> Vec<f64> {
+        let mut out = Vec::new();
+        let mut scratch = EdtScratch::default();
+        distance_transform_into(
+            &self.geometry,
+            |i| self.occupied_at(i),
+            &mut out,
+            &mut scratch,
+        );
+        out
+    }
+
+    /// The cost grid for a robot disc: see [`CostGrid::update`].
+    pub fn inflate(&self, params: &InflationParams) -> CostGrid {
+        let mut costs = CostGrid::new(self.geometry);
+        costs.update(self, params);
+        costs
+    }
+}

@@ -1,0 +1,167 @@
+//! Unit tests of the grid module.
+
+use super::*;
+
+fn map(width: usize, height: usize) -> GridMap {
+    GridMap::new([-1.0, 2.0], 0.1, width, height).expect("valid grid")
+}
+
+#[test]
+fn world_and_cell_round_trip_through_the_centre() {
+    let m = map(20, 10);
+    let cell = m.world_to_cell([-0.05, 2.95]).expect("inside");
+    assert_eq!(cell, Cell { ix: 9, iy: 9 });
+    let [x, y] = m.cell_to_world(cell);
+    assert!((x + 0.05).abs() < 1e-12 && (y - 2.95).abs() < 1e-12);
+    assert_eq!(m.world_to_cell([-1.01, 2.5]), None);
+    assert_eq!(m.world_to_cell([1.0, 2.5]), None, "upper edge is exclusive");
+    assert_eq!(m.world_to_cell([f64::NAN, 2.5]), None);
+}
+
+#[test]
+fn bad_geometry_is_an_error() {
+    assert!(matches!(
+        GridMap::new([0.0, 0.0], 0.0, 10, 10),
+        Err(GridError::Resolution { .. })
+    ));
+    assert!(matches!(
+        GridMap::new([f64::NAN, 0.0], 0.1, 10, 10),
+        Err(GridError::Origin { .. })
+    ));
+    assert!(matches!(
+        GridMap::new([0.0, 0.0], 0.1, 0, 10),
+        Err(GridError::Size { .. })
+    ));
+}
+
+#[test]
+fn fusion_accumulates_log_odds_and_decays() {
+    let mut m = map(2, 1);
+    let hit = [0.8_f32, 0.5];
+    m.fuse_observation(&hit).expect("sizes match");
+    let c0 = Cell { ix: 0, iy: 0 };
+    assert!(
+        (m.probability(c0) - 0.8).abs() < 1e-5,
+        "one hit from unknown"
+    );
+    assert!(m.is_occupied(c0), "0.8 > 0.65");
+    m.fuse_observation(&hit).expect("sizes match");
+    // logit(0.8) * 2 = ln(16): p = 16 / 17.
+    assert!((m.probability(c0) - 16.0 / 17.0).abs() < 1e-5);
+    assert!(m.is_free(Cell { ix: 1, iy: 0 }), "0.5 means not observed");
+    m.decay(0.0);
+    assert!((m.probability(c0) - 0.5).abs() < 1e-6);
+    assert!(m.fuse_observation(&[0.1]).is_err());
+    for _ in 0..50 {
+        m.fuse_observation(&[1.0, f32::NAN]).expect("sizes match");
+    }
+    let l_max = 1.0 / (1.0 + (-3.5_f32).exp());
+    assert!(
+        (m.probability(c0) - l_max).abs() < 1e-5,
+        "clamped at max log-odds"
+    );
+}
+
+#[test]
+fn distance_transform_matches_brute_force() {
+    let mut m = map(23, 17);
+    for (ix, iy) in [(3, 4), (20, 1), (11, 11), (12, 11), (0, 16)] {
+        m.set_obstacle(Cell { ix, iy });
+    }
+    let dt = m.distance_transform();
+    let g = *m.geometry();
+    for (i, &d) in dt.iter().enumerate() {
+        let c = g.cell(i);
+        let brute = (0..g.len())
+            .filter(|&j| m.is_occupied(g.cell(j)))
+            .map(|j| {
+                let o = g.cell(j);
+                (c.ix.abs_diff(o.ix) as f64).hypot(c.iy.abs_diff(o.iy) as f64) * 0.1
+            })
+            .fold(f64::INFINITY, f64::min);
+        assert!((d - brute).abs() < 1e-9, "cell {c:?}: {d} vs {brute}");
+    }
+    assert!(
+        map(5, 5)
+            .distance_transform()
+            .iter()
+            .all(|d| d.is_infinite())
+    );
+}
+
+#[test]
+fn inflation_bands_follow_the_costmap_rule() {
+    let mut m = GridMap::new([0.0, 0.0], 0.05, 40, 1).expect("valid grid");
+    m.set_obstacle(Cell { ix: 0, iy: 0 });
+    let params = InflationParams::default();
+    let costs = m.inflate(&params);
+    let at = |ix| costs.cost(Cell { ix, iy: 0 });
+    assert_eq!(at(0), LETHAL_COST);
+    assert_eq!(at(4), INSCRIBED_COST, "0.20 m: on the robot radius");
+    let expected = (252.0 * (-5.0_f64 * 0.05).exp()).round() as u8;
+    assert_eq!(at(5), expected, "0.25 m");
+    assert!(at(6) < at(5) && at(11) > 0, "decays out to 0.6 m");
+    assert_eq!(at(13), 0, "0.65 m: outside the band");
+    assert_eq!(
+        costs.cost(Cell { ix: 99, iy: 0 }),
+        LETHAL_COST,
+        "outside the grid"
+    );
+}
+
+#[test]
+fn clearance_is_the_distance_to_an_obstacle_face() {
+    let mut m = GridMap::new([0.0, 0.0], 0.05, 60, 60).expect("valid grid");
+    m.set_obstacle_rect_m([1.0, 0.0], [3.0, 3.0]);
+    let costs = m.inflate(&InflationParams::default());
+    for x in [0.3, 0.55, 0.8, 0.93] {
+        let clearance = costs.clearance_m([x, 1.5]);
+        assert!((clearance - (1.0 - x)).abs() < 1e-9, "x {x}: {clearance}");
+    }
+    assert_eq!(costs.clearance_m([1.2, 1.5]), 0.0, "inside the obstacle");
+}
+
+#[test]
+fn segment_cost_integrates_length_and_stops_at_inscribed_cells() {
+    let mut m = GridMap::new([0.0, 0.0], 0.1, 30, 30).expect("valid grid");
+    let free = m.inflate(&InflationParams::default());
+    let cost = free
+        .segment_cost([0.05, 0.05], [2.05, 1.55], 3.0)
+        .expect("free");
+    assert!(
+        (cost - 2.0_f64.hypot(1.5)).abs() < 1e-9,
+        "free floor costs its length"
+    );
+    m.set_obstacle(Cell { ix: 10, iy: 10 });
+    let costs = m.inflate(&InflationParams::default());
+    assert!(
+        costs
+            .segment_cost([0.05, 0.05], [2.05, 2.05], 1.0)
+            .is_none()
+    );
+    let far = costs
+        .segment_cost([0.05, 2.85], [2.85, 2.85], 1.0)
+        .expect("clear");
+    let near = costs
+        .segment_cost([0.05, 1.45], [2.85, 1.45], 1.0)
+        .expect("clear");
+    assert!(
+        near > far + 0.1,
+        "the safety band adds cost: {near} vs {far}"
+    );
+    assert!(costs.segment_cost([0.05, 0.05], [3.5, 0.05], 1.0).is_none());
+}
+
+#[test]
+fn diagonal_segment_through_a_corner_checks_the_side_cells() {
+    let mut m = GridMap::new([0.0, 0.0], 1.0, 4, 4).expect("valid grid");
+    m.set_obstacle(Cell { ix: 1, iy: 0 });
+    m.set_obstacle(Cell { ix: 0, iy: 1 });
+    let params = InflationParams {
+        robot_radius_m: 0.1,
+        inflation_radius_m: 0.1,
+        cost_scaling_per_m: 1.0,
+    };
+    let costs = m.inflate(&params);
+    assert!(costs.segment_cost([0.5, 0.5], [1.5, 1.5], 0.0).is_none());
+}
