@@ -89,40 +89,52 @@ impl Morphology {
     /// `dst` = closing of `src` (dilate, then erode): fills holes and gaps smaller than the
     /// element without moving straight boundaries.
     pub fn close(&mut self, src: &Mask, element: StructuringElement, dst: &mut Mask) -> Result<()> {
-        let mut between = std::mem::take(&mut self.between);
-        let result = self
-            .spread(src, element, 1, &mut between)
-            .and_then(|()| self.spread(&between, element, 0, dst));
-        self.between = between;
-        result
+        self.two_pass(src, element, 1, dst)
     }
 
     /// `dst` = opening of `src` (erode, then dilate): removes specks smaller than the element.
     pub fn open(&mut self, src: &Mask, element: StructuringElement, dst: &mut Mask) -> Result<()> {
-        let mut between = std::mem::take(&mut self.between);
-        let result = self
-            .spread(src, element, 0, &mut between)
-            .and_then(|()| self.spread(&between, element, 1, dst));
-        self.between = between;
-        result
+        self.two_pass(src, element, 0, dst)
     }
 
     /// Closes `mask` in place.
     pub fn close_in_place(&mut self, mask: &mut Mask, element: StructuringElement) -> Result<()> {
-        let mut between = std::mem::take(&mut self.between);
-        let result = self
-            .spread(mask, element, 1, &mut between)
-            .and_then(|()| self.spread(&between, element, 0, mask));
-        self.between = between;
-        result
+        self.two_pass_in_place(mask, element, 1)
     }
 
     /// Opens `mask` in place.
     pub fn open_in_place(&mut self, mask: &mut Mask, element: StructuringElement) -> Result<()> {
+        self.two_pass_in_place(mask, element, 0)
+    }
+
+    /// `dst` = `spread(spread(src, first), 1 - first)`: closing for `first` = 1, opening for
+    /// 0, through the reusable intermediate buffer.
+    fn two_pass(
+        &mut self,
+        src: &Mask,
+        element: StructuringElement,
+        first: u8,
+        dst: &mut Mask,
+    ) -> Result<()> {
         let mut between = std::mem::take(&mut self.between);
         let result = self
-            .spread(mask, element, 0, &mut between)
-            .and_then(|()| self.spread(&between, element, 1, mask));
+            .spread(src, element, first, &mut between)
+            .and_then(|()| self.spread(&between, element, 1 - first, dst));
+        self.between = between;
+        result
+    }
+
+    /// [`Self::two_pass`] with `mask` as both source and destination.
+    fn two_pass_in_place(
+        &mut self,
+        mask: &mut Mask,
+        element: StructuringElement,
+        first: u8,
+    ) -> Result<()> {
+        let mut between = std::mem::take(&mut self.between);
+        let result = self
+            .spread(mask, element, first, &mut between)
+            .and_then(|()| self.spread(&between, element, 1 - first, mask));
         self.between = between;
         result
     }
