@@ -58,6 +58,14 @@ pub enum Error {
     /// Perception failed (a mask of the wrong size, say).
     #[error("perception: {0}")]
     Perception(#[from] roboloop_perception::PerceptionError),
+    /// A segmentation model file could not be read, or does not fit its use.
+    #[error("segmentation model {path}: {source}")]
+    Model {
+        /// The model file.
+        path: PathBuf,
+        /// The cause.
+        source: roboloop_perception::segnet::SegnetError,
+    },
     /// A state snapshot could not be written or read back.
     #[error("snapshot: {0}")]
     Snapshot(String),

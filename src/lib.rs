@@ -9,15 +9,20 @@
 
 pub mod batch;
 pub mod bench;
+pub mod dataset;
 pub mod error;
+pub mod learn;
 pub mod model;
 pub mod navigation;
+pub mod optimal;
+pub mod quadrotor;
 pub mod render_frames;
 pub mod report;
 pub mod rig;
 pub mod rng;
 pub mod run;
 pub mod scenario;
+pub mod segmentation;
 pub mod state;
 pub mod tick;
 pub mod trace;

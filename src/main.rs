@@ -106,6 +106,86 @@ enum Command {
         #[arg(long, default_value = "auto")]
         backend: BackendChoice,
     },
+    /// Render a segmentation dataset: each scenario run closed loop over consecutive
+    /// seeds with extra domain randomisation, every k-th camera frame written as
+    /// DIR/images/N.png and DIR/labels/N.png (255 = the robot's positive classes), listed
+    /// with its split (9:1 by run) in DIR/manifest.json.
+    Dataset {
+        /// Scenario files (RON), used in turn.
+        #[arg(required = true)]
+        scenes: Vec<PathBuf>,
+        /// Pairs to write.
+        #[arg(long, default_value_t = 1000)]
+        frames: usize,
+        /// Keep every this many camera frames of a run.
+        #[arg(long, default_value_t = 12)]
+        every: u64,
+        /// Pairs per run at most.
+        #[arg(long, default_value_t = 20)]
+        frames_per_run: usize,
+        /// First seed (runs use seed, seed+1, ...).
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Floor textures to draw from, comma-separated (e.g. FloorTiles,Plain,Wood).
+        #[arg(long, value_delimiter = ',')]
+        floor_textures: Option<Vec<String>>,
+        /// Only the scenarios' own randomisation.
+        #[arg(long)]
+        no_randomize: bool,
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+        /// Render backend: auto, gl, vulkan, metal, dx12.
+        #[arg(long, default_value = "auto")]
+        backend: BackendChoice,
+    },
+    /// Train a segmentation model on a dataset (Adam 1e-3, balanced cross-entropy), with a
+    /// checkpoint after each epoch next to the output (FILE.ckpt.safetensors).
+    Train {
+        /// Dataset folder (from `roboloop dataset`).
+        #[arg(long)]
+        data: PathBuf,
+        /// binary_segnet, real_segnet or irdc.
+        #[arg(long, default_value = "binary_segnet")]
+        arch: String,
+        /// Base width in channels.
+        #[arg(long, default_value_t = 16)]
+        width: usize,
+        /// Epochs in total.
+        #[arg(long, default_value_t = 10)]
+        epochs: usize,
+        /// Seed of weights, order and augmentation.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Threads [default: one per core].
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+        /// Images per step.
+        #[arg(long, default_value_t = 8)]
+        batch: usize,
+        /// Steps per epoch at most.
+        #[arg(long)]
+        max_steps: Option<usize>,
+        /// Continue from the checkpoint next to --out if it exists.
+        #[arg(long)]
+        resume: bool,
+        /// The model file to write (.safetensors).
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Score segmentation models on a dataset: accuracy, IoU, Dice, mIoU, latency (median
+    /// ms per frame on one thread), frames/s, parameters and size.
+    Eval {
+        /// Model files (.safetensors).
+        #[arg(long = "model", required = true)]
+        models: Vec<PathBuf>,
+        /// Dataset folder.
+        #[arg(long)]
+        data: PathBuf,
+        /// Print JSON instead of the table.
+        #[arg(long)]
+        json: bool,
+    },
     /// Validate scenario files without running them; prints one line per problem.
     Check {
         /// Scenario files (RON).
@@ -283,6 +363,101 @@ fn execute(command: Command) -> anyhow::Result<ExitCode> {
                 roboloop::Outcome::Error => ExitCode::from(1),
                 _ => ExitCode::SUCCESS,
             })
+        }
+        Command::Dataset {
+            scenes,
+            frames,
+            every,
+            frames_per_run,
+            seed,
+            floor_textures,
+            no_randomize,
+            out,
+            backend,
+        } => {
+            let mut options = roboloop::dataset::DatasetOptions {
+                frames,
+                every,
+                frames_per_run,
+                seed,
+                randomize: !no_randomize,
+                backend,
+                ..Default::default()
+            };
+            if let Some(names) = floor_textures {
+                options.floor_textures = names
+                    .iter()
+                    .map(|n| {
+                        ron::from_str::<roboloop_sim::TextureKind>(n)
+                            .with_context(|| format!("--floor-textures: unknown texture '{n}'"))
+                    })
+                    .collect::<anyhow::Result<_>>()?;
+            }
+            let bar = indicatif::ProgressBar::new(frames as u64);
+            let manifest = roboloop::dataset::generate(&scenes, &options, &out, |n| {
+                bar.set_position(n as u64);
+            })?;
+            bar.finish_and_clear();
+            let val = manifest.frames.iter().filter(|f| f.split == "val").count();
+            let _ = writeln!(
+                std::io::stdout(),
+                "wrote {} pairs ({} train, {val} val) of {}x{} to {}",
+                manifest.frames.len(),
+                manifest.frames.len() - val,
+                manifest.width,
+                manifest.height,
+                out.display()
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Train {
+            data,
+            arch,
+            width,
+            epochs,
+            seed,
+            threads,
+            batch,
+            max_steps,
+            resume,
+            out,
+        } => {
+            let arch = roboloop_perception::segnet::Arch::from_name(&arch).with_context(|| {
+                format!("--arch: unknown architecture '{arch}' (binary_segnet, real_segnet, irdc)")
+            })?;
+            let options = roboloop::learn::TrainOptions {
+                data,
+                arch,
+                width,
+                epochs,
+                seed,
+                threads,
+                batch_size: batch,
+                max_steps_per_epoch: max_steps,
+                out: out.clone(),
+                resume,
+            };
+            let trained = roboloop::learn::run_train(&options)?;
+            let last = trained.history.last();
+            let _ = writeln!(
+                std::io::stdout(),
+                "wrote {} ({} epochs; val IoU {})",
+                out.display(),
+                trained.history.len(),
+                last.and_then(|s| s.val.iou_positive())
+                    .map_or("-".into(), |v| format!("{v:.4}"))
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Eval { models, data, json } => {
+            let rows = roboloop::learn::run_eval(&models, &data)?;
+            let text = if json {
+                serde_json::to_string_pretty(&rows)? + "\n"
+            } else {
+                roboloop::learn::eval_table(&rows)
+            };
+            let _ = write!(std::io::stdout(), "{text}");
+            Ok(ExitCode::SUCCESS)
         }
         Command::Check { files } => {
             let mut bad = 0;

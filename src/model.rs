@@ -37,8 +37,12 @@ pub struct Model {
     pub total_steps: u64,
     /// A trace row every this many steps.
     pub trace_period: u64,
-    /// Ground size, look and friction.
-    pub ground: (f64, f64, Appearance, f64),
+    /// Ground size, look and friction (`None`: the road's grass is the ground).
+    pub ground: Option<(f64, f64, Appearance, f64)>,
+    /// The road, when the world has one (its objects are in `objects`).
+    pub road: Option<roboloop_sim::RoadWorld>,
+    /// The quadrotors.
+    pub quadrotors: Vec<crate::quadrotor::QuadrotorModel>,
     /// Walls and obstacles after randomisation.
     pub objects: Vec<StaticObject>,
     /// Lights after randomisation.
@@ -70,6 +74,19 @@ pub struct RobotModel {
     pub time_limit_steps: u64,
     /// Any collision fails the task.
     pub fail_on_collision: bool,
+    /// Where the camera's mask comes from.
+    pub perception: Perception,
+    /// Class ids the mask calls positive.
+    pub positive_classes: Vec<u8>,
+}
+
+/// A compiled perception choice.
+#[derive(Clone, Debug)]
+pub enum Perception {
+    /// The renderer's labels.
+    GroundTruth,
+    /// A trained model, shared read-only by every run in the process that loads it.
+    Model(std::sync::Arc<crate::segmentation::LoadedModel>),
 }
 
 /// A compiled controller.
@@ -144,19 +161,76 @@ pub fn compile(scenario: Scenario, source: &Path) -> Result<Model, Error> {
     }
     let mut lights = scenario.lights.clone();
     randomize(&scenario, &mut objects, &mut lights);
+    let road = match &scenario.world.road {
+        Some(spec) => {
+            let road = roboloop_sim::RoadWorld::build(spec)?;
+            // The road's first object is its grass; an explicit ground replaces it.
+            let skip = usize::from(scenario.world.ground.is_some());
+            objects.extend(road.objects.iter().skip(skip).cloned());
+            Some(road)
+        }
+        None => None,
+    };
     let total_steps = (scenario.duration_secs / dt).round() as u64;
-    let robots = scenario
-        .robots
-        .iter()
-        .map(|r| compile_robot(&scenario, r, total_steps))
-        .collect::<Result<Vec<_>, _>>()?;
-    let g = &scenario.world.ground;
+    let mut robots = Vec::new();
+    let mut quadrotors = Vec::new();
+    for r in &scenario.robots {
+        let perception = match &r.perception {
+            PerceptionSpec::GroundTruth => Perception::GroundTruth,
+            PerceptionSpec::Model { path } => {
+                Perception::Model(crate::segmentation::load_shared(&base.join(path))?)
+            }
+        };
+        let default_class = match r.kind {
+            RobotKind::DiffDrive(_) => SemanticClass::Floor,
+            RobotKind::Quadrotor(_) => SemanticClass::Road,
+        };
+        let positive_classes: Vec<u8> = r
+            .positive_classes
+            .clone()
+            .unwrap_or_else(|| vec![default_class])
+            .into_iter()
+            .map(SemanticClass::id)
+            .collect();
+        let camera = camera_model(&scenario, r);
+        match &r.kind {
+            RobotKind::DiffDrive(params) => robots.push(compile_robot(
+                &scenario,
+                r,
+                params,
+                total_steps,
+                camera,
+                perception,
+                positive_classes,
+            )?),
+            RobotKind::Quadrotor(params) => quadrotors.push(crate::quadrotor::compile(
+                &scenario,
+                r,
+                params,
+                road.as_ref(),
+                camera,
+                perception,
+                positive_classes,
+            )?),
+        }
+    }
+    // Tags index robots: the wheeled ones first, then the quadrotors.
+    for (k, q) in quadrotors.iter_mut().enumerate() {
+        q.index = robots.len() + k;
+    }
+    let ground = scenario
+        .world
+        .ground
+        .as_ref()
+        .map(|g| (g.size_m[0], g.size_m[1], g.appearance, g.friction));
     Ok(Model {
         physics: scenario.physics.clone(),
         dt_secs: dt,
         total_steps,
         trace_period: period_steps(dt, scenario.output.trace_rate_hz),
-        ground: (g.size_m[0], g.size_m[1], g.appearance, g.friction),
+        ground,
+        road,
+        quadrotors,
         objects,
         lights,
         robots,
@@ -232,51 +306,10 @@ fn randomize(scenario: &Scenario, objects: &mut [StaticObject], lights: &mut Lig
     }
 }
 
-fn compile_robot(
-    scenario: &Scenario,
-    r: &crate::scenario::RobotSpec,
-    total_steps: u64,
-) -> Result<RobotModel, Error> {
+/// A robot's camera with its randomised sensor effects.
+fn camera_model(scenario: &Scenario, r: &crate::scenario::RobotSpec) -> Option<CameraModel> {
     let dt = scenario.physics.dt_secs;
-    if let PerceptionSpec::Model { path } = &r.perception {
-        return Err(Error::Unsupported(format!(
-            "robot '{}': perception model '{path}' cannot run yet: learned segmentation lands \
-             with the segmentation-model issue; use GroundTruth",
-            r.name
-        )));
-    }
-    let RobotKind::DiffDrive(params) = &r.kind;
-    let (controller, rate_hz) = match &r.controller {
-        ControllerSpec::GoToGoal {
-            rate_hz,
-            waypoints_m,
-            tuning,
-        } => (
-            Controller::GoToGoal(GoToGoal {
-                params: tuning.clone(),
-                waypoints: waypoints_m.clone(),
-                goal: r.task.goal.position_m,
-                goal_tolerance_m: 0.5 * r.task.goal.radius_m,
-            }),
-            *rate_hz,
-        ),
-        ControllerSpec::Navigation(n) => {
-            let g = &scenario.world.ground;
-            let cells = |size: f64| (size / n.map_resolution_m).ceil() as usize;
-            let mut tuning = n.clone();
-            tuning.dwa.control_period_secs = 1.0 / n.rate_hz;
-            (
-                Controller::Navigation(Box::new(NavigationModel {
-                    plan_period: period_steps(dt, n.planner_rate_hz),
-                    map_origin_m: [-0.5 * g.size_m[0], -0.5 * g.size_m[1]],
-                    map_cells: [cells(g.size_m[0]), cells(g.size_m[1])],
-                    tuning,
-                })),
-                n.rate_hz,
-            )
-        }
-    };
-    let camera = r.sensors.camera.as_ref().map(|spec| {
+    r.sensors.camera.as_ref().map(|spec| {
         let mut rng = stream(scenario.seed, &format!("randomization/camera/{}", r.name));
         let rz = &scenario.randomization;
         let mut draw = |range: Option<[f64; 2]>, own: f64| match range {
@@ -290,7 +323,66 @@ fn compile_robot(
             exposure: draw(rz.camera_exposure, spec.exposure),
             brightness: draw(rz.camera_brightness, spec.brightness),
         }
-    });
+    })
+}
+
+fn compile_robot(
+    scenario: &Scenario,
+    r: &crate::scenario::RobotSpec,
+    params: &DiffDriveParams,
+    total_steps: u64,
+    camera: Option<CameraModel>,
+    perception: Perception,
+    positive_classes: Vec<u8>,
+) -> Result<RobotModel, Error> {
+    let dt = scenario.physics.dt_secs;
+    let goal = r.task.goal.as_ref().ok_or_else(|| {
+        Error::Unsupported(format!(
+            "robot '{}': the wheeled robot needs task.goal",
+            r.name
+        ))
+    })?;
+    let (controller, rate_hz) = match &r.controller {
+        ControllerSpec::GoToGoal {
+            rate_hz,
+            waypoints_m,
+            tuning,
+        } => (
+            Controller::GoToGoal(GoToGoal {
+                params: tuning.clone(),
+                waypoints: waypoints_m.clone(),
+                goal: goal.position_m,
+                goal_tolerance_m: 0.5 * goal.radius_m,
+            }),
+            *rate_hz,
+        ),
+        ControllerSpec::Navigation(n) => {
+            let g = scenario.world.ground.as_ref().ok_or_else(|| {
+                Error::Unsupported(format!(
+                    "robot '{}': Navigation maps world.ground, which is missing",
+                    r.name
+                ))
+            })?;
+            let cells = |size: f64| (size / n.map_resolution_m).ceil() as usize;
+            let mut tuning = n.clone();
+            tuning.dwa.control_period_secs = 1.0 / n.rate_hz;
+            (
+                Controller::Navigation(Box::new(NavigationModel {
+                    plan_period: period_steps(dt, n.planner_rate_hz),
+                    map_origin_m: [-0.5 * g.size_m[0], -0.5 * g.size_m[1]],
+                    map_cells: [cells(g.size_m[0]), cells(g.size_m[1])],
+                    tuning,
+                })),
+                n.rate_hz,
+            )
+        }
+        ControllerSpec::RoadFollowing(_) => {
+            return Err(Error::Unsupported(format!(
+                "robot '{}': RoadFollowing is the quadrotor's controller",
+                r.name
+            )));
+        }
+    };
     let time_limit = r.task.time_limit_secs.unwrap_or(scenario.duration_secs);
     Ok(RobotModel {
         name: r.name.clone(),
@@ -303,10 +395,12 @@ fn compile_robot(
         controller,
         control_period: period_steps(dt, rate_hz),
         camera,
-        goal_m: r.task.goal.position_m,
-        goal_radius_m: r.task.goal.radius_m,
+        goal_m: goal.position_m,
+        goal_radius_m: goal.radius_m,
         time_limit_steps: (time_limit / dt).round() as u64,
         fail_on_collision: r.task.fail_on_collision,
+        perception,
+        positive_classes,
     })
     .map(|m| RobotModel {
         time_limit_steps: m.time_limit_steps.min(total_steps),

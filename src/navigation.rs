@@ -47,8 +47,10 @@ pub struct NavState {
     pub plans: u64,
     /// Plans that found no path.
     pub failed_plans: u64,
-    /// Steering-angle changes per control step.
+    /// Steering-angle changes per control step: the heading psi_k - psi_(k-1).
     pub steering: SteeringMeter,
+    /// Commanded steering per control step: angular velocity times the control period.
+    pub command_steering: SteeringMeter,
 }
 
 impl NavState {
@@ -70,6 +72,7 @@ impl NavState {
             plans: 0,
             failed_plans: 0,
             steering: SteeringMeter::default(),
+            command_steering: SteeringMeter::default(),
         })
     }
 }
@@ -242,8 +245,10 @@ pub fn control(
 ) -> VelocityCommand {
     scratch.refresh_costs(nav, state);
     state.steering.push_heading(pose.yaw);
+    let period = nav.tuning.dwa.control_period_secs;
     if state.path.points_m.len() < 2 {
         state.replan = true;
+        state.command_steering.push_change(0.0);
         return VelocityCommand::default();
     }
     let out = scratch.dwa.step(
@@ -258,5 +263,8 @@ pub fn control(
     if out.blocked {
         state.replan = true;
     }
+    state
+        .command_steering
+        .push_change(out.command.angular_radps * period);
     out.command
 }

@@ -32,16 +32,23 @@ pub fn render_frames(
         let n = state.step;
         let ending = tick(model, &mut state, Some(&mut rig), &mut timers);
         let mut all_done = true;
-        for (i, r) in model.robots.iter().enumerate() {
-            let (Some(camera), Some(Some(out))) = (&r.camera, rig.outputs.get(i)) else {
-                continue;
-            };
-            let taken = state.robots[i].metrics.camera_frames;
+        let wheeled = model.robots.iter().enumerate().filter_map(|(i, r)| {
+            let out = rig.outputs.get(i)?.as_ref()?;
+            let camera = r.camera.as_ref()?;
+            Some((&r.name, camera, out, state.robots[i].metrics.camera_frames))
+        });
+        let flying = model
+            .quadrotors
+            .iter()
+            .zip(&rig.quads)
+            .zip(&state.quadrotors)
+            .map(|((q, s), st)| (&q.name, &q.camera, &s.out, st.metrics.camera_frames));
+        for (name, camera, out, taken) in wheeled.chain(flying) {
             all_done &= taken >= frames;
             if !n.is_multiple_of(camera.period) || taken > frames {
                 continue;
             }
-            let dir = out_dir.join(&r.name);
+            let dir = out_dir.join(name);
             std::fs::create_dir_all(&dir).map_err(|source| Error::Io {
                 path: dir.clone(),
                 source,

@@ -68,7 +68,7 @@ impl Report {
     ) -> Self {
         let mut robots = BTreeMap::new();
         let mut metrics = BTreeMap::new();
-        let several = model.robots.len() > 1;
+        let several = model.robots.len() + model.quadrotors.len() > 1;
         for (robot, r) in state.robots.iter().zip(&model.robots) {
             let mut m: BTreeMap<String, f64> = BTreeMap::new();
             m.insert("path_length_m".into(), robot.metrics.path_length_m);
@@ -77,14 +77,23 @@ impl Report {
                 m.insert("camera_frames".into(), robot.metrics.camera_frames as f64);
             }
             if let Some(nav) = &robot.nav {
-                let st = nav.steering.stats();
-                // binary-segnet-mobile-robot.txt reports the steering-angle variation
-                // (< 0.2 rad), irdc-net-mobile-robot.txt < 0.05 rad: the largest heading
-                // change per control step; the spread of the changes goes with it.
-                m.insert("steering_variation_rad".into(), st.variation_rad());
-                m.insert("steering_change_std_rad".into(), st.std_rad);
-                m.insert("steering_change_rms_rad".into(), st.rms_change_rad);
-                m.insert("steering_change_variance_rad2".into(), st.variance_rad2);
+                // Steering angle psi sampled at the control rate, delta_k = wrap(psi_k -
+                // psi_(k-1)): binary-segnet-mobile-robot.txt bounds the largest |delta|
+                // (its "steering-angle variation", < 0.2 rad), irdc-net-mobile-robot.txt
+                // < 0.05 rad. The same four statistics for the commanded angular velocity
+                // times the control period follow. README "Metrics" defines each.
+                for (prefix, st) in [
+                    ("steering_angle", nav.steering.stats()),
+                    ("steering_command", nav.command_steering.stats()),
+                ] {
+                    m.insert(format!("{prefix}_max_change_rad"), st.max_abs_change_rad);
+                    m.insert(
+                        format!("{prefix}_change_mean_abs_rad"),
+                        st.mean_abs_change_rad,
+                    );
+                    m.insert(format!("{prefix}_change_std_rad"), st.std_rad);
+                    m.insert(format!("{prefix}_change_variance_rad2"), st.variance_rad2);
+                }
                 m.insert("global_plans".into(), nav.plans as f64);
                 m.insert("failed_plans".into(), nav.failed_plans as f64);
             }
@@ -99,6 +108,15 @@ impl Report {
             );
             if let Some(d) = robot.metrics.min_clearance_m {
                 m.insert("min_clearance_m".into(), d);
+            }
+            if let Some(d) = robot.metrics.optimal_path_length_m {
+                m.insert("optimal_path_length_m".into(), d);
+            }
+            if robot.metrics.mask_frames > 0 {
+                m.insert(
+                    "mask_iou".into(),
+                    robot.metrics.mask_iou_sum / robot.metrics.mask_frames as f64,
+                );
             }
             m.insert(
                 "reached_goal".into(),
@@ -124,6 +142,33 @@ impl Report {
             }
             robots.insert(
                 r.name.clone(),
+                RobotReport {
+                    outcome,
+                    reason,
+                    metrics: m,
+                },
+            );
+        }
+        for (st, q) in state.quadrotors.iter().zip(&model.quadrotors) {
+            let m = crate::quadrotor::metrics(st);
+            let (outcome, reason) = match &st.status {
+                TaskStatus::Succeeded(t) => (
+                    Outcome::Success,
+                    format!("flew its stretch of road by t={t:.3} s"),
+                ),
+                TaskStatus::Failed(why) => (Outcome::Failure, why.clone()),
+                TaskStatus::Running => (Outcome::Failure, "still flying when the run ended".into()),
+            };
+            for (k, v) in &m {
+                let key = if several {
+                    format!("{}/{k}", q.name)
+                } else {
+                    k.clone()
+                };
+                metrics.insert(key, *v);
+            }
+            robots.insert(
+                q.name.clone(),
                 RobotReport {
                     outcome,
                     reason,

@@ -6,23 +6,73 @@
 //! which lives in the state), so the rig is rebuilt, not snapshotted. It is created only
 //! when some robot has a camera.
 
-use roboloop_perception::Mask;
+use roboloop_perception::{Confusion, Mask};
 use roboloop_sim::SceneView;
 use roboloop_sim::render::{self, BackendChoice, Frame, Renderer, SensorEffects};
 use roboloop_sim::scene_view::{LightSpec, robot_from_camera};
 
 use crate::error::Error;
-use crate::model::{Controller, Model};
+use crate::model::{CameraModel, Controller, Model, Perception};
 use crate::navigation::NavScratch;
+use crate::quadrotor::QuadScratch;
+use crate::segmentation::Segmenter;
 use crate::state::RunState;
 
 /// One robot's camera output.
 pub struct CameraOutput {
     /// The latest frame (colour, depth, class and instance ids, K, pose).
     pub frame: Frame,
-    /// The latest free-floor mask (ground-truth labels or the model's output).
+    /// The latest mask of the task's positive classes (free floor, road, workpiece): the
+    /// labels', or the model's output when the robot has one.
     pub floor: Mask,
+    /// The latest mask from the labels (equal to `floor` without a model).
+    pub truth: Mask,
+    /// The robot's segmentation model, if it has one.
+    pub segmenter: Option<Segmenter>,
     scratch: Vec<f32>,
+}
+
+impl CameraOutput {
+    /// Empty buffers for `camera`, with a segmenter when `perception` has a model.
+    pub fn new(camera: &CameraModel, perception: &Perception) -> Result<Self, Error> {
+        let segmenter = match perception {
+            Perception::GroundTruth => None,
+            Perception::Model(m) => Some(Segmenter::new(
+                m,
+                camera.spec.width_px,
+                camera.spec.height_px,
+            )?),
+        };
+        Ok(Self {
+            frame: Frame::new(),
+            floor: Mask::default(),
+            truth: Mask::default(),
+            segmenter,
+            scratch: Vec::new(),
+        })
+    }
+
+    /// Fills `truth` from the latest frame's labels and `floor` from the segmenter (or the
+    /// labels); with a segmenter, returns the frame's IoU against the labels (1 when
+    /// neither has a positive pixel).
+    pub fn segment(&mut self, positive_classes: &[u8]) -> Result<Option<f64>, Error> {
+        let f = &self.frame;
+        self.truth
+            .set_from_class_ids(f.width, f.height, &f.class_id, positive_classes)?;
+        match self.segmenter.as_mut() {
+            None => {
+                self.floor.width = self.truth.width;
+                self.floor.height = self.truth.height;
+                self.floor.data.clone_from(&self.truth.data);
+            }
+            Some(s) => {
+                s.segment(&f.color_rgba, f.width, f.height, &mut self.floor)?;
+                let c = Confusion::from_masks(&self.floor, &self.truth)?;
+                return Ok(Some(c.iou_positive().unwrap_or(1.0)));
+            }
+        }
+        Ok(None)
+    }
 }
 
 /// Serialises opening and closing render devices across threads. Mesa's EGL display
@@ -40,6 +90,8 @@ pub struct SensorRig {
     /// The navigation pipeline's buffers, for robots that run it (it needs a camera, so
     /// it lives here with the camera outputs).
     pub nav: Vec<Option<NavScratch>>,
+    /// Each quadrotor's camera output and RENA buffers.
+    pub quads: Vec<QuadScratch>,
 }
 
 impl SensorRig {
@@ -49,7 +101,7 @@ impl SensorRig {
         state: &RunState,
         backend: BackendChoice,
     ) -> Result<Option<Self>, Error> {
-        if model.robots.iter().all(|r| r.camera.is_none()) {
+        if model.robots.iter().all(|r| r.camera.is_none()) && model.quadrotors.is_empty() {
             return Ok(None);
         }
         let mut renderer = {
@@ -72,14 +124,13 @@ impl SensorRig {
         let outputs = model
             .robots
             .iter()
-            .map(|r| {
-                r.camera.as_ref().map(|_| CameraOutput {
-                    frame: Frame::new(),
-                    floor: Mask::default(),
-                    scratch: Vec::new(),
-                })
+            .map(|r| -> Result<Option<CameraOutput>, Error> {
+                let Some(camera) = &r.camera else {
+                    return Ok(None);
+                };
+                CameraOutput::new(camera, &r.perception).map(Some)
             })
-            .collect();
+            .collect::<Result<Vec<_>, _>>()?;
         let nav = model
             .robots
             .iter()
@@ -91,11 +142,22 @@ impl SensorRig {
                 _ => Ok(None),
             })
             .collect::<Result<Vec<_>, _>>()?;
+        let quads = model
+            .quadrotors
+            .iter()
+            .map(|q| -> Result<QuadScratch, Error> {
+                Ok(QuadScratch {
+                    out: CameraOutput::new(&q.camera, &q.perception)?,
+                    rena: roboloop_perception::Rena::new(q.rena.clone()),
+                })
+            })
+            .collect::<Result<Vec<_>, _>>()?;
         Ok(Some(Self {
             renderer: Some(renderer),
             view,
             outputs,
             nav,
+            quads,
         }))
     }
 
@@ -107,7 +169,19 @@ impl SensorRig {
     /// Takes a frame with every camera that is due at step `n`, then applies its sensor
     /// effects (noise drawn from the robot's camera stream in `state`).
     pub fn capture(&mut self, model: &Model, state: &mut RunState, n: u64) -> Result<(), Error> {
-        let mut posed = false;
+        let due = model
+            .robots
+            .iter()
+            .filter_map(|r| r.camera.as_ref())
+            .chain(model.quadrotors.iter().map(|q| &q.camera))
+            .any(|c| n.is_multiple_of(c.period));
+        if !due {
+            return Ok(());
+        }
+        self.view.update(&state.world);
+        let Some(renderer) = self.renderer.as_mut() else {
+            return Ok(());
+        };
         for (i, r) in model.robots.iter().enumerate() {
             let (Some(camera), Some(Some(out))) = (&r.camera, self.outputs.get_mut(i)) else {
                 continue;
@@ -115,44 +189,86 @@ impl SensorRig {
             if !n.is_multiple_of(camera.period) {
                 continue;
             }
-            if !posed {
-                self.view.update(&state.world);
-                posed = true;
-            }
             let robot = &mut state.robots[i];
-            let world_from_robot = state
+            let world_from_body = state
                 .world
                 .body_pose(robot.body.chassis)
                 .unwrap_or_else(nalgebra::Isometry3::identity);
-            let spec = &camera.spec;
-            let render_camera = render::CameraSpec {
-                width: spec.width_px,
-                height: spec.height_px,
-                fov_x_rad: spec.fov_deg.to_radians() as f32,
-                near_m: spec.near_m as f32,
-                far_m: spec.far_m as f32,
-                world_from_camera: world_from_robot
-                    * robot_from_camera(spec.mount_position_m, spec.tilt_down_deg.to_radians()),
-            };
-            if let Some(renderer) = self.renderer.as_mut() {
-                renderer.render(self.view.scene(), &render_camera, &mut out.frame)?;
-            }
-            let effects = SensorEffects {
-                noise_std: camera.noise_std as f32,
-                blur_sigma_px: spec.blur_sigma_px as f32,
-                exposure: camera.exposure as f32,
-                brightness: camera.brightness as f32,
-            };
-            render::apply_sensor_effects(
-                &mut out.frame,
-                &effects,
+            shoot(
+                renderer,
+                &self.view,
+                camera,
+                world_from_body,
+                out,
                 &mut robot.camera_rng,
-                &mut out.scratch,
-            );
+            )?;
             robot.metrics.camera_frames += 1;
+        }
+        for ((q, st), scratch) in model
+            .quadrotors
+            .iter()
+            .zip(&mut state.quadrotors)
+            .zip(&mut self.quads)
+        {
+            if !n.is_multiple_of(q.camera.period) {
+                continue;
+            }
+            let world_from_body = st
+                .body
+                .pose(&state.world)
+                .unwrap_or_else(nalgebra::Isometry3::identity);
+            shoot(
+                renderer,
+                &self.view,
+                &q.camera,
+                world_from_body,
+                &mut scratch.out,
+                &mut st.camera_rng,
+            )?;
+            st.metrics.camera_frames += 1;
         }
         Ok(())
     }
+}
+
+/// Renders one camera mounted on a body at `world_from_body` into `out` and applies its
+/// sensor effects. A stabilised camera sees the body's yaw only.
+fn shoot(
+    renderer: &mut Renderer,
+    view: &SceneView,
+    camera: &CameraModel,
+    world_from_body: nalgebra::Isometry3<f64>,
+    out: &mut CameraOutput,
+    rng: &mut rand_chacha::ChaCha8Rng,
+) -> Result<(), Error> {
+    let spec = &camera.spec;
+    let world_from_mount = if spec.stabilized {
+        let (_, _, yaw) = world_from_body.rotation.euler_angles();
+        nalgebra::Isometry3::from_parts(
+            world_from_body.translation,
+            nalgebra::UnitQuaternion::from_axis_angle(&nalgebra::Vector3::z_axis(), yaw),
+        )
+    } else {
+        world_from_body
+    };
+    let render_camera = render::CameraSpec {
+        width: spec.width_px,
+        height: spec.height_px,
+        fov_x_rad: spec.fov_deg.to_radians() as f32,
+        near_m: spec.near_m as f32,
+        far_m: spec.far_m as f32,
+        world_from_camera: world_from_mount
+            * robot_from_camera(spec.mount_position_m, spec.tilt_down_deg.to_radians()),
+    };
+    renderer.render(view.scene(), &render_camera, &mut out.frame)?;
+    let effects = SensorEffects {
+        noise_std: camera.noise_std as f32,
+        blur_sigma_px: spec.blur_sigma_px as f32,
+        exposure: camera.exposure as f32,
+        brightness: camera.brightness as f32,
+    };
+    render::apply_sensor_effects(&mut out.frame, &effects, rng, &mut out.scratch);
+    Ok(())
 }
 
 impl Drop for SensorRig {

@@ -22,8 +22,10 @@ pub struct RunState {
     pub world: SimWorld,
     /// Physics steps taken; simulated time is `step * dt`.
     pub step: u64,
-    /// One entry per robot of the model, in order.
+    /// One entry per wheeled robot of the model, in order.
     pub robots: Vec<RobotState>,
+    /// One entry per quadrotor of the model, in order.
+    pub quadrotors: Vec<crate::quadrotor::QuadState>,
 }
 
 /// Where a robot stands with its task.
@@ -82,17 +84,31 @@ pub struct RobotMetrics {
     /// Smallest distance between the robot and an obstacle, wall or other robot, sampled
     /// at the controller rate, metres (`None` until measured).
     pub min_clearance_m: Option<f64>,
+    /// Sum over model-segmented frames of the mask's IoU against the labels (frames where
+    /// neither has a positive pixel count as 1).
+    pub mask_iou_sum: f64,
+    /// Frames scored into `mask_iou_sum`.
+    pub mask_frames: u64,
+    /// Length of A*'s shortest collision-free path on the true map at t = 0, metres.
+    pub optimal_path_length_m: Option<f64>,
 }
 
 impl RunState {
     /// The state at t = 0: the world built and every robot at rest at its start.
     pub fn initial(model: &Model) -> Result<Self, Error> {
         let mut world = SimWorld::new(&model.physics);
-        let (sx, sy, appearance, friction) = model.ground;
-        world.add_ground([sx, sy], appearance, friction);
+        if let Some((sx, sy, appearance, friction)) = model.ground {
+            world.add_ground([sx, sy], appearance, friction);
+        }
         for object in &model.objects {
             world.add_object(object)?;
         }
+        // Before any robot is in the world: the reference path sees only the environment.
+        let optimal: Vec<Option<f64>> = model
+            .robots
+            .iter()
+            .map(|r| crate::optimal::optimal_path_length_m(&world, r))
+            .collect();
         let robots = model
             .robots
             .iter()
@@ -115,7 +131,10 @@ impl RunState {
                     held_velocity: VelocityCommand::default(),
                     held_wheels: WheelCommand::default(),
                     ramp: WheelRamp::default(),
-                    metrics: RobotMetrics::default(),
+                    metrics: RobotMetrics {
+                        optimal_path_length_m: optimal[i],
+                        ..RobotMetrics::default()
+                    },
                     status: TaskStatus::Running,
                     camera_rng: crate::rng::stream(
                         model.scenario.seed,
@@ -125,10 +144,16 @@ impl RunState {
                 })
             })
             .collect::<Result<Vec<_>, _>>()?;
+        let quadrotors = model
+            .quadrotors
+            .iter()
+            .map(|q| crate::quadrotor::initial_state(&mut world, q, model.scenario.seed))
+            .collect::<Result<Vec<_>, _>>()?;
         Ok(Self {
             world,
             step: 0,
             robots,
+            quadrotors,
         })
     }
 

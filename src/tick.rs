@@ -19,6 +19,7 @@ use roboloop_sim::SemanticClass;
 
 use crate::model::{Controller, Model};
 use crate::navigation;
+use crate::quadrotor;
 use crate::rig::SensorRig;
 use crate::state::{RunState, TaskStatus};
 
@@ -156,8 +157,9 @@ fn sense(model: &Model, state: &mut RunState) {
     }
 }
 
-/// Ground-truth perception: the free-floor mask is the floor class of the label image;
-/// robots running the navigation pipeline fuse it into their map.
+/// Perception: the mask of the robot's positive classes, from the labels or from its
+/// segmentation model (scored against the labels); robots running the navigation pipeline
+/// fuse it into their map.
 fn perceive(
     model: &Model,
     state: &mut RunState,
@@ -171,18 +173,29 @@ fn perceive(
         if !n.is_multiple_of(camera.period) {
             continue;
         }
-        let f = &out.frame;
-        out.floor.set_from_class_ids(
-            f.width,
-            f.height,
-            &f.class_id,
-            &[SemanticClass::Floor.id()],
-        )?;
         let robot = &mut state.robots[i];
+        if let Some(iou) = out.segment(&r.positive_classes)? {
+            robot.metrics.mask_iou_sum += iou;
+            robot.metrics.mask_frames += 1;
+        }
         if let (Controller::Navigation(nav), Some(nav_state), Some(Some(scratch))) =
             (&r.controller, robot.nav.as_mut(), rig.nav.get_mut(i))
         {
             navigation::map_frame(nav, nav_state, scratch, &out.floor, robot.ground_truth)?;
+        }
+    }
+    for ((q, st), scratch) in model
+        .quadrotors
+        .iter()
+        .zip(&mut state.quadrotors)
+        .zip(&mut rig.quads)
+    {
+        if !n.is_multiple_of(q.camera.period) {
+            continue;
+        }
+        if let Some(iou) = scratch.out.segment(&q.positive_classes)? {
+            st.metrics.mask_iou_sum += iou;
+            st.metrics.mask_frames += 1;
         }
     }
     Ok(())
@@ -248,6 +261,17 @@ fn control(
         robot.held_velocity = cmd;
         robot.held_wheels = r.params.geometry().wheel_command(cmd);
     }
+    if let Some(road) = &model.road {
+        for (k, (q, st)) in model
+            .quadrotors
+            .iter()
+            .zip(&mut state.quadrotors)
+            .enumerate()
+        {
+            let scratch = rig.as_deref_mut().and_then(|rig| rig.quads.get_mut(k));
+            quadrotor::control(q, st, scratch, &state.world, road, n, model.dt_secs);
+        }
+    }
     None
 }
 
@@ -270,6 +294,10 @@ fn measure_clearance(model: &Model, state: &mut RunState, n: u64) {
 }
 
 fn actuate(model: &Model, state: &mut RunState) {
+    let t = state.time_secs(model);
+    for st in &mut state.quadrotors {
+        quadrotor::actuate(st, &mut state.world, t, model.dt_secs);
+    }
     for (robot, r) in state.robots.iter_mut().zip(&model.robots) {
         let wheels = robot.ramp.update(
             robot.held_wheels,
@@ -333,7 +361,16 @@ fn evaluate(model: &Model, state: &mut RunState) -> Option<Ending> {
             ));
         }
     }
-    let done = state.robots.iter().all(|r| r.status != TaskStatus::Running);
+    if let Some(road) = &model.road {
+        for (q, st) in model.quadrotors.iter().zip(&mut state.quadrotors) {
+            quadrotor::evaluate(q, st, &state.world, road, state.step, model.dt_secs);
+        }
+    }
+    let done = state.robots.iter().all(|r| r.status != TaskStatus::Running)
+        && state
+            .quadrotors
+            .iter()
+            .all(|q| q.status != TaskStatus::Running);
     if done || state.step >= model.total_steps {
         return Some(final_ending(model, state));
     }
@@ -341,27 +378,35 @@ fn evaluate(model: &Model, state: &mut RunState) -> Option<Ending> {
 }
 
 fn final_ending(model: &Model, state: &RunState) -> Ending {
+    let end = model.total_steps as f64 * model.dt_secs;
+    let status = |name: &str, status: &TaskStatus| match status {
+        TaskStatus::Succeeded(_) => None,
+        TaskStatus::Failed(why) => Some(format!("robot '{name}' {why}")),
+        TaskStatus::Running => Some(format!(
+            "robot '{name}' did not complete its task within the run's {end:.3} s"
+        )),
+    };
     let failures: Vec<String> = state
         .robots
         .iter()
         .zip(&model.robots)
-        .filter_map(|(robot, r)| match &robot.status {
-            TaskStatus::Succeeded(_) => None,
-            TaskStatus::Failed(why) => Some(format!("robot '{}' {why}", r.name)),
-            TaskStatus::Running => Some(format!(
-                "robot '{}' did not reach the goal within the run's {:.3} s",
-                r.name,
-                model.total_steps as f64 * model.dt_secs
-            )),
-        })
+        .filter_map(|(robot, r)| status(&r.name, &robot.status))
+        .chain(
+            state
+                .quadrotors
+                .iter()
+                .zip(&model.quadrotors)
+                .filter_map(|(st, q)| status(&q.name, &st.status)),
+        )
         .collect();
+    let count = state.robots.len() + state.quadrotors.len();
     if failures.is_empty() {
         Ending {
             outcome: Outcome::Success,
-            reason: if state.robots.len() == 1 {
-                "goal reached".into()
-            } else {
-                "every robot reached its goal".into()
+            reason: match (count, state.quadrotors.is_empty()) {
+                (1, true) => "goal reached".into(),
+                (1, false) => "task completed".into(),
+                _ => "every robot completed its task".into(),
             },
         }
     } else {

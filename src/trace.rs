@@ -49,6 +49,11 @@ impl<W: Write> TraceWriter<W> {
                 let _ = write!(writer.line, ",{}.{c}", r.name);
             }
         }
+        for q in &model.quadrotors {
+            for c in crate::quadrotor::TRACE_COLUMNS {
+                let _ = write!(writer.line, ",{}.{c}", q.name);
+            }
+        }
         writer.emit()?;
         Ok(writer)
     }
@@ -77,6 +82,11 @@ impl<W: Write> TraceWriter<W> {
                 o.yaw,
             ];
             for v in values {
+                let _ = write!(self.line, ",{v}");
+            }
+        }
+        for q in &state.quadrotors {
+            for v in crate::quadrotor::trace_values(q, &state.world) {
                 let _ = write!(self.line, ",{v}");
             }
         }

@@ -26,9 +26,9 @@ fn reaches_the_goal_on_the_camera_alone_over_seeds() {
             metric("time_to_goal_secs")
         );
         assert!(
-            metric("steering_variation_rad") < 0.05,
+            metric("steering_angle_max_change_rad") < 0.05,
             "seed {seed}: {}",
-            metric("steering_variation_rad")
+            metric("steering_angle_max_change_rad")
         );
         assert!(
             metric("global_plans") >= 2.0 && metric("failed_plans") == 0.0,

@@ -36,6 +36,8 @@ pub struct SteeringStats {
     pub std_rad: f64,
     /// Root mean square of the change, rad.
     pub rms_change_rad: f64,
+    /// Mean of the absolute change, rad.
+    pub mean_abs_change_rad: f64,
     /// Largest absolute change, rad: the steering-angle variation the papers bound.
     pub max_abs_change_rad: f64,
     /// Non-finite inputs skipped.
@@ -94,6 +96,7 @@ pub struct SteeringMeter {
     mean: f64,
     m2: f64,
     sum_sq: f64,
+    sum_abs: f64,
     max_abs: f64,
     skipped: usize,
 }
@@ -123,6 +126,7 @@ impl SteeringMeter {
         self.mean += delta / self.count as f64;
         self.m2 += delta * (change_rad - self.mean);
         self.sum_sq += change_rad * change_rad;
+        self.sum_abs += change_rad.abs();
         self.max_abs = self.max_abs.max(change_rad.abs());
     }
 
@@ -142,6 +146,7 @@ impl SteeringMeter {
             variance_rad2: variance,
             std_rad: variance.sqrt(),
             rms_change_rad: (self.sum_sq / n).sqrt(),
+            mean_abs_change_rad: self.sum_abs / n,
             max_abs_change_rad: self.max_abs,
             skipped: self.skipped,
         }

@@ -15,6 +15,7 @@
 //! - [`birdseye`]: the mask projected onto a metric ground grid of free / obstacle / unknown
 //!   cells ([`BevProjector`], [`BevGrid`]).
 //! - [`pointcloud`]: a masked depth image back-projected to 3-D points.
+//! - [`icp`]: point-to-point / point-to-plane ICP and hole frames from a registered model.
 //!
 //! Conventions ([`camera`]): OpenCV camera frame (+z forward, +x right, +y down), pixel
 //! (i, j) centred at (i + 0.5, j + 0.5), world Z up in metres, transforms named
@@ -27,10 +28,12 @@ pub mod checkerboard;
 pub mod components;
 pub mod error;
 pub mod homography;
+pub mod icp;
 pub mod mask;
 pub mod metrics;
 pub mod morphology;
 pub mod pointcloud;
+pub mod rena;
 pub mod segnet;
 #[cfg(test)]
 mod test_support;
@@ -44,7 +47,14 @@ pub use checkerboard::{
 pub use components::{Components, Connectivity};
 pub use error::{PerceptionError, Result};
 pub use homography::{Homography, ReprojectionError, analytic_ground_homography};
+pub use icp::{
+    IcpError, IcpMethod, IcpParams, IcpResult, IcpTarget, RimFit, RimParams,
+    hole_frames_from_registration, icp, refine_hole_centre,
+};
 pub use mask::Mask;
 pub use metrics::{Confusion, SegmentationScores};
 pub use morphology::{Morphology, StructuringElement};
 pub use pointcloud::{backproject_depth, backproject_depth_world, centroid};
+pub use rena::{
+    BoundaryFit, CentreSource, NoRoad, Rena, RenaParams, RenaResult, RoadEstimate, rena,
+};

@@ -7,7 +7,7 @@
 //! only rewrites instance poses: no allocation per frame.
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
-use rapier3d::parry::shape::TypedShape;
+use rapier3d::parry::shape::{Compound, TypedShape};
 use rapier3d::prelude::ColliderHandle;
 use roboloop_render::{
     DirectionalLight, Instance, Lighting, Material, Mesh, MeshId, RenderError, RenderScene,
@@ -88,6 +88,18 @@ impl SceneView {
                     let mesh = renderer.add_mesh(&Mesh::from_trimesh(&vertices, &indices)?)?;
                     (mesh, Vector3::repeat(1.0), identity)
                 }
+                TypedShape::Compound(c) => {
+                    let (vertices, indices) = compound_trimesh(c);
+                    if indices.is_empty() {
+                        tracing::warn!(
+                            "compound collider '{}' has no piece the renderer can draw",
+                            tag.name
+                        );
+                        continue;
+                    }
+                    let mesh = renderer.add_mesh(&Mesh::from_trimesh(&vertices, &indices)?)?;
+                    (mesh, Vector3::repeat(1.0), identity)
+                }
                 TypedShape::TriMesh(t) => {
                     let vertices: Vec<[f32; 3]> =
                         t.vertices().iter().map(|v| v.to_array()).collect();
@@ -150,6 +162,45 @@ impl SceneView {
     }
 }
 
+/// One triangle mesh, in the compound's frame, of every piece of a compound shape that is a
+/// cuboid, convex polyhedron, cylinder or ball (other pieces are left out). Each piece is
+/// convex, so every triangle is wound counter-clockwise seen from outside by orienting it
+/// away from its piece's centroid (the renderer culls back faces).
+pub fn compound_trimesh(compound: &Compound) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
+    let mut vertices: Vec<[f32; 3]> = Vec::new();
+    let mut indices: Vec<[u32; 3]> = Vec::new();
+    for (pose, shape) in compound.shapes() {
+        let (piece_vertices, piece_indices) = match shape.as_typed_shape() {
+            TypedShape::Cuboid(c) => c.to_trimesh(),
+            TypedShape::ConvexPolyhedron(p) => p.to_trimesh(),
+            TypedShape::Cylinder(c) => c.to_trimesh(32),
+            TypedShape::Ball(b) => b.to_trimesh(12, 24),
+            _ => continue,
+        };
+        if piece_vertices.is_empty() {
+            continue;
+        }
+        let world: Vec<Vector3<f32>> = piece_vertices
+            .iter()
+            .map(|v| vec3(pose.transform_point(*v)))
+            .collect();
+        let centroid = world.iter().sum::<Vector3<f32>>() / world.len() as f32;
+        let base = vertices.len() as u32;
+        vertices.extend(world.iter().map(|v| [v.x, v.y, v.z]));
+        for [a, b, c] in piece_indices {
+            let (pa, pb, pc) = (world[a as usize], world[b as usize], world[c as usize]);
+            let normal = (pb - pa).cross(&(pc - pa));
+            let outward = normal.dot(&((pa + pb + pc) / 3.0 - centroid)) >= 0.0;
+            indices.push(if outward {
+                [base + a, base + b, base + c]
+            } else {
+                [base + a, base + c, base + b]
+            });
+        }
+    }
+    (vertices, indices)
+}
+
 fn vec3(v: rapier3d::math::Vector) -> Vector3<f32> {
     from_vec3(v).cast()
 }
@@ -178,6 +229,38 @@ pub fn robot_from_camera(position_m: [f64; 3], tilt_down_rad: f64) -> Isometry3<
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn compound_pieces_become_one_outward_wound_mesh() {
+        use rapier3d::math::{Pose, Vector as V};
+        use rapier3d::prelude::SharedShape;
+        let hull = SharedShape::convex_hull(&[
+            V::new(0.0, 0.0, 0.0),
+            V::new(1.0, 0.0, 0.0),
+            V::new(0.0, 1.0, 0.0),
+            V::new(0.0, 0.0, 1.0),
+        ])
+        .expect("tetrahedron");
+        let compound = Compound::new(vec![
+            (
+                Pose::from_translation(V::new(2.0, 0.0, 0.0)),
+                SharedShape::cuboid(0.5, 0.5, 0.5),
+            ),
+            (Pose::IDENTITY, hull),
+        ]);
+        let (vertices, indices) = compound_trimesh(&compound);
+        assert_eq!(indices.len(), 12 + 4);
+        // Divergence theorem: sum over faces of (centroid . n) area / 3 is the volume, and
+        // positive only when every face is wound outwards.
+        let mut volume = 0.0f32;
+        for t in &indices {
+            let [a, b, c] = t.map(|i| Vector3::from(vertices[i as usize]));
+            volume += a.dot(&b.cross(&c)) / 6.0;
+        }
+        assert!((volume - (1.0 + 1.0 / 6.0)).abs() < 1e-5, "{volume}");
+        let shifted = vertices[..8].iter().all(|v| v[0] >= 1.5 - 1e-6);
+        assert!(shifted, "the cuboid is posed by its compound pose");
+    }
 
     #[test]
     fn a_level_camera_looks_forward_with_y_down() {

@@ -36,6 +36,11 @@ pub struct PhysicsSettings {
     /// Reuse contact manifolds between steps. rapier's default is on; turn it off for
     /// tight-clearance insertion, where a recycled stale normal holds the peg on the rim.
     pub contact_recycling: bool,
+    /// Natural frequency of contacts against fixed bodies, Hz (rapier's default is 60).
+    /// rapier's soft contacts are as stiff as `m (2 pi f)^2` for the lighter body's mass
+    /// `m`: a 60 g peg pressed with 10 N sinks 1.2 mm at 60 Hz, more than a 0.5 mm
+    /// clearance; 300 Hz makes that 0.05 mm.
+    pub static_contact_hz: f64,
 }
 
 impl Default for PhysicsSettings {
@@ -45,6 +50,11 @@ impl Default for PhysicsSettings {
             solver_iterations: 8,
             gravity_mps2: [0.0, 0.0, -9.81],
             contact_recycling: true,
+            static_contact_hz: f64::from(
+                rapier3d::prelude::IntegrationParameters::default()
+                    .static_contact_softness
+                    .natural_frequency,
+            ),
         }
     }
 }
@@ -139,6 +149,7 @@ impl SimWorld {
         params.dt = settings.dt_secs as f32;
         params.num_solver_iterations = settings.solver_iterations;
         params.contact_recycling = settings.contact_recycling;
+        params.static_contact_softness.natural_frequency = settings.static_contact_hz as f32;
         Self {
             physics,
             tags: Vec::new(),
@@ -180,6 +191,33 @@ impl SimWorld {
             robot,
         });
         handle
+    }
+
+    /// Records the tag of a collider that was inserted by other means (for example by the
+    /// URDF loader, which inserts its colliders itself) and points its `user_data` at the
+    /// tag. Returns `None`, changing nothing, when the collider does not exist or has no
+    /// parent body.
+    pub fn tag_collider(
+        &mut self,
+        collider: ColliderHandle,
+        name: String,
+        class: SemanticClass,
+        appearance: Appearance,
+        robot: Option<usize>,
+    ) -> Option<()> {
+        let index = self.tags.len();
+        let c = self.physics.colliders.get_mut(collider)?;
+        let body = c.parent()?;
+        c.user_data = index as u128;
+        self.tags.push(BodyTag {
+            name,
+            class,
+            appearance,
+            body,
+            collider,
+            robot,
+        });
+        Some(())
     }
 
     /// A flat ground box whose top face is the plane z = 0.
@@ -357,6 +395,28 @@ impl SimWorld {
                 rapier3d::parry::query::distance(a.position(), a.shape(), b.position(), b.shape())
                     .ok()
                     .map(|d| f64::from(d.distance))
+            })
+            .min_by(f64::total_cmp)
+    }
+
+    /// Distance from `point` (world frame, metres) to the nearest collider whose tag
+    /// `counts`, 0 inside one; `None` when none counts.
+    pub fn point_clearance(
+        &self,
+        point: nalgebra::Point3<f64>,
+        counts: impl Fn(&BodyTag) -> bool,
+    ) -> Option<f64> {
+        let p = rapier3d::math::Vector::new(point.x as f32, point.y as f32, point.z as f32);
+        self.tags
+            .iter()
+            .filter(|t| counts(t))
+            .filter_map(|t| {
+                let c = self.physics.colliders.get(t.collider)?;
+                Some(f64::from(c.shape().distance_to_point(
+                    c.position(),
+                    p,
+                    true,
+                )))
             })
             .min_by(f64::total_cmp)
     }

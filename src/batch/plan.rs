@@ -200,6 +200,12 @@ pub fn apply(
 }
 
 fn parse_value(raw: &str) -> serde_json::Value {
+    // JSON objects and arrays, e.g. {"Model":{"path":"../assets/models/x.safetensors"}}.
+    if raw.starts_with(['{', '['])
+        && let Ok(v) = serde_json::from_str(raw)
+    {
+        return v;
+    }
     if let Ok(b) = raw.parse::<bool>() {
         return serde_json::Value::Bool(b);
     }

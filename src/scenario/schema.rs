@@ -47,8 +47,14 @@ pub struct Scenario {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct WorldSpec {
-    /// The floor, a rectangle centred at the origin with its top face at z = 0.
-    pub ground: GroundSpec,
+    /// The floor, a rectangle centred at the origin with its top face at z = 0. It may be
+    /// left out when a `road` brings its own ground.
+    #[serde(default)]
+    pub ground: Option<GroundSpec>,
+    /// A road on grass (the quadrotor's task): its surface is class `Road`, the grass
+    /// `Terrain`. Without `ground`, the grass around the road is the ground.
+    #[serde(default)]
+    pub road: Option<roboloop_sim::RoadSpec>,
     /// Walls as straight segments on the floor.
     #[serde(default)]
     pub walls: Vec<WallSpec>,
@@ -208,6 +214,10 @@ pub struct RobotSpec {
     /// Where its labels come from.
     #[serde(default)]
     pub perception: PerceptionSpec,
+    /// The semantic classes its segmentation calls positive (default by kind: `[Floor]`
+    /// for the wheeled robot). Ground-truth masks, datasets and `mask_iou` use them.
+    #[serde(default)]
+    pub positive_classes: Option<Vec<SemanticClass>>,
     /// Its controller.
     pub controller: ControllerSpec,
     /// What it must do.
@@ -219,6 +229,8 @@ pub struct RobotSpec {
 pub enum RobotKind {
     /// The three-wheeled differential-drive robot.
     DiffDrive(DiffDriveParams),
+    /// The X-configuration quadrotor (PX4-like flight stack).
+    Quadrotor(roboloop_sim::QuadrotorParams),
 }
 
 /// A start pose on the floor.
@@ -230,6 +242,10 @@ pub struct StartSpec {
     /// Heading about +Z, degrees (default 0: facing +x).
     #[serde(default)]
     pub yaw_deg: f64,
+    /// Start on the road, this far along its centre line, metres, instead of at
+    /// `position_m` (facing along the road, `yaw_deg` added).
+    #[serde(default)]
+    pub along_road_m: Option<f64>,
 }
 
 /// The sensors of a robot. Wheel encoders are always read at the physics rate.
@@ -268,6 +284,9 @@ pub struct CameraSpec {
     pub exposure: f64,
     /// Brightness offset on the 0..1 colour scale, after the gain (0: none).
     pub brightness: f64,
+    /// On a gimbal that cancels the body's roll and pitch (a drone camera): the mount and
+    /// tilt then apply to a frame that only yaws with the body.
+    pub stabilized: bool,
 }
 
 impl Default for CameraSpec {
@@ -285,6 +304,7 @@ impl Default for CameraSpec {
             blur_sigma_px: 0.0,
             exposure: 1.0,
             brightness: 0.0,
+            stabilized: false,
         }
     }
 }
@@ -295,7 +315,8 @@ pub enum PerceptionSpec {
     /// The renderer's ground-truth class ids.
     #[default]
     GroundTruth,
-    /// A trained segmentation model file (path relative to the scenario file).
+    /// A trained segmentation model file (path relative to the scenario file), run on
+    /// each camera frame in place of the labels; `mask_iou` scores it against them.
     Model {
         /// The model weights.
         path: String,
@@ -309,6 +330,10 @@ pub enum ControllerSpec {
     /// The camera pipeline: floor mask -> bird's-eye grid -> A* with a safety cost ->
     /// smoothing -> adaptive DWA (needs a camera).
     Navigation(NavigationSpec),
+    /// The quadrotor's road following (edrsnet-uav-road-following.txt Section III-E):
+    /// road mask -> RENA boundaries and target point -> PID velocity and yaw-rate
+    /// setpoints -> PX4-like cascade -> mixer -> rotors (needs a camera).
+    RoadFollowing(RoadFollowingSpec),
     /// Follow waypoints, then the goal, on the ground-truth pose.
     GoToGoal {
         /// Controller rate, Hz; must divide the physics rate.
@@ -320,6 +345,39 @@ pub enum ControllerSpec {
         #[serde(default)]
         tuning: GoToGoalParams,
     },
+}
+
+/// Tuning of the quadrotor's road following.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RoadFollowingSpec {
+    /// Flight altitude above the ground, metres.
+    pub altitude_m: f64,
+    /// Guidance rate, Hz (the paper's MAVROS interval of 25 ms is 40 Hz); must divide the
+    /// physics rate. The PX4 rate loop runs at the physics rate.
+    pub guidance_rate_hz: f64,
+    /// PX4 parameters, with PX4's names and defaults. `MPC_THR_HOVER` is replaced by the
+    /// vehicle's true hover command unless `keep_hover_thrust` is set.
+    pub px4: roboloop_control::px4::Px4Params,
+    /// Keep `px4.MPC_THR_HOVER` as given instead of the vehicle's true hover command.
+    pub keep_hover_thrust: bool,
+    /// The Section III-E PID guidance.
+    pub guidance: roboloop_control::px4::RenaGuidanceParams,
+    /// RENA's boundary extraction.
+    pub rena: roboloop_perception::RenaParams,
+}
+
+impl Default for RoadFollowingSpec {
+    fn default() -> Self {
+        Self {
+            altitude_m: 8.0,
+            guidance_rate_hz: 40.0,
+            px4: roboloop_control::px4::Px4Params::default(),
+            keep_hover_thrust: false,
+            guidance: roboloop_control::px4::RenaGuidanceParams::default(),
+            rena: roboloop_perception::RenaParams::default(),
+        }
+    }
 }
 
 /// Tuning of the camera navigation pipeline.
@@ -373,8 +431,16 @@ impl Default for NavigationSpec {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TaskSpec {
-    /// The region to reach.
-    pub goal: GoalSpec,
+    /// The region to reach (the wheeled robot's task).
+    #[serde(default)]
+    pub goal: Option<GoalSpec>,
+    /// Fly this far along the road's centre line (the quadrotor's task), metres.
+    #[serde(default)]
+    pub follow_road_m: Option<f64>,
+    /// Fail when farther than this from the road's centre line, metres (default: half the
+    /// road's width).
+    #[serde(default)]
+    pub max_cross_track_m: Option<f64>,
     /// Failure when not reached by then, seconds (default: the run's duration).
     #[serde(default)]
     pub time_limit_secs: Option<f64>,

@@ -175,11 +175,42 @@ fn fmt_hz(hz: f64) -> String {
 }
 
 fn check_world(c: &mut Checker, w: &WorldSpec, base: &Path) {
-    for k in 0..2 {
-        c.positive(&format!("world.ground.size_m[{k}]"), w.ground.size_m[k]);
+    match &w.ground {
+        Some(g) => {
+            for k in 0..2 {
+                c.positive(&format!("world.ground.size_m[{k}]"), g.size_m[k]);
+            }
+            c.appearance("world.ground.appearance", &g.appearance);
+            c.non_negative("world.ground.friction", g.friction);
+        }
+        None if w.road.is_none() => {
+            c.fail(
+                "world",
+                "needs a ground (world.ground) or a road (world.road)".into(),
+            );
+        }
+        None => {}
     }
-    c.appearance("world.ground.appearance", &w.ground.appearance);
-    c.non_negative("world.ground.friction", w.ground.friction);
+    if let Some(road) = &w.road {
+        c.positive("world.road.width_m", road.width_m);
+        c.positive("world.road.sample_spacing_m", road.sample_spacing_m);
+        c.non_negative("world.road.ground_margin_m", road.ground_margin_m);
+        c.positive("world.road.thickness_m", road.thickness_m);
+        if road.points_m.is_empty() {
+            c.positive("world.road.length_m", road.length_m);
+            c.positive("world.road.min_radius_m", road.min_radius_m);
+        } else if road.points_m.len() < 2 {
+            c.fail(
+                "world.road.points_m",
+                "a road needs at least two points".into(),
+            );
+        }
+        for (i, p) in road.points_m.iter().enumerate() {
+            for (k, v) in p.iter().enumerate() {
+                c.finite(&format!("world.road.points_m[{i}][{k}]"), *v);
+            }
+        }
+    }
     for (i, wall) in w.walls.iter().enumerate() {
         let p = format!("world.walls[{i}]");
         let length = (wall.to_m[0] - wall.from_m[0]).hypot(wall.to_m[1] - wall.from_m[1]);
@@ -274,8 +305,70 @@ fn check_randomization(c: &mut Checker, r: &RandomizationSpec) {
 }
 
 fn check_robot(c: &mut Checker, p: &str, r: &RobotSpec, base: &Path) {
+    let t = format!("{p}.task");
     match &r.kind {
-        RobotKind::DiffDrive(d) => check_diff_drive(c, &format!("{p}.kind"), d),
+        RobotKind::DiffDrive(d) => {
+            check_diff_drive(c, &format!("{p}.kind"), d);
+            if r.task.goal.is_none() {
+                c.fail(&t, "the wheeled robot's task needs a goal".into());
+            }
+            if matches!(r.controller, ControllerSpec::RoadFollowing(_)) {
+                c.fail(
+                    &format!("{p}.controller"),
+                    "RoadFollowing is the quadrotor's controller".into(),
+                );
+            }
+        }
+        RobotKind::Quadrotor(q) => {
+            let k = format!("{p}.kind");
+            for (name, v) in [
+                ("body_mass_kg", q.body_mass_kg),
+                ("arm_length_m", q.arm_length_m),
+                ("motor_mass_kg", q.motor_mass_kg),
+                ("motor_time_constant_s", q.motor_time_constant_s),
+                ("max_rotor_speed_radps", q.max_rotor_speed_radps),
+                ("thrust_coefficient", q.thrust_coefficient),
+                ("torque_coefficient", q.torque_coefficient),
+            ] {
+                c.positive(&format!("{k}.{name}"), v);
+            }
+            c.closed_range(
+                &format!("{k}.thrust_model_factor"),
+                q.thrust_model_factor,
+                0.0,
+                1.0,
+            );
+            match &r.controller {
+                ControllerSpec::RoadFollowing(f) => {
+                    let q = format!("{p}.controller");
+                    c.positive(&format!("{q}.altitude_m"), f.altitude_m);
+                    c.rate(&format!("{q}.guidance_rate_hz"), f.guidance_rate_hz);
+                    c.positive(
+                        &format!("{q}.guidance.max_speed_mps"),
+                        f.guidance.max_speed_mps,
+                    );
+                }
+                _ => c.fail(
+                    &format!("{p}.controller"),
+                    "a quadrotor flies with the RoadFollowing controller".into(),
+                ),
+            }
+            if r.sensors.camera.is_none() {
+                c.fail(
+                    &format!("{p}.sensors"),
+                    "road following needs a camera".into(),
+                );
+            }
+        }
+    }
+    if let Some(s) = r.start.along_road_m {
+        c.non_negative(&format!("{p}.start.along_road_m"), s);
+    }
+    if let Some(d) = r.task.follow_road_m {
+        c.positive(&format!("{t}.follow_road_m"), d);
+    }
+    if let Some(d) = r.task.max_cross_track_m {
+        c.positive(&format!("{t}.max_cross_track_m"), d);
     }
     for k in 0..2 {
         c.finite(&format!("{p}.start.position_m[{k}]"), r.start.position_m[k]);
@@ -321,6 +414,7 @@ fn check_robot(c: &mut Checker, p: &str, r: &RobotSpec, base: &Path) {
         c.file(&format!("{p}.perception.path"), base, path);
     }
     match &r.controller {
+        ControllerSpec::RoadFollowing(_) => {}
         ControllerSpec::Navigation(n) => {
             let q = format!("{p}.controller");
             if r.sensors.camera.is_none() {
@@ -405,16 +499,11 @@ fn check_robot(c: &mut Checker, p: &str, r: &RobotSpec, base: &Path) {
             );
         }
     }
-    let t = format!("{p}.task");
-    c.finite(
-        &format!("{t}.goal.position_m[0]"),
-        r.task.goal.position_m[0],
-    );
-    c.finite(
-        &format!("{t}.goal.position_m[1]"),
-        r.task.goal.position_m[1],
-    );
-    c.positive(&format!("{t}.goal.radius_m"), r.task.goal.radius_m);
+    if let Some(goal) = &r.task.goal {
+        c.finite(&format!("{t}.goal.position_m[0]"), goal.position_m[0]);
+        c.finite(&format!("{t}.goal.position_m[1]"), goal.position_m[1]);
+        c.positive(&format!("{t}.goal.radius_m"), goal.radius_m);
+    }
     if let Some(limit) = r.task.time_limit_secs {
         c.positive(&format!("{t}.time_limit_secs"), limit);
     }

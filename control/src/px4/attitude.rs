@@ -12,6 +12,7 @@
 //! `MC_*RATE_MAX`. Input: measured attitude; output: body rates, rad/s (FLU).
 
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+use serde::{Deserialize, Serialize};
 
 use super::params::Px4Params;
 use super::setpoint::AttitudeSetpoint;
@@ -52,7 +53,7 @@ pub fn attitude_setpoint(
 }
 
 /// The quaternion attitude P controller (stateless apart from its gains).
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct AttitudeController {
     gain: Vector3<f64>,
     yaw_weight: f64,

@@ -11,6 +11,7 @@
 //! they idle at zero thrust and the integrators are held at zero.
 
 use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
 
 use super::attitude::{AttitudeController, attitude_setpoint};
 use super::mixer::{Mixer, MotorCommands};
@@ -21,7 +22,7 @@ use super::rate::{RateController, TorqueSaturation};
 use super::setpoint::{AttitudeSetpoint, TrajectorySetpoint, VehicleState};
 
 /// PX4's multicopter stack: parameters, commander and the controller states.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct FlightStack {
     params: Px4Params,
     commander: Commander,

@@ -17,11 +17,12 @@
 //! 4 rear-right CW. Body frame FLU.
 
 use nalgebra::{Matrix4, Vector2, Vector4};
+use serde::{Deserialize, Serialize};
 
 use super::rate::TorqueSaturation;
 
 /// One rotor: where it sits and which way its drag torque turns the body.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Rotor {
     /// Position in the body frame (FLU), x forward and y left, m.
     pub position_m: Vector2<f64>,
@@ -54,7 +55,7 @@ pub fn quad_x(arm_m: f64) -> [Rotor; 4] {
 }
 
 /// The quad-X allocator: normalised mix and effectiveness matrices.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Mixer {
     /// Motor commands from [roll, pitch, yaw, thrust] (normalised).
     mix: Matrix4<f64>,
@@ -63,7 +64,7 @@ pub struct Mixer {
 }
 
 /// The mixer's output.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct MotorCommands {
     /// Motor commands in PX4's motor order, each in [0, 1].
     pub commands: [f64; 4],

@@ -12,6 +12,7 @@
 //! It does not model RC, geofences, battery failsafes or the landing detector's subtleties.
 
 use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
 
 use super::params::Px4Params;
 use super::setpoint::{TrajectorySetpoint, VehicleState, world_from_ned, world_yaw_from_ned};
@@ -19,7 +20,7 @@ use super::setpoint::{TrajectorySetpoint, VehicleState, world_from_ned, world_ya
 /// A setpoint as MAVLink's SET_POSITION_TARGET_LOCAL_NED carries it (frame LOCAL_NED).
 ///
 /// `None` is a field masked out by `type_mask`. Convert with [`OffboardSetpoint::to_world`].
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct OffboardSetpoint {
     /// Position (north, east, down), m.
     pub position_ned_m: Option<Vector3<f64>>,
@@ -47,7 +48,7 @@ impl OffboardSetpoint {
 }
 
 /// The commander's flight modes.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub enum FlightMode {
     /// Motors off.
     Disarmed,
@@ -113,7 +114,7 @@ pub enum CommandRejected {
 }
 
 /// The commander: mode, last offboard setpoint and its arrival time.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Commander {
     mode: FlightMode,
     last_setpoint: Option<(f64, TrajectorySetpoint)>,

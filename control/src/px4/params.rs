@@ -162,7 +162,7 @@ impl Default for Px4Params {
 /// One-pole low-pass filter `y += alpha (x - y)`, `alpha = dt / (dt + 1 / (2 pi fc))`.
 ///
 /// A cutoff of zero or less passes the input through. The first sample initialises it.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct LowPass<T> {
     value: Option<T>,
 }

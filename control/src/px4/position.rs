@@ -12,6 +12,7 @@
 //! It does not smooth references (PX4's trajectory generators); callers do that.
 
 use nalgebra::{Vector2, Vector3};
+use serde::{Deserialize, Serialize};
 
 use super::params::{LowPass, Px4Params};
 use super::setpoint::{TrajectorySetpoint, VehicleState};
@@ -20,7 +21,7 @@ use super::setpoint::{TrajectorySetpoint, VehicleState};
 pub const ONE_G_MPS2: f64 = 9.80665;
 
 /// The position/velocity controller and its state (integrator, derivative filter).
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct PositionController {
     velocity_integral: Vector3<f64>,
     previous_velocity: Option<Vector3<f64>>,

@@ -9,11 +9,12 @@
 //! reported saturated.
 
 use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
 
 use super::params::{LowPass, Px4Params};
 
 /// Which torque axes the mixer could not deliver, per sign (PX4's `control_allocator_status`).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct TorqueSaturation {
     /// Axis saturated towards positive torque.
     pub positive: [bool; 3],
@@ -22,7 +23,7 @@ pub struct TorqueSaturation {
 }
 
 /// The body-rate PID and its state.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct RateController {
     p: Vector3<f64>,
     i: Vector3<f64>,

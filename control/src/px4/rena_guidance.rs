@@ -63,7 +63,7 @@ impl Default for RenaGuidanceParams {
 }
 
 /// One guidance output.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct GuidanceCommand {
     /// Horizontal velocity setpoint, world frame, m/s.
     pub velocity_mps: Vector2<f64>,
@@ -85,7 +85,7 @@ impl GuidanceCommand {
 }
 
 /// The guidance PID state: sliding windows and previous errors.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct RenaGuidance {
     window_xy: VecDeque<Vector2<f64>>,
     window_yaw: VecDeque<f64>,

@@ -98,7 +98,7 @@ pub struct TrajectorySetpoint {
 }
 
 /// The attitude loop's input: PX4's `vehicle_attitude_setpoint`.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct AttitudeSetpoint {
     /// Desired attitude, `world_from_body`.
     pub attitude: UnitQuaternion<f64>,

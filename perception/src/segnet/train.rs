@@ -46,6 +46,9 @@ pub struct TrainConfig {
     pub threads: usize,
     /// Fraction held out for validation (0.1: the seeds' 9:1 split).
     pub val_fraction: f32,
+    /// Sample indices of the validation set, replacing the seeded `val_fraction` split
+    /// (a dataset manifest fixes its split); every other sample trains.
+    pub validation: Option<Vec<usize>>,
     /// Augmentation of training images (validation images are never augmented).
     pub augment: Augment,
     /// Stop each epoch after this many steps (`None`: the whole training split).
@@ -65,6 +68,7 @@ impl TrainConfig {
             seed,
             threads: 0,
             val_fraction: 0.1,
+            validation: None,
             augment: Augment::default(),
             max_steps_per_epoch: None,
             resume: None,
@@ -201,10 +205,25 @@ fn run(
     };
     adam.lr = config.learning_rate;
     let (w, h) = (data.width as usize, data.height as usize);
-    let (train_idx, val_idx) = data.split(
-        config.val_fraction,
-        &mut stream_rng(config.seed, SPLIT_STREAM),
-    );
+    let (train_idx, val_idx) = match &config.validation {
+        Some(val) => {
+            if let Some(&bad) = val.iter().find(|&&i| i >= data.samples.len()) {
+                return Err(SegnetError::Dataset(format!(
+                    "validation index {bad} is out of range ({} samples)",
+                    data.samples.len()
+                )));
+            }
+            let is_val: std::collections::BTreeSet<usize> = val.iter().copied().collect();
+            let train = (0..data.samples.len())
+                .filter(|i| !is_val.contains(i))
+                .collect();
+            (train, is_val.into_iter().collect())
+        }
+        None => data.split(
+            config.val_fraction,
+            &mut stream_rng(config.seed, SPLIT_STREAM),
+        ),
+    };
     if train_idx.is_empty() {
         return Err(SegnetError::Dataset(
             "no training samples after the split".into(),

@@ -1,0 +1,1106 @@
+//! RENA, the Ray-based Eight Neighborhood Algorithm of edrsnet-uav-road-following.txt
+//! (Section III-E, Fig. 7): road boundaries and a target point from a binary road mask.
+//!
+//! # Algorithm
+//! 1. **Rays.** From the middle of the bottom edge, four rays at -60, -30, +30 and +60
+//!    degrees from straight up (negative: to the left). Walking out along each, the first
+//!    white-to-black transition (road to background) is a boundary point, the seed of one
+//!    trace. A black run shorter than `min_gap_px` is a hole or speck and is stepped over.
+//!    If the bottom-middle pixel is not road, the origin moves to the middle of the road
+//!    run closest to the centre in the lowest row (within `origin_search_fraction` of the
+//!    height) that has one.
+//! 2. **Direction-constrained eight-neighbourhood search.** From each seed the boundary is
+//!    followed through the 8-neighbourhood: the neighbours are swept, starting on the road
+//!    side, counter-clockwise (on screen) for the left boundary going up and clockwise for
+//!    the right boundary going up (the reverse senses going down), and the search stops at
+//!    the next white-to-black transition of the sweep: that white pixel is the next
+//!    boundary point and the start of the next sweep. This is the paper's O(boundary)
+//!    search instead of a breadth-first search over the whole road. A trace stops at the
+//!    image border (the road leaves the image), at a pixel already traced, when it has
+//!    turned back more than `max_backtrack_fraction` of the image height, or after
+//!    `4 (W + H)` steps. A seed whose traces never reach the border (and are shorter than
+//!    half the image height) followed the rim of a hole or of an isolated blob and is
+//!    dropped; the ray then goes on to its next transition.
+//! 3. **Sides and outliers.** Each traced pixel is a left boundary point if its left
+//!    neighbour is background and a right one if its right neighbour is; the points of a
+//!    row are reduced to their median. Rows a trace did not reach (it stopped early in a
+//!    noisy mask) are filled by scanning the row outwards from the centre estimate of the
+//!    row below, stepping over background runs shorter than `min_gap_px` (our addition,
+//!    not the paper's; it stops where the road ends or forks). Each side is fitted with
+//!    `x = poly(y)` (degree `fit_degree`, least squares) with iterative outlier rejection
+//!    (residuals above `max(outlier_px, outlier_mad * 1.4826 * MAD)` are dropped, up to
+//!    four rounds).
+//! 4. **Agreement.** When both sides fit, their width must stay positive and consistent
+//!    (within `width_tolerance` of its median) over the rows they share; otherwise, as in
+//!    the paper, the side with more points wins and the centre line is that boundary offset
+//!    by half the road width (the last consistent width this extractor saw, or
+//!    `fallback_width_fraction` of the image width).
+//! 5. **Target.** The centre line at the row `target_row_fraction` of the height from the
+//!    top (clamped to the rows the boundaries cover) is the target point; its direction
+//!    there is the heading.
+//!
+//! # Conventions
+//! Pixel coordinates are continuous, OpenCV-style: x right, y down, pixel (i, j) covers
+//! `[i, i + 1) x [j, j + 1)` with its centre at `(i + 0.5, j + 0.5)`; boundaries are pixel
+//! edges (a left boundary at the left edge of the first road pixel). The heading is the
+//! centre line's direction relative to image-up, positive towards image-left
+//! (counter-clockwise on screen): for a nadir camera whose image top is the body's forward
+//! axis, it is the road's heading relative to the vehicle's, in the world's
+//! counter-clockwise convention. The target pixel feeds
+//! `roboloop_control::px4::ground_from_nadir_pixel` directly (its image centre is
+//! `image_size / 2` in the same continuous coordinates).
+
+use nalgebra::{DMatrix, DVector, Vector2};
+use serde::{Deserialize, Serialize};
+
+use crate::mask::Mask;
+
+/// RENA's tunables.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RenaParams {
+    /// Ray angles from straight up, degrees; each is cast to both sides ([30, 60]).
+    pub ray_angles_deg: Vec<f64>,
+    /// Background runs along a ray shorter than this are holes, not the boundary, px (3).
+    pub min_gap_px: u32,
+    /// Target row as a fraction of the image height from the top (0.25).
+    pub target_row_fraction: f64,
+    /// Polynomial degree of the boundary fits `x = poly(y)` (2).
+    pub fit_degree: usize,
+    /// Smallest residual treated as an outlier, px (2.0).
+    pub outlier_px: f64,
+    /// Residual threshold in robust standard deviations (1.4826 MAD) (3.0).
+    pub outlier_mad: f64,
+    /// Fewest rows a boundary side needs to count (8).
+    pub min_boundary_rows: usize,
+    /// Largest relative spread of the road width between the two sides before they
+    /// "disagree" (0.5).
+    pub width_tolerance: f64,
+    /// Road width assumed when only one side is usable and no width has been measured yet,
+    /// as a fraction of the image width (0.3).
+    pub fallback_width_fraction: f64,
+    /// How far a trace may turn back against its direction, fraction of the height (0.15).
+    pub max_backtrack_fraction: f64,
+    /// When the bottom-middle pixel is not road, how far up (fraction of the height) to
+    /// look for a road run to start the rays from (0.5: with a nadir camera the vehicle is
+    /// at the image centre, so this still finds a road that begins under the vehicle).
+    pub origin_search_fraction: f64,
+}
+
+impl Default for RenaParams {
+    fn default() -> Self {
+        Self {
+            ray_angles_deg: vec![30.0, 60.0],
+            min_gap_px: 3,
+            target_row_fraction: 0.25,
+            fit_degree: 2,
+            outlier_px: 2.0,
+            outlier_mad: 3.0,
+            min_boundary_rows: 8,
+            width_tolerance: 0.5,
+            fallback_width_fraction: 0.3,
+            max_backtrack_fraction: 0.15,
+            origin_search_fraction: 0.5,
+        }
+    }
+}
+
+/// A fitted road boundary: `x = c0 + c1 t + c2 t^2 + ...` with `t = (y - y_ref) / y_scale`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BoundaryFit {
+    /// Polynomial coefficients in `t`, lowest order first.
+    pub coefficients: Vec<f64>,
+    /// Reference row of `t`, px.
+    pub y_ref: f64,
+    /// Scale of `t`, px.
+    pub y_scale: f64,
+    /// Rows covered by the inliers, `(top, bottom)`, px (continuous, row centres).
+    pub y_range: (f64, f64),
+    /// Rows kept as inliers.
+    pub inliers: usize,
+    /// Rows rejected as outliers.
+    pub outliers: usize,
+    /// RMS residual of the inliers, px.
+    pub rms_px: f64,
+}
+
+impl BoundaryFit {
+    /// The boundary's x at row `y`, px.
+    pub fn x_at(&self, y: f64) -> f64 {
+        let t = (y - self.y_ref) / self.y_scale;
+        self.coefficients
+            .iter()
+            .rev()
+            .fold(0.0, |acc, c| acc * t + c)
+    }
+
+    /// `dx/dy` at row `y`.
+    pub fn slope_at(&self, y: f64) -> f64 {
+        let t = (y - self.y_ref) / self.y_scale;
+        let mut d = 0.0;
+        for (k, c) in self.coefficients.iter().enumerate().skip(1).rev() {
+            d = d * t + k as f64 * c;
+        }
+        d / self.y_scale
+    }
+}
+
+/// Which boundaries the centre line came from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CentreSource {
+    /// The mean of both boundaries.
+    Both,
+    /// The left boundary offset by half the road width.
+    LeftOnly,
+    /// The right boundary offset by half the road width.
+    RightOnly,
+}
+
+/// What RENA found when it found a road.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RoadEstimate {
+    /// The target point on the centre line, continuous pixel coordinates (x right, y down).
+    pub target_px: Vector2<f64>,
+    /// Centre-line direction at the target relative to image-up, rad, positive to the left.
+    pub heading_rad: f64,
+    /// Centre line minus the image's middle column at the middle row, px (positive: the
+    /// road centre is right of the image centre).
+    pub centre_offset_px: f64,
+    /// Road width at the target row, px.
+    pub width_px: f64,
+    /// How the centre line was made.
+    pub source: CentreSource,
+    /// The left boundary fit, if that side was usable.
+    pub left: Option<BoundaryFit>,
+    /// The right boundary fit, if that side was usable.
+    pub right: Option<BoundaryFit>,
+    /// Every traced boundary pixel (x, y) of both sides, for drawing Fig. 7 (c).
+    pub boundary_pixels: Vec<(u32, u32)>,
+    /// The ray origin actually used, pixel (x, y).
+    pub origin: (u32, u32),
+    /// Whether the target pixel is road in the mask.
+    pub target_on_road: bool,
+}
+
+impl RoadEstimate {
+    /// The centre line's x at row `y`, px.
+    pub fn centre_x_at(&self, y: f64) -> f64 {
+        match (self.source, &self.left, &self.right) {
+            (CentreSource::Both, Some(l), Some(r)) => 0.5 * (l.x_at(y) + r.x_at(y)),
+            (CentreSource::LeftOnly, Some(l), _) => l.x_at(y) + 0.5 * self.width_px,
+            (CentreSource::RightOnly, _, Some(r)) => r.x_at(y) - 0.5 * self.width_px,
+            _ => self.target_px.x,
+        }
+    }
+}
+
+/// Why RENA found no road.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum NoRoad {
+    /// The mask's buffer does not match its size, or the mask is smaller than 3x3.
+    InvalidMask,
+    /// No road pixels near the bottom of the image to cast the rays from.
+    NoRoadAtBottom,
+    /// Rays and traces found too few boundary points on either side.
+    NoBoundary,
+}
+
+/// RENA's answer for one mask.
+#[derive(Clone, Debug, PartialEq)]
+pub enum RenaResult {
+    /// A road, its boundaries and the target point (boxed: it is large, "no road" is not).
+    Road(Box<RoadEstimate>),
+    /// No usable road in this mask; the caller should hold (or keep its last target).
+    NoRoad(NoRoad),
+}
+
+impl RenaResult {
+    /// The estimate, if a road was found.
+    pub fn road(&self) -> Option<&RoadEstimate> {
+        match self {
+            RenaResult::Road(r) => Some(r.as_ref()),
+            RenaResult::NoRoad(_) => None,
+        }
+    }
+}
+
+/// Neighbour offsets, index increasing counter-clockwise on screen (y down):
+/// E, NE, N, NW, W, SW, S, SE.
+const DIRS: [(i32, i32); 8] = [
+    (1, 0),
+    (1, -1),
+    (0, -1),
+    (-1, -1),
+    (-1, 0),
+    (-1, 1),
+    (0, 1),
+    (1, 1),
+];
+const NORTH: usize = 2;
+const SOUTH: usize = 6;
+
+/// Sweep sense of a trace.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Sense {
+    /// Counter-clockwise on screen (left boundary going up, right boundary going down).
+    Ccw,
+    /// Clockwise on screen (right boundary going up, left boundary going down).
+    Cw,
+}
+
+/// A RENA extractor: parameters, scratch buffers and the last consistent road width.
+#[derive(Clone, Debug, Default)]
+pub struct Rena {
+    /// The tunables.
+    pub params: RenaParams,
+    visited: Vec<u32>,
+    stamp: u32,
+    width_memory_px: Option<f64>,
+}
+
+/// A trace's outcome.
+struct Trace {
+    touched_border: bool,
+}
+
+impl Rena {
+    /// An extractor with the given parameters.
+    pub fn new(params: RenaParams) -> Self {
+        Self {
+            params,
+            ..Self::default()
+        }
+    }
+
+    /// Forgets the remembered road width.
+    pub fn reset(&mut self) {
+        self.width_memory_px = None;
+    }
+
+    /// The road width last measured with both boundaries in agreement, px.
+    pub fn remembered_width_px(&self) -> Option<f64> {
+        self.width_memory_px
+    }
+
+    /// Runs RENA on one mask (any non-zero byte is road). Never panics.
+    pub fn extract(&mut self, mask: &Mask) -> RenaResult {
+        if mask.check_size().is_err() || mask.width < 3 || mask.height < 3 {
+            return RenaResult::NoRoad(NoRoad::InvalidMask);
+        }
+        let h = mask.height as i32;
+        let Some(origin) = find_origin(mask, self.params.origin_search_fraction) else {
+            return RenaResult::NoRoad(NoRoad::NoRoadAtBottom);
+        };
+        self.begin(mask);
+        let mut traced: Vec<(u32, u32)> = Vec::new();
+        let mut angles: Vec<f64> = Vec::new();
+        for a in &self.params.ray_angles_deg {
+            if a.is_finite() {
+                angles.push(-a.abs());
+                angles.push(a.abs());
+            }
+        }
+        let backtrack = (self.params.max_backtrack_fraction.clamp(0.0, 1.0) * h as f64) as i32;
+        for angle in angles {
+            let transitions =
+                ray_transitions(mask, origin, angle.to_radians(), self.params.min_gap_px);
+            for seed in transitions {
+                let mark = traced.len();
+                let left_side = angle < 0.0;
+                let (up, down) = if left_side {
+                    (Sense::Ccw, Sense::Cw)
+                } else {
+                    (Sense::Cw, Sense::Ccw)
+                };
+                if self.is_visited(mask, seed) {
+                    // Already on a traced boundary: this ray's job is done.
+                    break;
+                }
+                let a = self.trace(mask, seed, NORTH, up, backtrack, &mut traced);
+                let b = self.trace(mask, seed, SOUTH, down, backtrack, &mut traced);
+                // A real boundary reaches the border (or is at least half the image long).
+                if a.touched_border || b.touched_border || traced.len() - mark >= h as usize / 2 {
+                    break;
+                }
+                // The rim of a hole or a blob: forget it, go on along the ray.
+                traced.truncate(mark);
+            }
+        }
+        self.finish(mask, origin, traced)
+    }
+
+    /// The paper's baseline, the traditional eight-neighbourhood algorithm: a breadth-first
+    /// search over every road pixel 8-connected to the ray origin, keeping those with a
+    /// background 4-neighbour as boundary pixels, then the same sides, fits and target as
+    /// [`Rena::extract`]. It visits the whole road (O(road area) instead of O(boundary));
+    /// it exists for comparison (Table IV). Never panics.
+    pub fn extract_bfs(&mut self, mask: &Mask) -> RenaResult {
+        if mask.check_size().is_err() || mask.width < 3 || mask.height < 3 {
+            return RenaResult::NoRoad(NoRoad::InvalidMask);
+        }
+        let Some(origin) = find_origin(mask, self.params.origin_search_fraction) else {
+            return RenaResult::NoRoad(NoRoad::NoRoadAtBottom);
+        };
+        self.begin(mask);
+        let (w, h) = (mask.width as i32, mask.height as i32);
+        let white =
+            |x: i32, y: i32| x >= 0 && y >= 0 && x < w && y < h && mask.get(x as u32, y as u32);
+        let mut queue = std::collections::VecDeque::new();
+        let mut boundary = Vec::new();
+        let start = mask.index(origin.0 as u32, origin.1 as u32);
+        self.visited[start] = self.stamp;
+        queue.push_back(origin);
+        while let Some((x, y)) = queue.pop_front() {
+            let edge = [(1, 0), (-1, 0), (0, 1), (0, -1)]
+                .iter()
+                .any(|(dx, dy)| !white(x + dx, y + dy));
+            let inside_image = x > 0 && y > 0 && x < w - 1 && y < h - 1;
+            if edge && inside_image {
+                boundary.push((x as u32, y as u32));
+            }
+            for (dx, dy) in DIRS {
+                let (nx, ny) = (x + dx, y + dy);
+                if white(nx, ny) {
+                    let i = mask.index(nx as u32, ny as u32);
+                    if self.visited[i] != self.stamp {
+                        self.visited[i] = self.stamp;
+                        queue.push_back((nx, ny));
+                    }
+                }
+            }
+        }
+        self.finish(mask, origin, boundary)
+    }
+
+    /// Clears the visited marks for a new mask (a stamp, so no per-call clearing).
+    fn begin(&mut self, mask: &Mask) {
+        let n = mask.pixel_count();
+        if self.visited.len() != n || self.stamp == u32::MAX {
+            self.visited = vec![0; n];
+            self.stamp = 0;
+        }
+        self.stamp += 1;
+    }
+
+    fn is_visited(&self, mask: &Mask, p: (i32, i32)) -> bool {
+        self.visited[mask.index(p.0 as u32, p.1 as u32)] == self.stamp
+    }
+
+    /// Follows the boundary from `seed` heading `dir` with the given sweep sense.
+    fn trace(
+        &mut self,
+        mask: &Mask,
+        seed: (i32, i32),
+        dir: usize,
+        sense: Sense,
+        backtrack: i32,
+        out: &mut Vec<(u32, u32)>,
+    ) -> Trace {
+        let (w, h) = (mask.width as i32, mask.height as i32);
+        let white =
+            |x: i32, y: i32| x >= 0 && y >= 0 && x < w && y < h && mask.get(x as u32, y as u32);
+        let on_border = |p: (i32, i32)| p.0 == 0 || p.1 == 0 || p.0 == w - 1 || p.1 == h - 1;
+        let mut p = seed;
+        let mut d = dir;
+        let going_up = dir == NORTH;
+        let mut extreme = seed.1;
+        let max_steps = 4 * (w + h) as usize;
+        let mut touched_border = on_border(seed);
+        if !self.is_visited(mask, seed) {
+            let i = mask.index(seed.0 as u32, seed.1 as u32);
+            self.visited[i] = self.stamp;
+            out.push((seed.0 as u32, seed.1 as u32));
+        }
+        for _ in 0..max_steps {
+            if touched_border {
+                break;
+            }
+            // Start on the road side: 90 degrees clockwise of the heading for a
+            // counter-clockwise sweep, 90 degrees counter-clockwise for a clockwise one.
+            let start = match sense {
+                Sense::Ccw => (d + 6) % 8,
+                Sense::Cw => (d + 2) % 8,
+            };
+            let mut next = None;
+            for k in 0..8 {
+                let (i, j) = match sense {
+                    Sense::Ccw => ((start + k) % 8, (start + k + 1) % 8),
+                    Sense::Cw => ((start + 8 - k) % 8, (start + 16 - k - 1) % 8),
+                };
+                let (a, b) = (DIRS[i], DIRS[j]);
+                if white(p.0 + a.0, p.1 + a.1) && !white(p.0 + b.0, p.1 + b.1) {
+                    next = Some(i);
+                    break;
+                }
+            }
+            let Some(i) = next else { break };
+            let q = (p.0 + DIRS[i].0, p.1 + DIRS[i].1);
+            if self.is_visited(mask, q) {
+                break;
+            }
+            // Direction constraint: no long excursions against the trace direction.
+            if going_up {
+                extreme = extreme.min(q.1);
+                if q.1 - extreme > backtrack {
+                    break;
+                }
+            } else {
+                extreme = extreme.max(q.1);
+                if extreme - q.1 > backtrack {
+                    break;
+                }
+            }
+            let idx = mask.index(q.0 as u32, q.1 as u32);
+            self.visited[idx] = self.stamp;
+            out.push((q.0 as u32, q.1 as u32));
+            p = q;
+            d = i;
+            touched_border = on_border(p);
+        }
+        Trace { touched_border }
+    }
+
+    /// Sides, fits, agreement and the target point.
+    fn finish(&mut self, mask: &Mask, origin: (i32, i32), traced: Vec<(u32, u32)>) -> RenaResult {
+        let (w, h) = (mask.width, mask.height);
+        let mut left_rows: Vec<Vec<f64>> = vec![Vec::new(); h as usize];
+        let mut right_rows: Vec<Vec<f64>> = vec![Vec::new(); h as usize];
+        for &(x, y) in &traced {
+            if x > 0 && !mask.get(x - 1, y) {
+                left_rows[y as usize].push(x as f64);
+            }
+            if x + 1 < w && !mask.get(x + 1, y) {
+                right_rows[y as usize].push(x as f64 + 1.0);
+            }
+        }
+        scan_rows(
+            mask,
+            origin,
+            self.params.min_gap_px,
+            &mut left_rows,
+            &mut right_rows,
+        );
+        let p = &self.params;
+        let left = fit_side(&mut left_rows, p);
+        let right = fit_side(&mut right_rows, p);
+        let width_fallback = self
+            .width_memory_px
+            .unwrap_or(p.fallback_width_fraction * w as f64);
+        let (source, width_px) = match (&left, &right) {
+            (None, None) => return RenaResult::NoRoad(NoRoad::NoBoundary),
+            (Some(_), None) => (CentreSource::LeftOnly, width_fallback),
+            (None, Some(_)) => (CentreSource::RightOnly, width_fallback),
+            (Some(l), Some(r)) => match consistent_width(l, r, p.width_tolerance) {
+                Some(width) => {
+                    self.width_memory_px = Some(width);
+                    (CentreSource::Both, width)
+                }
+                None if l.inliers >= r.inliers => (CentreSource::LeftOnly, width_fallback),
+                None => (CentreSource::RightOnly, width_fallback),
+            },
+        };
+        let used: Vec<&BoundaryFit> = match source {
+            CentreSource::Both => [&left, &right].into_iter().flatten().collect(),
+            CentreSource::LeftOnly => left.iter().collect(),
+            CentreSource::RightOnly => right.iter().collect(),
+        };
+        let top = used
+            .iter()
+            .map(|f| f.y_range.0)
+            .fold(f64::NEG_INFINITY, f64::max);
+        let bottom = used
+            .iter()
+            .map(|f| f.y_range.1)
+            .fold(f64::INFINITY, f64::min);
+        let (top, bottom) = if top <= bottom {
+            (top, bottom)
+        } else {
+            (bottom, top)
+        };
+        let wanted = p.target_row_fraction.clamp(0.0, 1.0) * h as f64;
+        let target_y = wanted.clamp(top, bottom);
+        let mut estimate = RoadEstimate {
+            target_px: Vector2::new(0.0, target_y),
+            heading_rad: 0.0,
+            centre_offset_px: 0.0,
+            width_px,
+            source,
+            left,
+            right,
+            boundary_pixels: traced,
+            origin: (origin.0 as u32, origin.1 as u32),
+            target_on_road: false,
+        };
+        let centre = |e: &RoadEstimate, y: f64| e.centre_x_at(y);
+        let x = centre(&estimate, target_y);
+        let slope = {
+            let dy = 1.0;
+            (centre(&estimate, target_y + dy) - centre(&estimate, target_y - dy)) / (2.0 * dy)
+        };
+        if let (CentreSource::Both, Some(l), Some(r)) = (source, &estimate.left, &estimate.right) {
+            estimate.width_px = r.x_at(target_y) - l.x_at(target_y);
+        }
+        estimate.target_px = Vector2::new(x, target_y);
+        estimate.heading_rad = slope.atan();
+        estimate.centre_offset_px = centre(&estimate, 0.5 * h as f64) - 0.5 * w as f64;
+        if !(x.is_finite() && estimate.heading_rad.is_finite()) {
+            return RenaResult::NoRoad(NoRoad::NoBoundary);
+        }
+        estimate.target_on_road =
+            x >= 0.0 && x < w as f64 && mask.get(x as u32, (target_y as u32).min(h - 1));
+        RenaResult::Road(Box::new(estimate))
+    }
+}
+
+/// Runs RENA once with fresh state (no remembered width).
+pub fn rena(mask: &Mask, params: &RenaParams) -> RenaResult {
+    Rena::new(params.clone()).extract(mask)
+}
+
+/// The ray origin: the bottom-middle pixel if it is road, else the middle of the road run
+/// (at least 3 px) closest to the centre in the lowest row that has one, searching the
+/// bottom `search_fraction` of the rows.
+fn find_origin(mask: &Mask, search_fraction: f64) -> Option<(i32, i32)> {
+    let (w, h) = (mask.width, mask.height);
+    let mid = w / 2;
+    if mask.get(mid, h - 1) {
+        return Some((mid as i32, h as i32 - 1));
+    }
+    let rows = (search_fraction.clamp(0.0, 1.0) * h as f64).ceil() as u32;
+    for y in (h.saturating_sub(rows.max(1))..h).rev() {
+        let mut best: Option<(u32, u32)> = None;
+        let mut x = 0;
+        while x < w {
+            if !mask.get(x, y) {
+                x += 1;
+                continue;
+            }
+            let start = x;
+            while x < w && mask.get(x, y) {
+                x += 1;
+            }
+            let centre = (start + x - 1) / 2;
+            if x - start >= 3 && best.is_none_or(|(c, _)| centre.abs_diff(mid) < c.abs_diff(mid)) {
+                best = Some((centre, y));
+            }
+        }
+        if let Some((x, y)) = best {
+            return Some((x as i32, y as i32));
+        }
+    }
+    None
+}
+
+/// The white-to-black transitions along a ray, in order: each the last road pixel before a
+/// background run of at least `min_gap` pixels (or before the image edge after
+/// background). A ray that leaves the image on road ends without a transition.
+fn ray_transitions(
+    mask: &Mask,
+    origin: (i32, i32),
+    angle_rad: f64,
+    min_gap: u32,
+) -> Vec<(i32, i32)> {
+    let (w, h) = (mask.width as i32, mask.height as i32);
+    let (dx, dy) = (angle_rad.sin(), -angle_rad.cos());
+    let at = |t: f64| {
+        let x = (origin.0 as f64 + 0.5 + dx * t).floor() as i32;
+        let y = (origin.1 as f64 + 0.5 + dy * t).floor() as i32;
+        (x, y)
+    };
+    let inside = |p: (i32, i32)| p.0 >= 0 && p.1 >= 0 && p.0 < w && p.1 < h;
+    let white = |p: (i32, i32)| inside(p) && mask.get(p.0 as u32, p.1 as u32);
+    let mut out = Vec::new();
+    let mut last_white: Option<(i32, i32)> = None;
+    let mut previous: Option<(i32, i32)> = None;
+    let mut gap = 0u32;
+    let mut t = 0.0;
+    let max_t = (w + h) as f64 * 2.0;
+    while t < max_t {
+        let p = at(t);
+        t += 0.5;
+        if previous == Some(p) {
+            continue;
+        }
+        previous = Some(p);
+        if !inside(p) {
+            // Background up to the edge counts as a transition however short it is.
+            if let (Some(lw), true) = (last_white, gap > 0) {
+                out.push(lw);
+            }
+            break;
+        }
+        if white(p) {
+            last_white = Some(p);
+            gap = 0;
+        } else if let Some(lw) = last_white {
+            gap += 1;
+            if gap >= min_gap.max(1) {
+                out.push(lw);
+                last_white = None;
+            }
+        }
+    }
+    out.dedup();
+    out
+}
+
+/// Fills the rows the traces left without a boundary (a trace stopped early in noise): row
+/// by row upwards from the origin, the road run around the current centre estimate is
+/// scanned outwards until a background run of `min_gap` pixels (so holes and specks are
+/// stepped over); its ends are that row's boundaries where the image border does not cut
+/// it. Stops where no road is found near the centre (the road ended or forked).
+fn scan_rows(
+    mask: &Mask,
+    origin: (i32, i32),
+    min_gap: u32,
+    left_rows: &mut [Vec<f64>],
+    right_rows: &mut [Vec<f64>],
+) {
+    let w = mask.width as i32;
+    let gap = min_gap.max(1) as i32;
+    let white = |x: i32, y: i32| x >= 0 && x < w && mask.get(x as u32, y as u32);
+    let mut centre = origin.0;
+    let mut reach = 2 * gap;
+    for y in (0..=origin.1).rev() {
+        let row = y as usize;
+        // Start on road: the centre, or the nearest road pixel within half the last row's
+        // road (a hole may cover the centre).
+        let Some(start) = (0..=reach)
+            .flat_map(|d| [centre - d, centre + d])
+            .find(|&x| white(x, y))
+        else {
+            break;
+        };
+        // Walk outwards over holes shorter than `gap`; `None` when the border cuts the run.
+        let walk = |step: i32| -> (i32, bool) {
+            let (mut x, mut last_white, mut run) = (start, start, 0);
+            loop {
+                x += step;
+                if x < 0 || x >= w {
+                    return (last_white, run > 0);
+                }
+                if white(x, y) {
+                    last_white = x;
+                    run = 0;
+                } else {
+                    run += 1;
+                    if run >= gap {
+                        return (last_white, true);
+                    }
+                }
+            }
+        };
+        let (left, left_found) = walk(-1);
+        let (right, right_found) = walk(1);
+        if left_found && left > 0 && left_rows[row].is_empty() {
+            left_rows[row].push(left as f64);
+        }
+        if right_found && right < w - 1 && right_rows[row].is_empty() {
+            right_rows[row].push(right as f64 + 1.0);
+        }
+        let l = if left_rows[row].is_empty() {
+            left
+        } else {
+            median(&left_rows[row]) as i32
+        };
+        let r = if right_rows[row].is_empty() {
+            right
+        } else {
+            median(&right_rows[row]) as i32 - 1
+        };
+        (centre, reach) = if l <= r {
+            ((l + r) / 2, ((r - l) / 2).max(2 * gap))
+        } else {
+            (start, 2 * gap)
+        };
+    }
+}
+
+fn median(values: &[f64]) -> f64 {
+    let mut v = values.to_vec();
+    v.sort_by(f64::total_cmp);
+    v.get(v.len() / 2).copied().unwrap_or(0.0)
+}
+
+/// Per-row medians, then a robust polynomial fit `x = poly(y)`.
+fn fit_side(rows: &mut [Vec<f64>], p: &RenaParams) -> Option<BoundaryFit> {
+    let mut ys = Vec::new();
+    let mut xs = Vec::new();
+    for (y, row) in rows.iter_mut().enumerate() {
+        if row.is_empty() {
+            continue;
+        }
+        row.sort_by(f64::total_cmp);
+        ys.push(y as f64 + 0.5);
+        xs.push(row[row.len() / 2]);
+    }
+    let min_rows = p.min_boundary_rows.max(3);
+    if ys.len() < min_rows {
+        return None;
+    }
+    let y_min = ys.iter().copied().fold(f64::INFINITY, f64::min);
+    let y_max = ys.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let y_ref = 0.5 * (y_min + y_max);
+    let y_scale = (0.5 * (y_max - y_min)).max(1.0);
+    let mut keep = vec![true; ys.len()];
+    let mut coefficients = Vec::new();
+    for _round in 0..4 {
+        let n = keep.iter().filter(|k| **k).count();
+        if n < min_rows {
+            return None;
+        }
+        // Fewer rows than the spread of a quadratic needs: lower the degree.
+        let degree = p.fit_degree.min(n / 4).min(4);
+        coefficients = polyfit(&ys, &xs, &keep, y_ref, y_scale, degree)?;
+        let residuals: Vec<f64> = ys
+            .iter()
+            .zip(&xs)
+            .map(|(y, x)| x - eval(&coefficients, (y - y_ref) / y_scale))
+            .collect();
+        let mut abs: Vec<f64> = residuals
+            .iter()
+            .zip(&keep)
+            .filter(|(_, k)| **k)
+            .map(|(r, _)| r.abs())
+            .collect();
+        abs.sort_by(f64::total_cmp);
+        let mad = abs[abs.len() / 2];
+        let threshold = p.outlier_px.max(p.outlier_mad * 1.4826 * mad);
+        let next: Vec<bool> = residuals.iter().map(|r| r.abs() <= threshold).collect();
+        if next == keep {
+            break;
+        }
+        keep = next;
+    }
+    let n = keep.iter().filter(|k| **k).count();
+    if n < min_rows {
+        return None;
+    }
+    let mut sum_sq = 0.0;
+    let (mut top, mut bottom) = (f64::INFINITY, f64::NEG_INFINITY);
+    for ((y, x), k) in ys.iter().zip(&xs).zip(&keep) {
+        if *k {
+            let r = x - eval(&coefficients, (y - y_ref) / y_scale);
+            sum_sq += r * r;
+            top = top.min(*y);
+            bottom = bottom.max(*y);
+        }
+    }
+    Some(BoundaryFit {
+        coefficients,
+        y_ref,
+        y_scale,
+        y_range: (top, bottom),
+        inliers: n,
+        outliers: ys.len() - n,
+        rms_px: (sum_sq / n as f64).sqrt(),
+    })
+}
+
+fn eval(c: &[f64], t: f64) -> f64 {
+    c.iter().rev().fold(0.0, |acc, v| acc * t + v)
+}
+
+/// Least squares of `x` against powers of `t = (y - y_ref) / y_scale`.
+fn polyfit(
+    ys: &[f64],
+    xs: &[f64],
+    keep: &[bool],
+    y_ref: f64,
+    y_scale: f64,
+    degree: usize,
+) -> Option<Vec<f64>> {
+    let n = keep.iter().filter(|k| **k).count();
+    let cols = degree + 1;
+    let mut a = DMatrix::<f64>::zeros(n, cols);
+    let mut b = DVector::<f64>::zeros(n);
+    let mut row = 0;
+    for ((y, x), k) in ys.iter().zip(xs).zip(keep) {
+        if !*k {
+            continue;
+        }
+        let t = (y - y_ref) / y_scale;
+        let mut v = 1.0;
+        for c in 0..cols {
+            a[(row, c)] = v;
+            v *= t;
+        }
+        b[row] = *x;
+        row += 1;
+    }
+    let ata = a.transpose() * &a;
+    let atb = a.transpose() * b;
+    let solution = ata.cholesky()?.solve(&atb);
+    let out: Vec<f64> = solution.iter().copied().collect();
+    out.iter().all(|v| v.is_finite()).then_some(out)
+}
+
+/// The median width over the shared rows if it is positive and consistent.
+fn consistent_width(left: &BoundaryFit, right: &BoundaryFit, tolerance: f64) -> Option<f64> {
+    let top = left.y_range.0.max(right.y_range.0);
+    let bottom = left.y_range.1.min(right.y_range.1);
+    if bottom - top < 2.0 {
+        return None;
+    }
+    let samples = 9;
+    let mut widths: Vec<f64> = (0..samples)
+        .map(|i| {
+            let y = top + (bottom - top) * i as f64 / (samples - 1) as f64;
+            right.x_at(y) - left.x_at(y)
+        })
+        .collect();
+    widths.sort_by(f64::total_cmp);
+    let median = widths[samples / 2];
+    let (lo, hi) = (widths[0], widths[samples - 1]);
+    (lo > 0.0 && median > 0.0 && (hi - lo) <= tolerance * median).then_some(median)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A road whose centre is `centre(y)` and whose width is `width` px.
+    fn road(w: u32, h: u32, width: f64, centre: impl Fn(f64) -> f64) -> Mask {
+        Mask::from_fn(w, h, |x, y| {
+            let c = centre(y as f64 + 0.5);
+            ((x as f64 + 0.5) - c).abs() <= 0.5 * width
+        })
+    }
+
+    fn estimate(mask: &Mask) -> RoadEstimate {
+        match rena(mask, &RenaParams::default()) {
+            RenaResult::Road(r) => *r,
+            RenaResult::NoRoad(why) => panic!("no road: {why:?}"),
+        }
+    }
+
+    #[test]
+    fn straight_road_gives_a_centred_target_and_no_heading() {
+        let m = road(224, 224, 60.0, |_| 112.0);
+        let r = estimate(&m);
+        assert_eq!(r.source, CentreSource::Both);
+        assert!((r.target_px.x - 112.0).abs() < 1.0, "{:?}", r.target_px);
+        assert!((r.target_px.y - 56.0).abs() < 1e-9);
+        assert!(r.heading_rad.abs() < 0.02, "{}", r.heading_rad);
+        assert!((r.width_px - 60.0).abs() < 2.0, "{}", r.width_px);
+        assert!(r.target_on_road);
+        let (l, rt) = (
+            r.left.as_ref().expect("left"),
+            r.right.as_ref().expect("right"),
+        );
+        assert!((l.x_at(100.0) - 82.0).abs() < 1.0 && (rt.x_at(100.0) - 142.0).abs() < 1.0);
+    }
+
+    #[test]
+    fn slanted_road_gives_its_heading() {
+        // Centre moves 0.3 px left per row upwards: heading atan(0.3) to the left.
+        let m = road(224, 224, 50.0, |y| 112.0 - 0.3 * (224.0 - y));
+        let r = estimate(&m);
+        assert!(
+            (r.heading_rad - 0.3f64.atan()).abs() < 0.03,
+            "{}",
+            r.heading_rad
+        );
+        let expected_x = 112.0 - 0.3 * (224.0 - 56.0);
+        assert!(
+            (r.target_px.x - expected_x).abs() < 1.5,
+            "{:?}",
+            r.target_px
+        );
+    }
+
+    #[test]
+    fn curved_road_bends_the_target() {
+        // A right-hand curve of radius 300 px, centre passing the bottom-middle.
+        let radius = 300.0;
+        let centre = |y: f64| {
+            let up = 224.0 - y;
+            112.0 + radius - (radius * radius - up * up).sqrt()
+        };
+        let m = road(224, 224, 50.0, centre);
+        let r = estimate(&m);
+        assert!(
+            (r.target_px.x - centre(r.target_px.y)).abs() < 1.5,
+            "{:?}",
+            r.target_px
+        );
+        // Heading at the target: the road turns right (negative).
+        let up = 224.0 - r.target_px.y;
+        let expected = -(up / (radius * radius - up * up).sqrt()).atan();
+        assert!(
+            (r.heading_rad - expected).abs() < 0.05,
+            "{} vs {expected}",
+            r.heading_rad
+        );
+    }
+
+    #[test]
+    fn road_offset_to_one_side_and_leaving_the_image() {
+        // Only the left edge is visible: the road runs off the right border.
+        let mut rena = Rena::new(RenaParams::default());
+        let straight = road(224, 224, 60.0, |_| 112.0);
+        estimate_with(&mut rena, &straight);
+        let offset = road(224, 224, 200.0, |_| 200.0);
+        let r = estimate_with(&mut rena, &offset);
+        // The left edge is at 100; with the remembered width of 60 the centre is 130.
+        assert_eq!(r.source, CentreSource::LeftOnly);
+        assert!((r.target_px.x - 130.0).abs() < 1.5, "{:?}", r.target_px);
+        // A narrow road offset to the right: both sides, target on it.
+        let right = road(224, 224, 40.0, |_| 150.0);
+        let r = estimate(&right);
+        assert_eq!(r.source, CentreSource::Both);
+        assert!((r.target_px.x - 150.0).abs() < 1.0 && r.centre_offset_px > 35.0);
+    }
+
+    fn estimate_with(rena: &mut Rena, m: &Mask) -> RoadEstimate {
+        match rena.extract(m) {
+            RenaResult::Road(r) => *r,
+            RenaResult::NoRoad(why) => panic!("no road: {why:?}"),
+        }
+    }
+
+    #[test]
+    fn road_turning_out_of_the_side_keeps_the_target_on_the_visible_part() {
+        // Straight up to row 75, turning left there and leaving through the left border.
+        let m = Mask::from_fn(224, 224, |x, y| {
+            let up = y >= 100 && (87..137).contains(&x);
+            let across = (75..125).contains(&y) && x < 137;
+            up || across
+        });
+        let r = estimate(&m);
+        assert!(r.target_px.y >= 74.0, "{:?}", r.target_px);
+        assert!(r.target_on_road, "{:?}", r.target_px);
+    }
+
+    #[test]
+    fn noisy_mask_with_holes_and_specks() {
+        let clean = road(224, 224, 60.0, |y| 112.0 - 0.2 * (224.0 - y));
+        let mut m = clean.clone();
+        // Deterministic salt-and-pepper noise (5 %) plus a big hole in the road.
+        let mut state = 12345u64;
+        for i in 0..m.data.len() {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            if (state >> 33) % 100 < 5 {
+                m.data[i] ^= 1;
+            }
+        }
+        for y in 150..175 {
+            for x in 95..115 {
+                m.set(x, y, false);
+            }
+        }
+        let r = estimate(&m);
+        let truth = estimate(&clean);
+        assert!(
+            (r.target_px - truth.target_px).norm() < 3.0,
+            "{:?} vs {:?}",
+            r.target_px,
+            truth.target_px
+        );
+        assert!((r.heading_rad - truth.heading_rad).abs() < 0.05);
+    }
+
+    #[test]
+    fn empty_full_and_broken_masks_say_no_road() {
+        let empty = Mask::new(224, 224);
+        assert_eq!(
+            rena(&empty, &RenaParams::default()),
+            RenaResult::NoRoad(NoRoad::NoRoadAtBottom)
+        );
+        let mut full = Mask::new(64, 64);
+        full.data.fill(1);
+        assert!(matches!(
+            rena(&full, &RenaParams::default()),
+            RenaResult::NoRoad(_)
+        ));
+        let broken = Mask {
+            width: 10,
+            height: 10,
+            data: vec![1; 3],
+        };
+        assert_eq!(
+            rena(&broken, &RenaParams::default()),
+            RenaResult::NoRoad(NoRoad::InvalidMask)
+        );
+        let tiny = Mask::new(1, 1);
+        assert_eq!(
+            rena(&tiny, &RenaParams::default()),
+            RenaResult::NoRoad(NoRoad::InvalidMask)
+        );
+        // Road only in the top half: nothing at the bottom to start from.
+        let top = Mask::from_fn(64, 64, |_, y| y < 20);
+        assert!(matches!(
+            rena(&top, &RenaParams::default()),
+            RenaResult::NoRoad(_)
+        ));
+    }
+
+    #[test]
+    fn fork_picks_one_branch() {
+        // A 50 px road splitting at row 130 into branches diverging at +-0.6 px per row.
+        let m = Mask::from_fn(224, 224, |x, y| {
+            let (x, y) = (x as f64 + 0.5, y as f64 + 0.5);
+            let up = (130.0 - y).max(0.0);
+            (x - (112.0 - 0.6 * up)).abs() <= 25.0 || (x - (112.0 + 0.6 * up)).abs() <= 25.0
+        });
+        let r = estimate(&m);
+        assert!(r.target_on_road, "{:?} from {:?}", r.target_px, r.source);
+        assert!(r.source != CentreSource::Both);
+    }
+
+    #[test]
+    fn bfs_baseline_agrees_with_rena() {
+        let m = road(224, 224, 60.0, |y| 112.0 + 0.002 * (224.0 - y).powi(2));
+        let mut rena = Rena::new(RenaParams::default());
+        let a = estimate_with(&mut rena, &m);
+        let b = match rena.extract_bfs(&m) {
+            RenaResult::Road(r) => *r,
+            RenaResult::NoRoad(why) => panic!("no road: {why:?}"),
+        };
+        assert!(
+            (a.target_px - b.target_px).norm() < 1.0,
+            "{:?} vs {:?}",
+            a.target_px,
+            b.target_px
+        );
+        assert!((a.heading_rad - b.heading_rad).abs() < 0.02);
+        // RENA touches the boundary only; BFS the whole road.
+        assert!(a.boundary_pixels.len() <= b.boundary_pixels.len() + 10);
+    }
+
+    /// Time per call on a 224x224 curved road (the benchmark size). Ignored by
+    /// default: `cargo test -p roboloop-perception --release --lib rena_timing -- --ignored
+    /// --nocapture`.
+    #[test]
+    #[ignore = "timing, not a check"]
+    fn rena_timing_224() {
+        let m = road(224, 224, 60.0, |y| 112.0 + 0.002 * (224.0 - y).powi(2));
+        let mut rena = Rena::new(RenaParams::default());
+        let n = 2000;
+        let start = std::time::Instant::now();
+        for _ in 0..n {
+            assert!(rena.extract(&m).road().is_some());
+        }
+        let per_call = start.elapsed().as_secs_f64() / n as f64;
+        let start = std::time::Instant::now();
+        for _ in 0..n / 10 {
+            assert!(rena.extract_bfs(&m).road().is_some());
+        }
+        let bfs = start.elapsed().as_secs_f64() / (n / 10) as f64;
+        println!(
+            "224x224: RENA {:.1} us, eight-neighbourhood BFS {:.1} us per call",
+            per_call * 1e6,
+            bfs * 1e6
+        );
+    }
+
+    #[test]
+    fn road_off_centre_at_the_bottom_still_found() {
+        // The bottom-middle pixel is grass; the road is left of it.
+        let m = road(160, 120, 30.0, |_| 40.0);
+        let r = estimate(&m);
+        assert!((r.target_px.x - 40.0).abs() < 1.0, "{:?}", r.target_px);
+    }
+}

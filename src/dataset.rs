@@ -1,0 +1,375 @@
+//! `roboloop dataset`: rendered training data for the segmentation models.
+//!
+//! Each scenario is run closed loop (on its labels) over consecutive seeds; every
+//! `every`-th camera frame is written as an RGB PNG and a label PNG (255 where the robot's
+//! positive classes are, 0 elsewhere), until `frames` pairs exist. Beyond the scenario's own
+//! randomisation each run draws, from its seed, the floor's texture and colours, the
+//! obstacles' colours, the lighting, the camera's noise and exposure, and the robot's start
+//! pose: domain randomisation as in the seeds.
+//!
+//! The split is by run, 9:1 as in the seeds (every tenth run is validation), so that
+//! near-identical consecutive frames never straddle it. `manifest.json` lists every pair
+//! with its scenario, seed, time and split; it is written atomically at the end.
+
+use std::path::{Path, PathBuf};
+
+use rand::Rng;
+use rand::seq::IndexedRandom;
+use roboloop_perception::Mask;
+use roboloop_perception::segnet::{Dataset, Sample};
+use roboloop_sim::TextureKind;
+use roboloop_sim::render::BackendChoice;
+use serde::{Deserialize, Serialize};
+
+use crate::error::Error;
+use crate::model::compile;
+use crate::report::write_atomic;
+use crate::rig::SensorRig;
+use crate::rng::stream;
+use crate::scenario;
+use crate::state::RunState;
+use crate::tick::{StageTimers, tick};
+
+/// The manifest's format version.
+pub const MANIFEST_VERSION: u32 = 1;
+
+/// How to make a dataset.
+#[derive(Clone, Debug)]
+pub struct DatasetOptions {
+    /// Pairs to write.
+    pub frames: usize,
+    /// Keep every this many camera frames of a run.
+    pub every: u64,
+    /// Pairs per run at most (then the next seed).
+    pub frames_per_run: usize,
+    /// First seed; runs use `seed, seed + 1, ...`, cycling through the scenarios.
+    pub seed: u64,
+    /// Extra domain randomisation on top of each scenario's own.
+    pub randomize: bool,
+    /// Floor textures drawn from when randomising.
+    pub floor_textures: Vec<TextureKind>,
+    /// Render backend.
+    pub backend: BackendChoice,
+}
+
+impl Default for DatasetOptions {
+    fn default() -> Self {
+        Self {
+            frames: 1000,
+            every: 12,
+            frames_per_run: 20,
+            seed: 0,
+            randomize: true,
+            floor_textures: vec![
+                TextureKind::FloorTiles,
+                TextureKind::Plain,
+                TextureKind::Wood,
+                TextureKind::Soil,
+            ],
+            backend: BackendChoice::Auto,
+        }
+    }
+}
+
+/// One pair in the manifest.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ManifestEntry {
+    /// RGB image, relative to the dataset directory.
+    pub image: String,
+    /// Label image (0 / 255), relative to the dataset directory.
+    pub label: String,
+    /// The scenario file it was rendered from.
+    pub scenario: String,
+    /// The run's seed.
+    pub seed: u64,
+    /// Simulated time of the frame, seconds.
+    pub time_secs: f64,
+    /// `train` or `val`.
+    pub split: String,
+}
+
+/// `manifest.json`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Manifest {
+    /// [`MANIFEST_VERSION`].
+    pub version: u32,
+    /// Image width, pixels.
+    pub width: u32,
+    /// Image height, pixels.
+    pub height: u32,
+    /// Class ids labelled positive.
+    pub positive_classes: Vec<u8>,
+    /// The pairs.
+    pub frames: Vec<ManifestEntry>,
+}
+
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> Error + '_ {
+    move |source| Error::Io {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+/// Writes a dataset into `out_dir` (`images/`, `labels/`, `manifest.json`).
+pub fn generate(
+    scenes: &[PathBuf],
+    options: &DatasetOptions,
+    out_dir: &Path,
+    mut progress: impl FnMut(usize),
+) -> Result<Manifest, Error> {
+    if scenes.is_empty() {
+        return Err(Error::Unsupported("dataset: no scenario given".into()));
+    }
+    if options.every == 0 || options.frames_per_run == 0 {
+        return Err(Error::Unsupported(
+            "dataset: --every and --frames-per-run must be at least 1".into(),
+        ));
+    }
+    for sub in ["images", "labels"] {
+        let d = out_dir.join(sub);
+        std::fs::create_dir_all(&d).map_err(io(&d))?;
+    }
+    let mut manifest: Option<Manifest> = None;
+    let mut frames = Vec::new();
+    let mut run = 0u64;
+    let mut empty_runs = 0;
+    while frames.len() < options.frames {
+        let scene = &scenes[run as usize % scenes.len()];
+        let seed = options.seed + run;
+        let split = if run % 10 == 9 { "val" } else { "train" };
+        let before = frames.len();
+        render_run(
+            scene,
+            seed,
+            split,
+            options,
+            out_dir,
+            &mut manifest,
+            &mut frames,
+        )?;
+        if frames.len() == before {
+            empty_runs += 1;
+            if empty_runs >= scenes.len() * 3 {
+                return Err(Error::Unsupported(format!(
+                    "dataset: {} runs in a row produced no frame (does every scenario have \
+                     a camera?)",
+                    empty_runs
+                )));
+            }
+        } else {
+            empty_runs = 0;
+        }
+        progress(frames.len());
+        run += 1;
+    }
+    let mut manifest = manifest.ok_or_else(|| Error::Unsupported("dataset: no frame".into()))?;
+    manifest.frames = frames;
+    let path = out_dir.join("manifest.json");
+    let json = serde_json::to_vec_pretty(&manifest).map_err(|e| Error::Io {
+        path: path.clone(),
+        source: e.into(),
+    })?;
+    write_atomic(&path, &json)?;
+    Ok(manifest)
+}
+
+fn randomize(scenario: &mut scenario::Scenario, seed: u64, options: &DatasetOptions) {
+    let mut rng = stream(seed, "dataset");
+    if let Some(g) = scenario.world.ground.as_mut() {
+        let ground = &mut g.appearance;
+        if let Some(t) = options.floor_textures.choose(&mut rng) {
+            ground.texture = *t;
+        }
+        for c in ground.color.iter_mut().chain(&mut ground.secondary_color) {
+            *c = (*c + rng.random_range(-0.2..=0.2f32)).clamp(0.05, 0.95);
+        }
+        ground.texture_scale_m *= rng.random_range(0.6..=1.6f32);
+    }
+    let rz = &mut scenario.randomization;
+    rz.color_jitter = rz.color_jitter.max(0.2);
+    rz.obstacle_jitter_m = rz.obstacle_jitter_m.max(0.08);
+    rz.obstacle_yaw_jitter_deg = rz.obstacle_yaw_jitter_deg.max(30.0);
+    rz.light_intensity_scale = Some([0.6, 1.4]);
+    rz.camera_noise_std = Some([0.0, 0.03]);
+    rz.camera_exposure = Some([0.8, 1.2]);
+    rz.camera_brightness = Some([-0.08, 0.08]);
+    for r in &mut scenario.robots {
+        r.start.position_m[0] += rng.random_range(-0.1..=0.1);
+        r.start.position_m[1] += rng.random_range(-0.1..=0.1);
+        r.start.yaw_deg += rng.random_range(-40.0..=40.0);
+    }
+}
+
+fn render_run(
+    scene: &Path,
+    seed: u64,
+    split: &str,
+    options: &DatasetOptions,
+    out_dir: &Path,
+    manifest: &mut Option<Manifest>,
+    frames: &mut Vec<ManifestEntry>,
+) -> Result<(), Error> {
+    let mut sc = scenario::load(scene)?;
+    sc.seed = seed;
+    if options.randomize {
+        randomize(&mut sc, seed, options);
+    }
+    for r in &mut sc.robots {
+        // The dataset is made from the labels, whatever the scenario runs on.
+        r.perception = scenario::PerceptionSpec::GroundTruth;
+    }
+    let model = compile(sc, scene)?;
+    let mut state = RunState::initial(&model)?;
+    let Some(mut rig) = SensorRig::new(&model, &state, options.backend)? else {
+        return Ok(());
+    };
+    let mut timers = StageTimers::default();
+    let mut taken = 0;
+    let mut rgb = Vec::new();
+    let mut label = Vec::new();
+    loop {
+        let n = state.step;
+        let ending = tick(&model, &mut state, Some(&mut rig), &mut timers);
+        for (i, r) in model.robots.iter().enumerate() {
+            let (Some(camera), Some(Some(out))) = (&r.camera, rig.outputs.get(i)) else {
+                continue;
+            };
+            if !n.is_multiple_of(camera.period * options.every) {
+                continue;
+            }
+            let f = &out.frame;
+            let m = manifest.get_or_insert_with(|| Manifest {
+                version: MANIFEST_VERSION,
+                width: f.width,
+                height: f.height,
+                positive_classes: r.positive_classes.clone(),
+                frames: Vec::new(),
+            });
+            if (m.width, m.height) != (f.width, f.height)
+                || m.positive_classes != r.positive_classes
+            {
+                return Err(Error::Unsupported(format!(
+                    "dataset: {}: robot '{}' has a {}x{} camera labelling classes {:?}, but \
+                     the dataset is {}x{} with classes {:?}; every camera must agree",
+                    scene.display(),
+                    r.name,
+                    f.width,
+                    f.height,
+                    r.positive_classes,
+                    m.width,
+                    m.height,
+                    m.positive_classes
+                )));
+            }
+            let k = frames.len();
+            let image = format!("images/{k:06}.png");
+            let label_file = format!("labels/{k:06}.png");
+            rgb.clear();
+            for px in f.color_rgba.chunks_exact(4) {
+                rgb.extend_from_slice(&px[..3]);
+            }
+            label.clear();
+            label.extend(
+                out.truth
+                    .data
+                    .iter()
+                    .map(|&v| if v != 0 { 255u8 } else { 0 }),
+            );
+            save_png(&out_dir.join(&image), f.width, f.height, &rgb, true)?;
+            save_png(&out_dir.join(&label_file), f.width, f.height, &label, false)?;
+            frames.push(ManifestEntry {
+                image,
+                label: label_file,
+                scenario: scene.display().to_string(),
+                seed,
+                time_secs: n as f64 * model.dt_secs,
+                split: split.into(),
+            });
+            taken += 1;
+        }
+        if ending.is_some() || taken >= options.frames_per_run || frames.len() >= options.frames {
+            return Ok(());
+        }
+    }
+}
+
+fn save_png(path: &Path, width: u32, height: u32, data: &[u8], rgb: bool) -> Result<(), Error> {
+    let color = if rgb {
+        image::ExtendedColorType::Rgb8
+    } else {
+        image::ExtendedColorType::L8
+    };
+    image::save_buffer(path, data, width, height, color).map_err(|e| Error::Io {
+        path: path.to_path_buf(),
+        source: std::io::Error::other(e),
+    })
+}
+
+/// A dataset read back from disk, with the indices of its validation pairs.
+pub struct LoadedDataset {
+    /// The pairs, in manifest order.
+    pub data: Dataset,
+    /// Indices of the `val` pairs.
+    pub validation: Vec<usize>,
+    /// The manifest.
+    pub manifest: Manifest,
+}
+
+/// Reads `dir/manifest.json` and every pair it lists.
+pub fn load(dir: &Path) -> Result<LoadedDataset, Error> {
+    let path = dir.join("manifest.json");
+    let text = std::fs::read_to_string(&path).map_err(io(&path))?;
+    let manifest: Manifest = serde_json::from_str(&text).map_err(|e| Error::Io {
+        path: path.clone(),
+        source: std::io::Error::new(std::io::ErrorKind::InvalidData, e),
+    })?;
+    if manifest.version != MANIFEST_VERSION {
+        return Err(Error::Unsupported(format!(
+            "{}: manifest version {} (this build reads {MANIFEST_VERSION})",
+            path.display(),
+            manifest.version
+        )));
+    }
+    let (w, h) = (manifest.width, manifest.height);
+    let mut samples = Vec::with_capacity(manifest.frames.len());
+    let mut validation = Vec::new();
+    for (i, e) in manifest.frames.iter().enumerate() {
+        let rgb = read_png(&dir.join(&e.image), w, h)?.into_rgb8().into_raw();
+        let lab = read_png(&dir.join(&e.label), w, h)?.into_luma8().into_raw();
+        let label = Mask::from_data(w, h, lab.iter().map(|&v| u8::from(v > 127)).collect())?;
+        samples.push(Sample { rgb, label });
+        if e.split == "val" {
+            validation.push(i);
+        }
+    }
+    let data = Dataset::new(w, h, samples).map_err(|source| Error::Model {
+        path: path.clone(),
+        source,
+    })?;
+    Ok(LoadedDataset {
+        data,
+        validation,
+        manifest,
+    })
+}
+
+fn read_png(path: &Path, w: u32, h: u32) -> Result<image::DynamicImage, Error> {
+    let img = image::open(path).map_err(|e| Error::Io {
+        path: path.to_path_buf(),
+        source: std::io::Error::new(std::io::ErrorKind::InvalidData, e),
+    })?;
+    if (img.width(), img.height()) != (w, h) {
+        return Err(Error::Io {
+            path: path.to_path_buf(),
+            source: std::io::Error::new(
+                std::io::ErrorKind::InvalidData,
+                format!(
+                    "{}x{} image, the manifest says {w}x{h}",
+                    img.width(),
+                    img.height()
+                ),
+            ),
+        });
+    }
+    Ok(img)
+}

@@ -1,0 +1,171 @@
+//! The learned model in the loop: `roboloop dataset` renders pairs, `train` fits a model,
+//! `perception: Model(path)` puts its masks into the navigation pipeline in place of the
+//! labels, `mask_iou` scores them, and the shipped floor model still segments freshly
+//! rendered frames of a held-out scene.
+
+use std::path::{Path, PathBuf};
+
+use roboloop::dataset::{DatasetOptions, generate, load};
+use roboloop::learn::{TrainOptions, run_eval, run_train};
+use roboloop_perception::segnet::Arch;
+use roboloop_sim::render::BackendChoice;
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("roboloop-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    dir
+}
+
+fn small_dataset(scene: &str, frames: usize, seed: u64, dir: &Path) {
+    let options = DatasetOptions {
+        frames,
+        every: 6,
+        frames_per_run: 4,
+        seed,
+        backend: BackendChoice::Gl,
+        ..Default::default()
+    };
+    let manifest = generate(&[PathBuf::from(scene)], &options, dir, |_| {}).expect("dataset");
+    assert_eq!(manifest.frames.len(), frames);
+}
+
+#[test]
+fn dataset_pairs_round_trip_with_a_run_wise_split() {
+    let dir = temp_dir("dataset");
+    small_dataset("scenes/mr_scenario2.ron", 44, 0, &dir);
+    let loaded = load(&dir).expect("loads");
+    assert_eq!(loaded.data.samples.len(), 44);
+    assert_eq!((loaded.data.width, loaded.data.height), (160, 120));
+    // Four pairs per run: runs 0..=10; run 9 is validation.
+    assert_eq!(loaded.validation, vec![36, 37, 38, 39]);
+    for s in &loaded.data.samples {
+        let floor = s.label.count_positive() as f64 / s.label.data.len() as f64;
+        assert!(floor > 0.05 && floor < 1.0, "floor fraction {floor}");
+    }
+    // Same options, same bytes.
+    let again = temp_dir("dataset-again");
+    small_dataset("scenes/mr_scenario2.ron", 44, 0, &again);
+    for e in &loaded.manifest.frames {
+        let a = std::fs::read(dir.join(&e.image)).expect("image");
+        let b = std::fs::read(again.join(&e.image)).expect("image");
+        assert!(a == b, "{} differs between two identical runs", e.image);
+    }
+}
+
+#[test]
+fn a_trained_model_runs_in_the_loop_deterministically() {
+    let dir = temp_dir("train");
+    small_dataset("scenes/mr_scenario2.ron", 40, 100, &dir);
+    let out = dir.join("tiny.safetensors");
+    let options = TrainOptions {
+        data: dir.clone(),
+        arch: Arch::BinarySegnet,
+        width: 8,
+        epochs: 2,
+        seed: 1,
+        threads: 2,
+        batch_size: 4,
+        max_steps_per_epoch: Some(6),
+        out: out.clone(),
+        resume: false,
+    };
+    let trained = run_train(&options).expect("trains");
+    assert_eq!(trained.history.len(), 2);
+    assert!(roboloop::learn::checkpoint_path(&out).exists());
+    let rows = run_eval(std::slice::from_ref(&out), &dir).expect("eval");
+    assert!(rows[0].iou > 0.0 && rows[0].iou <= 1.0, "{:?}", rows[0]);
+    assert!(rows[0].size_bytes > 0 && rows[0].parameters > 0);
+
+    // The scene with the model in the loop, 4 s of it.
+    let scene = Path::new("scenes/mr_scenario2.ron");
+    let src = std::fs::read_to_string(scene)
+        .expect("scene")
+        .replace("duration_secs: 60.0", "duration_secs: 4.0")
+        .replace(
+            "kind: DiffDrive(),",
+            &format!("kind: DiffDrive(), perception: Model(path: {:?}),", out),
+        );
+    let run = || {
+        let scenario = roboloop::scenario::parse_str(&src, scene).expect("valid");
+        let model = roboloop::model::compile(scenario, scene).expect("compiles");
+        let state = roboloop::state::RunState::initial(&model).expect("state");
+        roboloop::run::simulate_from(&model, state, BackendChoice::Gl, Vec::new()).expect("runs")
+    };
+    let (a, trace_a) = run();
+    let (b, trace_b) = run();
+    assert!(trace_a == trace_b, "two runs with the model differ");
+    assert_eq!(a.trace_sha256, b.trace_sha256);
+    let iou = a.metrics["mask_iou"];
+    assert!((0.0..=1.0).contains(&iou), "mask_iou {iou}");
+    // A few optimiser steps cannot match the labels: the loop really ran on the model.
+    let labels_run = {
+        let src = std::fs::read_to_string(scene)
+            .expect("scene")
+            .replace("duration_secs: 60.0", "duration_secs: 4.0");
+        let scenario = roboloop::scenario::parse_str(&src, scene).expect("valid");
+        let model = roboloop::model::compile(scenario, scene).expect("compiles");
+        let state = roboloop::state::RunState::initial(&model).expect("state");
+        roboloop::run::simulate_from(&model, state, BackendChoice::Gl, Vec::new())
+            .expect("runs")
+            .0
+    };
+    assert!(!labels_run.metrics.contains_key("mask_iou"));
+    assert_ne!(labels_run.trace_sha256, a.trace_sha256);
+}
+
+#[test]
+fn a_missing_or_corrupt_model_file_is_a_clear_error() {
+    let scene = Path::new("scenes/mr_scenario2.ron");
+    let with = |path: &str| {
+        std::fs::read_to_string(scene).expect("scene").replace(
+            "kind: DiffDrive(),",
+            &format!("kind: DiffDrive(), perception: Model(path: {path:?}),"),
+        )
+    };
+    let missing = roboloop::scenario::parse_str(&with("no/such/model.safetensors"), scene);
+    let err = missing.expect_err("missing file").to_string();
+    assert!(err.contains("perception.path"), "{err}");
+
+    let dir = temp_dir("corrupt");
+    let bad = dir.join("bad.safetensors");
+    std::fs::write(&bad, b"not a model").expect("write");
+    let scenario =
+        roboloop::scenario::parse_str(&with(bad.to_str().expect("utf-8")), scene).expect("valid");
+    let err = roboloop::model::compile(scenario, scene)
+        .expect_err("corrupt file")
+        .to_string();
+    assert!(err.contains("bad.safetensors"), "{err}");
+}
+
+/// The shipped floor model, on frames rendered now from the held-out corridor (its
+/// layout, carpet and lighting are in no training scene).
+#[test]
+fn the_shipped_floor_model_segments_a_held_out_scene() {
+    let model = PathBuf::from("assets/models/floor_binary_segnet.safetensors");
+    let dir = temp_dir("heldout");
+    let options = DatasetOptions {
+        frames: 24,
+        every: 10,
+        frames_per_run: 6,
+        seed: 5000,
+        floor_textures: vec![roboloop_sim::TextureKind::Carpet],
+        backend: BackendChoice::Gl,
+        ..Default::default()
+    };
+    generate(
+        &[PathBuf::from("scenes/mr_corridor.ron")],
+        &options,
+        &dir,
+        |_| {},
+    )
+    .expect("dataset");
+    let rows = run_eval(&[model], &dir).expect("eval");
+    let r = &rows[0];
+    assert!(
+        r.iou > 0.85,
+        "held-out IoU {:.4} (stated floor: 0.85)",
+        r.iou
+    );
+    assert!(r.accuracy > 0.93, "held-out accuracy {:.4}", r.accuracy);
+}
