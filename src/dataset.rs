@@ -185,6 +185,21 @@ fn randomize(scenario: &mut scenario::Scenario, seed: u64, options: &DatasetOpti
         }
         ground.texture_scale_m *= rng.random_range(0.6..=1.6f32);
     }
+    if let Some(road) = scenario.world.road.as_mut() {
+        // Another road shape, asphalt, paint and grass for every run.
+        road.seed = road.seed.wrapping_add(seed);
+        let mut jitter = |c: &mut [f32; 3], by: f32| {
+            for v in c.iter_mut() {
+                *v = (*v + rng.random_range(-by..=by)).clamp(0.02, 0.98);
+            }
+        };
+        jitter(&mut road.road_color, 0.12);
+        jitter(&mut road.paint_color, 0.1);
+        for g in &mut road.grass_colors {
+            jitter(g, 0.15);
+        }
+        road.width_m *= rng.random_range(0.7..=1.3);
+    }
     let rz = &mut scenario.randomization;
     rz.color_jitter = rz.color_jitter.max(0.2);
     rz.obstacle_jitter_m = rz.obstacle_jitter_m.max(0.08);
@@ -230,10 +245,16 @@ fn render_run(
     loop {
         let n = state.step;
         let ending = tick(&model, &mut state, Some(&mut rig), &mut timers);
-        for (i, r) in model.robots.iter().enumerate() {
-            let (Some(camera), Some(Some(out))) = (&r.camera, rig.outputs.get(i)) else {
-                continue;
-            };
+        let wheeled = model.robots.iter().enumerate().filter_map(|(i, r)| {
+            let out = rig.outputs.get(i)?.as_ref()?;
+            Some((&r.name, r.camera.as_ref()?, &r.positive_classes, out))
+        });
+        let flying = model
+            .quadrotors
+            .iter()
+            .zip(&rig.quads)
+            .map(|(q, s)| (&q.name, &q.camera, &q.positive_classes, &s.out));
+        for (name, camera, positive_classes, out) in wheeled.chain(flying) {
             if !n.is_multiple_of(camera.period * options.every) {
                 continue;
             }
@@ -242,20 +263,19 @@ fn render_run(
                 version: MANIFEST_VERSION,
                 width: f.width,
                 height: f.height,
-                positive_classes: r.positive_classes.clone(),
+                positive_classes: positive_classes.clone(),
                 frames: Vec::new(),
             });
-            if (m.width, m.height) != (f.width, f.height)
-                || m.positive_classes != r.positive_classes
+            if (m.width, m.height) != (f.width, f.height) || m.positive_classes != *positive_classes
             {
                 return Err(Error::Unsupported(format!(
                     "dataset: {}: robot '{}' has a {}x{} camera labelling classes {:?}, but \
                      the dataset is {}x{} with classes {:?}; every camera must agree",
                     scene.display(),
-                    r.name,
+                    name,
                     f.width,
                     f.height,
-                    r.positive_classes,
+                    positive_classes,
                     m.width,
                     m.height,
                     m.positive_classes

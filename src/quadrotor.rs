@@ -133,6 +133,8 @@ pub struct QuadState {
     pub status: TaskStatus,
     /// The camera's sensor-noise stream.
     pub camera_rng: rand_chacha::ChaCha8Rng,
+    /// RENA, with its remembered road width.
+    pub rena: Rena,
 }
 
 /// Compiles the quadrotor `r` of `scenario`.
@@ -235,16 +237,14 @@ pub fn initial_state(
         },
         status: TaskStatus::Running,
         camera_rng: crate::rng::stream(seed, &format!("camera/{}", q.name)),
+        rena: Rena::new(q.rena.clone()),
     })
 }
 
-/// The rig-side buffers of one quadrotor: its camera output and RENA's scratch. RENA's
-/// remembered road width lives here too: it is rebuilt, not snapshotted.
+/// The rig-side buffers of one quadrotor: its camera output.
 pub struct QuadScratch {
     /// The camera's latest frame and masks.
     pub out: crate::rig::CameraOutput,
-    /// The boundary extractor.
-    pub rena: Rena,
 }
 
 /// Where the ray through pixel `(u, v)` of `frame` meets the plane `z = ground_z`, or
@@ -307,7 +307,7 @@ pub fn control(
     st.metrics.frames += 1;
     st.metrics.steering.push_heading(pose.yaw);
     let dt = q.guidance_period as f64 * dt_secs;
-    let target = match scratch.rena.extract(&scratch.out.floor) {
+    let target = match st.rena.extract(&scratch.out.floor) {
         RenaResult::Road(r) => ground_point(
             &scratch.out.frame,
             r.target_px.x,

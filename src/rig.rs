@@ -148,7 +148,6 @@ impl SensorRig {
             .map(|q| -> Result<QuadScratch, Error> {
                 Ok(QuadScratch {
                     out: CameraOutput::new(&q.camera, &q.perception)?,
-                    rena: roboloop_perception::Rena::new(q.rena.clone()),
                 })
             })
             .collect::<Result<Vec<_>, _>>()?;

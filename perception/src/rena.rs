@@ -249,7 +249,7 @@ enum Sense {
 }
 
 /// A RENA extractor: parameters, scratch buffers and the last consistent road width.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct Rena {
     /// The tunables.
     pub params: RenaParams,
@@ -463,16 +463,18 @@ impl Rena {
     /// Sides, fits, agreement and the target point.
     fn finish(&mut self, mask: &Mask, origin: (i32, i32), traced: Vec<(u32, u32)>) -> RenaResult {
         let (w, h) = (mask.width, mask.height);
-        let mut left_rows: Vec<Vec<f64>> = vec![Vec::new(); h as usize];
-        let mut right_rows: Vec<Vec<f64>> = vec![Vec::new(); h as usize];
+        let mut left_points: Vec<(u32, f64)> = Vec::with_capacity(traced.len());
+        let mut right_points: Vec<(u32, f64)> = Vec::with_capacity(traced.len());
         for &(x, y) in &traced {
             if x > 0 && !mask.get(x - 1, y) {
-                left_rows[y as usize].push(x as f64);
+                left_points.push((y, x as f64));
             }
             if x + 1 < w && !mask.get(x + 1, y) {
-                right_rows[y as usize].push(x as f64 + 1.0);
+                right_points.push((y, x as f64 + 1.0));
             }
         }
+        let mut left_rows = row_medians(&mut left_points, h);
+        let mut right_rows = row_medians(&mut right_points, h);
         scan_rows(
             mask,
             origin,
@@ -481,8 +483,8 @@ impl Rena {
             &mut right_rows,
         );
         let p = &self.params;
-        let left = fit_side(&mut left_rows, p);
-        let right = fit_side(&mut right_rows, p);
+        let left = fit_side(&left_rows, p);
+        let right = fit_side(&right_rows, p);
         let width_fallback = self
             .width_memory_px
             .unwrap_or(p.fallback_width_fraction * w as f64);
@@ -653,8 +655,8 @@ fn scan_rows(
     mask: &Mask,
     origin: (i32, i32),
     min_gap: u32,
-    left_rows: &mut [Vec<f64>],
-    right_rows: &mut [Vec<f64>],
+    left_rows: &mut [Option<f64>],
+    right_rows: &mut [Option<f64>],
 ) {
     let w = mask.width as i32;
     let gap = min_gap.max(1) as i32;
@@ -663,6 +665,14 @@ fn scan_rows(
     let mut reach = 2 * gap;
     for y in (0..=origin.1).rev() {
         let row = y as usize;
+        // Both sides traced: nothing to fill, just follow the centre.
+        if let (Some(l), Some(r)) = (left_rows[row], right_rows[row])
+            && l < r
+        {
+            centre = (0.5 * (l + r)) as i32;
+            reach = ((0.5 * (r - l)) as i32).max(2 * gap);
+            continue;
+        }
         // Start on road: the centre, or the nearest road pixel within half the last row's
         // road (a hole may cover the centre).
         let Some(start) = (0..=reach)
@@ -692,22 +702,14 @@ fn scan_rows(
         };
         let (left, left_found) = walk(-1);
         let (right, right_found) = walk(1);
-        if left_found && left > 0 && left_rows[row].is_empty() {
-            left_rows[row].push(left as f64);
+        if left_found && left > 0 && left_rows[row].is_none() {
+            left_rows[row] = Some(left as f64);
         }
-        if right_found && right < w - 1 && right_rows[row].is_empty() {
-            right_rows[row].push(right as f64 + 1.0);
+        if right_found && right < w - 1 && right_rows[row].is_none() {
+            right_rows[row] = Some(right as f64 + 1.0);
         }
-        let l = if left_rows[row].is_empty() {
-            left
-        } else {
-            median(&left_rows[row]) as i32
-        };
-        let r = if right_rows[row].is_empty() {
-            right
-        } else {
-            median(&right_rows[row]) as i32 - 1
-        };
+        let l = left_rows[row].map_or(left, |v| v as i32);
+        let r = right_rows[row].map_or(right, |v| v as i32 - 1);
         (centre, reach) = if l <= r {
             ((l + r) / 2, ((r - l) / 2).max(2 * gap))
         } else {
@@ -716,23 +718,34 @@ fn scan_rows(
     }
 }
 
-fn median(values: &[f64]) -> f64 {
-    let mut v = values.to_vec();
-    v.sort_by(f64::total_cmp);
-    v.get(v.len() / 2).copied().unwrap_or(0.0)
+/// The median x of each row's points (`None` for rows without any). Sorts `points`.
+fn row_medians(points: &mut [(u32, f64)], height: u32) -> Vec<Option<f64>> {
+    points.sort_unstable_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
+    let mut rows = vec![None; height as usize];
+    let mut i = 0;
+    while i < points.len() {
+        let y = points[i].0;
+        let mut j = i;
+        while j < points.len() && points[j].0 == y {
+            j += 1;
+        }
+        if let Some(row) = rows.get_mut(y as usize) {
+            *row = Some(points[i + (j - i) / 2].1);
+        }
+        i = j;
+    }
+    rows
 }
 
-/// Per-row medians, then a robust polynomial fit `x = poly(y)`.
-fn fit_side(rows: &mut [Vec<f64>], p: &RenaParams) -> Option<BoundaryFit> {
+/// A robust polynomial fit `x = poly(y)` through the rows' boundary x.
+fn fit_side(rows: &[Option<f64>], p: &RenaParams) -> Option<BoundaryFit> {
     let mut ys = Vec::new();
     let mut xs = Vec::new();
-    for (y, row) in rows.iter_mut().enumerate() {
-        if row.is_empty() {
-            continue;
+    for (y, x) in rows.iter().enumerate() {
+        if let Some(x) = x {
+            ys.push(y as f64 + 0.5);
+            xs.push(*x);
         }
-        row.sort_by(f64::total_cmp);
-        ys.push(y as f64 + 0.5);
-        xs.push(row[row.len() / 2]);
     }
     let min_rows = p.min_boundary_rows.max(3);
     if ys.len() < min_rows {
@@ -810,26 +823,27 @@ fn polyfit(
     y_scale: f64,
     degree: usize,
 ) -> Option<Vec<f64>> {
-    let n = keep.iter().filter(|k| **k).count();
     let cols = degree + 1;
-    let mut a = DMatrix::<f64>::zeros(n, cols);
-    let mut b = DVector::<f64>::zeros(n);
-    let mut row = 0;
+    let mut ata = DMatrix::<f64>::zeros(cols, cols);
+    let mut atb = DVector::<f64>::zeros(cols);
+    let mut powers = [0.0; 9];
     for ((y, x), k) in ys.iter().zip(xs).zip(keep) {
         if !*k {
             continue;
         }
         let t = (y - y_ref) / y_scale;
         let mut v = 1.0;
-        for c in 0..cols {
-            a[(row, c)] = v;
+        for power in powers.iter_mut().take(2 * cols - 1) {
+            *power = v;
             v *= t;
         }
-        b[row] = *x;
-        row += 1;
+        for r in 0..cols {
+            atb[r] += powers[r] * x;
+            for c in 0..cols {
+                ata[(r, c)] += powers[r + c];
+            }
+        }
     }
-    let ata = a.transpose() * &a;
-    let atb = a.transpose() * b;
     let solution = ata.cholesky()?.solve(&atb);
     let out: Vec<f64> = solution.iter().copied().collect();
     out.iter().all(|v| v.is_finite()).then_some(out)
@@ -1078,20 +1092,28 @@ mod tests {
     fn rena_timing_224() {
         let m = road(224, 224, 60.0, |y| 112.0 + 0.002 * (224.0 - y).powi(2));
         let mut rena = Rena::new(RenaParams::default());
-        let n = 2000;
-        let start = std::time::Instant::now();
-        for _ in 0..n {
-            assert!(rena.extract(&m).road().is_some());
-        }
-        let per_call = start.elapsed().as_secs_f64() / n as f64;
-        let start = std::time::Instant::now();
-        for _ in 0..n / 10 {
-            assert!(rena.extract_bfs(&m).road().is_some());
-        }
-        let bfs = start.elapsed().as_secs_f64() / (n / 10) as f64;
+        // Best of ten batches: the machine may be shared.
+        let best = |rena: &mut Rena, bfs: bool, n: usize| {
+            (0..10)
+                .map(|_| {
+                    let start = std::time::Instant::now();
+                    for _ in 0..n {
+                        let r = if bfs {
+                            rena.extract_bfs(&m)
+                        } else {
+                            rena.extract(&m)
+                        };
+                        assert!(r.road().is_some());
+                    }
+                    start.elapsed().as_secs_f64() / n as f64
+                })
+                .fold(f64::INFINITY, f64::min)
+        };
+        let fast = best(&mut rena, false, 200);
+        let bfs = best(&mut rena, true, 50);
         println!(
-            "224x224: RENA {:.1} us, eight-neighbourhood BFS {:.1} us per call",
-            per_call * 1e6,
+            "224x224, best of 10: RENA {:.1} us, eight-neighbourhood BFS {:.1} us per call",
+            fast * 1e6,
             bfs * 1e6
         );
     }
