@@ -22,6 +22,23 @@ pub struct BenchReport {
     pub render: Vec<RenderBench>,
     /// Closed-loop runs of the shipped scenarios.
     pub scenarios: Vec<ScenarioBench>,
+    /// Segmentation models: ms per frame on one thread, per kernel path.
+    pub segmentation: Vec<SegmentationBench>,
+}
+
+/// One segmentation model on one kernel path.
+#[derive(Clone, Debug, Serialize)]
+pub struct SegmentationBench {
+    /// The model file.
+    pub model: String,
+    /// Its architecture.
+    pub arch: String,
+    /// Input size.
+    pub resolution: [u32; 2],
+    /// `avx512`, `avx2`, `scalar`, or `graph` for the training graph (IRDC).
+    pub path: String,
+    /// Median wall time per frame, one thread, milliseconds.
+    pub median_ms: f64,
 }
 
 /// The machine.
@@ -59,6 +76,8 @@ pub struct ScenarioBench {
     pub loop_steps_per_sec: f64,
     /// Wall milliseconds per simulated second, per stage.
     pub stage_ms_per_sim_sec: Vec<(String, f64)>,
+    /// Physics steps per second of wall time spent in the physics stage alone.
+    pub physics_steps_per_sec: f64,
 }
 
 fn machine(adapter: String) -> Machine {
@@ -123,7 +142,11 @@ fn render_bench(renderer: &mut Renderer) -> Result<Vec<RenderBench>, Error> {
 }
 
 /// Runs the fixed set: renderer speed, then each scenario file once.
-pub fn run_bench(scenarios: &[&Path], backend: BackendChoice) -> Result<BenchReport, Error> {
+pub fn run_bench(
+    scenarios: &[&Path],
+    models: &[(&Path, [u32; 2])],
+    backend: BackendChoice,
+) -> Result<BenchReport, Error> {
     let mut renderer = Renderer::new(backend)?;
     let info = renderer.adapter_info();
     let adapter = format!("{info:?}");
@@ -135,6 +158,11 @@ pub fn run_bench(scenarios: &[&Path], backend: BackendChoice) -> Result<BenchRep
         let state = RunState::initial(&model)?;
         let (report, _) = simulate_from(&model, state, backend, std::io::sink())?;
         let sim = report.sim_time_secs.max(1e-9);
+        let physics = report
+            .stage_wall_secs
+            .get("physics")
+            .copied()
+            .unwrap_or(0.0);
         runs.push(ScenarioBench {
             scenario: path.display().to_string(),
             real_time_factor: report.real_time_factor,
@@ -144,13 +172,88 @@ pub fn run_bench(scenarios: &[&Path], backend: BackendChoice) -> Result<BenchRep
                 .iter()
                 .map(|(k, v)| (k.clone(), 1e3 * v / sim))
                 .collect(),
+            physics_steps_per_sec: report.steps as f64 / physics.max(1e-9),
         });
     }
+    let segmentation = segmentation_bench(models)?;
     Ok(BenchReport {
         machine: machine(adapter),
         render,
         scenarios: runs,
+        segmentation,
     })
+}
+
+/// Times each model on a fixed pseudo-random frame, on every kernel path this CPU has,
+/// in a one-thread pool.
+fn segmentation_bench(models: &[(&Path, [u32; 2])]) -> Result<Vec<SegmentationBench>, Error> {
+    use roboloop_perception::segnet::{Engine, KernelPath};
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .map_err(|e| Error::Unsupported(format!("thread pool: {e}")))?;
+    let mut out = Vec::new();
+    for (path, [w, h]) in models {
+        let m = crate::segmentation::load_shared(path)?;
+        let err = |source| Error::Model {
+            path: path.to_path_buf(),
+            source,
+        };
+        let mut state = 0x9e37_79b9_u32;
+        let rgb: Vec<u8> = (0..w * h * 3)
+            .map(|_| {
+                state ^= state << 13;
+                state ^= state >> 17;
+                state ^= state << 5;
+                (state >> 24) as u8
+            })
+            .collect();
+        let mut mask = roboloop_perception::Mask::new(*w, *h);
+        let time = |f: &mut dyn FnMut() -> Result<(), Error>| -> Result<f64, Error> {
+            let mut times = Vec::new();
+            for k in 0..60 {
+                let t = Instant::now();
+                f()?;
+                if k >= 10 {
+                    times.push(t.elapsed().as_secs_f64() * 1e3);
+                }
+            }
+            times.sort_by(f64::total_cmp);
+            Ok(times[times.len() / 2])
+        };
+        let name = path.display().to_string();
+        let arch = m.net.config.arch.name().to_string();
+        match &m.folded {
+            Some(folded) => {
+                for kp in KernelPath::ALL.into_iter().filter(|k| k.is_available()) {
+                    let mut engine = Engine::new(folded, *w, *h, kp).map_err(err)?;
+                    let ms = pool.install(|| {
+                        time(&mut || engine.segment(&rgb, *w, *h, &mut mask).map_err(err))
+                    })?;
+                    out.push(SegmentationBench {
+                        model: name.clone(),
+                        arch: arch.clone(),
+                        resolution: [*w, *h],
+                        path: kp.name().into(),
+                        median_ms: ms,
+                    });
+                }
+            }
+            None => {
+                let mut net = m.net.clone();
+                let ms = pool
+                    .install(|| time(&mut || net.predict(&rgb, *w, *h, &mut mask).map_err(err)))?;
+                out.push(SegmentationBench {
+                    model: name,
+                    arch,
+                    resolution: [*w, *h],
+                    path: "graph".into(),
+                    median_ms: ms,
+                });
+            }
+        }
+    }
+    Ok(out)
 }
 
 impl BenchReport {
@@ -187,6 +290,22 @@ impl BenchReport {
                 .map(|(k, v)| format!("{k} {v:.1}"))
                 .collect();
             let _ = writeln!(out, "    ms per simulated second: {}", stages.join(", "));
+            let _ = writeln!(
+                out,
+                "    physics alone: {:.0} steps/s",
+                s.physics_steps_per_sec
+            );
+        }
+        let _ = writeln!(out, "\nsegmentation, one thread, ms per frame:");
+        for b in &self.segmentation {
+            let name = Path::new(&b.model)
+                .file_name()
+                .map_or(b.model.clone(), |n| n.to_string_lossy().into_owned());
+            let _ = writeln!(
+                out,
+                "  {:<36} {:<14} {:>4}x{:<4} {:<7} {:>7.3} ms",
+                name, b.arch, b.resolution[0], b.resolution[1], b.path, b.median_ms
+            );
         }
         out
     }

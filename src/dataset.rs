@@ -42,6 +42,8 @@ pub struct DatasetOptions {
     pub every: u64,
     /// Pairs per run at most (then the next seed).
     pub frames_per_run: usize,
+    /// No pair before this simulated time, seconds (skips a take-off, say).
+    pub start_secs: f64,
     /// First seed; runs use `seed, seed + 1, ...`, cycling through the scenarios.
     pub seed: u64,
     /// Extra domain randomisation on top of each scenario's own.
@@ -58,6 +60,7 @@ impl Default for DatasetOptions {
             frames: 1000,
             every: 12,
             frames_per_run: 20,
+            start_secs: 0.0,
             seed: 0,
             randomize: true,
             floor_textures: vec![
@@ -255,7 +258,9 @@ fn render_run(
             .zip(&rig.quads)
             .map(|(q, s)| (&q.name, &q.camera, &q.positive_classes, &s.out));
         for (name, camera, positive_classes, out) in wheeled.chain(flying) {
-            if !n.is_multiple_of(camera.period * options.every) {
+            if !n.is_multiple_of(camera.period * options.every)
+                || (n as f64) * model.dt_secs < options.start_secs
+            {
                 continue;
             }
             let f = &out.frame;

@@ -16,6 +16,7 @@ pub mod model;
 pub mod navigation;
 pub mod optimal;
 pub mod quadrotor;
+pub mod record;
 pub mod render_frames;
 pub mod report;
 pub mod rig;

@@ -37,6 +37,10 @@ enum Command {
         /// dx12.
         #[arg(long, default_value = "auto")]
         backend: BackendChoice,
+        /// Also write OUT/run.mcap (Foxglove schemas: transforms, camera images and masks,
+        /// planned paths, commands, metrics).
+        #[arg(long)]
+        record: bool,
     },
     /// Run a scenario and write each camera's first frames as PNGs: colour, labels as a
     /// colour map, depth as a grey ramp (out/<robot>/<k>_{colour,labels,depth}.png).
@@ -77,6 +81,9 @@ enum Command {
         /// combinations), e.g. robots[0].sensors.camera.tilt_down_deg=20,30.
         #[arg(long = "set")]
         sets: Vec<roboloop::batch::SweepAxis>,
+        /// Write one MCAP recording per run into OUT/recordings/.
+        #[arg(long)]
+        record: bool,
         /// Run only share K of N (K in 0..N) of the runs, e.g. --shard
         /// $SLURM_ARRAY_TASK_ID/8 or --shard $JOB_COMPLETION_INDEX/8; merge the outputs.
         #[arg(long)]
@@ -123,6 +130,9 @@ enum Command {
         /// Pairs per run at most.
         #[arg(long, default_value_t = 20)]
         frames_per_run: usize,
+        /// No pair before this simulated time, seconds (e.g. skip a take-off).
+        #[arg(long, default_value_t = 0.0)]
+        start_secs: f64,
         /// First seed (runs use seed, seed+1, ...).
         #[arg(long, default_value_t = 0)]
         seed: u64,
@@ -247,6 +257,7 @@ fn execute(command: Command) -> anyhow::Result<ExitCode> {
             jobs,
             out,
             sets,
+            record,
             shard,
             backend,
         } => {
@@ -257,6 +268,7 @@ fn execute(command: Command) -> anyhow::Result<ExitCode> {
                 jobs,
                 shard,
                 backend,
+                record,
             };
             let result = roboloop::batch::run_batch(&plan, options, &out)?;
             let mut stdout = std::io::stdout().lock();
@@ -279,8 +291,24 @@ fn execute(command: Command) -> anyhow::Result<ExitCode> {
             let scenes = [
                 std::path::Path::new("scenes/mr_go_to_goal.ron"),
                 std::path::Path::new("scenes/mr_scenario2.ron"),
+                std::path::Path::new("scenes/mr_corridor.ron"),
+                std::path::Path::new("scenes/uav_road_following.ron"),
             ];
-            let report = roboloop::bench::run_bench(&scenes, backend)?;
+            let mut models: Vec<(PathBuf, [u32; 2])> = Vec::new();
+            for (file, size) in [
+                ("floor_binary_segnet", [160, 120]),
+                ("floor_real_segnet", [160, 120]),
+                ("floor_irdc", [160, 120]),
+                ("road_binary_segnet", [128, 96]),
+            ] {
+                let p = PathBuf::from(format!("assets/models/{file}.safetensors"));
+                if p.exists() {
+                    models.push((p, size));
+                }
+            }
+            let models: Vec<(&std::path::Path, [u32; 2])> =
+                models.iter().map(|(p, s)| (p.as_path(), *s)).collect();
+            let report = roboloop::bench::run_bench(&scenes, &models, backend)?;
             let text = if json {
                 serde_json::to_string_pretty(&report)? + "\n"
             } else {
@@ -333,6 +361,7 @@ fn execute(command: Command) -> anyhow::Result<ExitCode> {
             seed,
             out,
             backend,
+            record,
         } => {
             let model = roboloop::prepare(&scene, seed)?;
             let out = out.unwrap_or_else(|| {
@@ -341,7 +370,7 @@ fn execute(command: Command) -> anyhow::Result<ExitCode> {
                     model.scenario.name, model.scenario.seed
                 ))
             });
-            let report = roboloop::run_to_dir(&model, backend, &out)
+            let report = roboloop::run_to_dir(&model, backend, &out, record)
                 .with_context(|| format!("running {}", scene.display()))?;
             // Printing may fail (a closed pipe); the run's files are already written.
             let mut stdout = std::io::stdout().lock();
@@ -369,6 +398,7 @@ fn execute(command: Command) -> anyhow::Result<ExitCode> {
             frames,
             every,
             frames_per_run,
+            start_secs,
             seed,
             floor_textures,
             no_randomize,
@@ -379,6 +409,7 @@ fn execute(command: Command) -> anyhow::Result<ExitCode> {
                 frames,
                 every,
                 frames_per_run,
+                start_secs,
                 seed,
                 randomize: !no_randomize,
                 backend,

@@ -8,6 +8,7 @@ use crate::error::Error;
 use roboloop_sim::render::BackendChoice;
 
 use crate::model::{Model, compile};
+use crate::record::Recorder;
 use crate::report::{Report, temp_path, write_atomic};
 use crate::rig::SensorRig;
 use crate::scenario;
@@ -34,9 +35,20 @@ pub fn simulate<W: Write>(model: &Model, trace: W) -> Result<(Report, W), Error>
 /// Runs from a given state (for instance one restored from a snapshot) to the end.
 pub fn simulate_from<W: Write>(
     model: &Model,
+    state: RunState,
+    backend: BackendChoice,
+    trace: W,
+) -> Result<(Report, W), Error> {
+    simulate_recorded(model, state, backend, trace, None)
+}
+
+/// [`simulate_from`], writing every tick into an MCAP recording too.
+pub fn simulate_recorded<W: Write>(
+    model: &Model,
     mut state: RunState,
     backend: BackendChoice,
     trace: W,
+    mut recorder: Option<Recorder>,
 ) -> Result<(Report, W), Error> {
     let mut rig = SensorRig::new(model, &state, backend)?;
     let io = |source| Error::Io {
@@ -50,7 +62,11 @@ pub fn simulate_from<W: Write>(
         writer.row(model, &state).map_err(io)?;
     }
     let ending = loop {
+        let n = state.step;
         let ending = tick(model, &mut state, rig.as_mut(), &mut timers);
+        if let Some(r) = recorder.as_mut() {
+            r.record(model, &state, rig.as_ref(), n)?;
+        }
         if state.step.is_multiple_of(model.trace_period) || ending.is_some() {
             writer.row(model, &state).map_err(io)?;
         }
@@ -59,13 +75,22 @@ pub fn simulate_from<W: Write>(
         }
     };
     let wall = start.elapsed().as_secs_f64();
+    if let Some(r) = recorder {
+        r.finish()?;
+    }
     let (sink, digest) = writer.finish().map_err(io)?;
     let report = Report::new(model, &state, &ending, &timers, wall, digest);
     Ok((report, sink))
 }
 
-/// Runs `model` and writes `out_dir/trace.csv` and `out_dir/report.json`, each atomically.
-pub fn run_to_dir(model: &Model, backend: BackendChoice, out_dir: &Path) -> Result<Report, Error> {
+/// Runs `model` and writes `out_dir/trace.csv` and `out_dir/report.json`, each atomically,
+/// and with `record`, `out_dir/run.mcap`.
+pub fn run_to_dir(
+    model: &Model,
+    backend: BackendChoice,
+    out_dir: &Path,
+    record: bool,
+) -> Result<Report, Error> {
     std::fs::create_dir_all(out_dir).map_err(|source| Error::Io {
         path: out_dir.to_path_buf(),
         source,
@@ -77,7 +102,12 @@ pub fn run_to_dir(model: &Model, backend: BackendChoice, out_dir: &Path) -> Resu
         source,
     })?;
     let state = RunState::initial(model)?;
-    let (report, sink) = simulate_from(model, state, backend, BufWriter::new(file))?;
+    let recorder = if record {
+        Some(Recorder::create(&out_dir.join("run.mcap"), model)?)
+    } else {
+        None
+    };
+    let (report, sink) = simulate_recorded(model, state, backend, BufWriter::new(file), recorder)?;
     let file = sink.into_inner().map_err(|e| Error::Io {
         path: partial.clone(),
         source: e.into_error(),

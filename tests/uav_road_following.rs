@@ -1,5 +1,6 @@
-//! The quadrotor closed loop in a rapier world: rendered downward camera -> road labels ->
-//! RENA -> PID guidance -> PX4-like cascade -> rotors, over the shipped 150 m road.
+//! The quadrotor closed loop in a rapier world: rendered downward camera -> the learned
+//! road model -> RENA -> PID guidance -> PX4-like cascade -> rotors, over the shipped
+//! 150 m road.
 
 use std::path::Path;
 
@@ -39,7 +40,9 @@ fn the_quadrotor_follows_150_m_of_road_on_its_camera() {
         "{}",
         m("altitude_rms_error_m")
     );
-    assert_eq!(m("no_road_frames"), 0.0);
+    // The learned road model is in the loop: a few frames may show no road.
+    assert!(m("no_road_frames") <= 0.01 * m("guidance_frames"));
+    assert!(m("mask_iou") > 0.85, "{}", m("mask_iou"));
     assert!(m("steering_angle_max_change_rad") < 0.05);
 }
 

@@ -15,8 +15,9 @@ use crate::batch::plan::{BatchPlan, RunKey, Shard};
 use crate::batch::results::{ResultsFile, RunRecord};
 use crate::batch::summary::Summary;
 use crate::error::Error;
+use crate::record::Recorder;
 use crate::report::write_atomic;
-use crate::run::simulate_from;
+use crate::run::simulate_recorded;
 use crate::state::RunState;
 use crate::tick::Outcome;
 
@@ -29,6 +30,8 @@ pub struct BatchOptions {
     pub shard: Option<Shard>,
     /// Render backend of every run.
     pub backend: BackendChoice,
+    /// Write one MCAP recording per run into `DIR/recordings/`.
+    pub record: bool,
 }
 
 /// What a batch did.
@@ -76,7 +79,7 @@ pub fn run_batch(
         scope.spawn(|| {
             pool.install(|| {
                 todo.par_iter().for_each_with(sender, |tx, (si, ci, key)| {
-                    let _ = tx.send(one_run(plan, *si, *ci, key, options.backend));
+                    let _ = tx.send(one_run(plan, *si, *ci, key, options, out_dir));
                 });
             });
         });
@@ -116,6 +119,19 @@ pub fn run_batch(
     })
 }
 
+/// The file name of a run's recording: scenario name, a digest of the configuration
+/// (when there is one) and the seed.
+fn recording_name(key: &RunKey, scenario_name: &str) -> String {
+    use sha2::{Digest, Sha256};
+    if key.config.is_empty() {
+        format!("{scenario_name}-seed{}.mcap", key.seed)
+    } else {
+        let d = Sha256::digest(key.config.as_bytes());
+        let tag: String = d[..4].iter().map(|b| format!("{b:02x}")).collect();
+        format!("{scenario_name}-{tag}-seed{}.mcap", key.seed)
+    }
+}
+
 /// Writes `dir/summary.json` atomically.
 pub fn write_summary(summary: &Summary, dir: &Path) -> Result<(), Error> {
     let path = dir.join("summary.json");
@@ -131,14 +147,28 @@ fn one_run(
     si: usize,
     ci: usize,
     key: &RunKey,
-    backend: BackendChoice,
+    options: BatchOptions,
+    out_dir: &Path,
 ) -> RunRecord {
     let start = Instant::now();
     let name = plan.scenarios[si].1.name.clone();
     let attempt = catch_unwind(AssertUnwindSafe(|| -> Result<_, Error> {
         let model = plan.model(si, ci, key.seed)?;
         let state = RunState::initial(&model)?;
-        Ok(simulate_from(&model, state, backend, std::io::sink())?.0)
+        let recorder = if options.record {
+            let dir = out_dir.join("recordings");
+            std::fs::create_dir_all(&dir).map_err(|source| Error::Io {
+                path: dir.clone(),
+                source,
+            })?;
+            Some(Recorder::create(
+                &dir.join(recording_name(key, &name)),
+                &model,
+            )?)
+        } else {
+            None
+        };
+        Ok(simulate_recorded(&model, state, options.backend, std::io::sink(), recorder)?.0)
     }));
     let failed = |reason: String| RunRecord {
         key: key.clone(),

@@ -1,0 +1,409 @@
+//! `--record`: one MCAP file per run, with Foxglove's well-known JSON schemas, so it opens
+//! in Foxglove Studio (3D panel: `/tf` and the planned paths; image panels: each camera's
+//! colour and mask; plots: commands and metrics).
+//!
+//! Channels (all JSON-encoded, `jsonschema` schemas):
+//! - `/tf` (`foxglove.FrameTransforms`): `world -> <robot>` for every robot, at the trace
+//!   rate.
+//! - `/<robot>/camera/colour`, `/<robot>/camera/mask` (`foxglove.CompressedImage`, PNG):
+//!   each camera frame and the mask the loop used (the model's, or the labels').
+//! - `/<robot>/path` (`foxglove.PosesInFrame`): the wheeled robot's global path, at the
+//!   trace rate.
+//! - `/<robot>/command` (`roboloop.Command`): the commanded velocity, or the quadrotor's
+//!   motor commands, at the trace rate.
+//! - `/<robot>/metrics` (`roboloop.Metrics`): running metrics, at the trace rate.
+//!
+//! Log times are simulated time in nanoseconds, so a recording is as deterministic as the
+//! run (the file also holds no wall-clock field).
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+
+use base64::Engine as _;
+use mcap::records::MessageHeader;
+use serde_json::json;
+
+use crate::error::Error;
+use crate::model::Model;
+use crate::rig::{CameraOutput, SensorRig};
+use crate::state::RunState;
+
+const TIME: &str =
+    r#"{"type":"object","properties":{"sec":{"type":"integer"},"nsec":{"type":"integer"}}}"#;
+
+fn frame_transforms_schema() -> String {
+    format!(
+        r#"{{"title":"foxglove.FrameTransforms","type":"object","properties":{{"transforms":{{"type":"array","items":{{"type":"object","properties":{{"timestamp":{TIME},"parent_frame_id":{{"type":"string"}},"child_frame_id":{{"type":"string"}},"translation":{{"type":"object","properties":{{"x":{{"type":"number"}},"y":{{"type":"number"}},"z":{{"type":"number"}}}}}},"rotation":{{"type":"object","properties":{{"x":{{"type":"number"}},"y":{{"type":"number"}},"z":{{"type":"number"}},"w":{{"type":"number"}}}}}}}}}}}}}}}}"#
+    )
+}
+
+fn compressed_image_schema() -> String {
+    format!(
+        r#"{{"title":"foxglove.CompressedImage","type":"object","properties":{{"timestamp":{TIME},"frame_id":{{"type":"string"}},"data":{{"type":"string","contentEncoding":"base64"}},"format":{{"type":"string"}}}}}}"#
+    )
+}
+
+fn poses_in_frame_schema() -> String {
+    format!(
+        r#"{{"title":"foxglove.PosesInFrame","type":"object","properties":{{"timestamp":{TIME},"frame_id":{{"type":"string"}},"poses":{{"type":"array","items":{{"type":"object","properties":{{"position":{{"type":"object"}},"orientation":{{"type":"object"}}}}}}}}}}}}"#
+    )
+}
+
+const OBJECT_SCHEMA: &str = r#"{"type":"object"}"#;
+
+struct RobotChannels {
+    colour: Option<u16>,
+    mask: Option<u16>,
+    path: Option<u16>,
+    command: u16,
+    metrics: u16,
+}
+
+/// Writes one run's MCAP file.
+pub struct Recorder {
+    path: PathBuf,
+    writer: mcap::Writer<BufWriter<File>>,
+    tf: u16,
+    robots: Vec<RobotChannels>,
+    quads: Vec<RobotChannels>,
+    sequence: u32,
+    png: Vec<u8>,
+}
+
+fn err(path: &Path) -> impl Fn(mcap::McapError) -> Error + '_ {
+    move |e| Error::Io {
+        path: path.to_path_buf(),
+        source: std::io::Error::other(e),
+    }
+}
+
+impl Recorder {
+    /// Creates `path` and declares every channel of `model`.
+    pub fn create(path: &Path, model: &Model) -> Result<Self, Error> {
+        let file = File::create(path).map_err(|source| Error::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let e = err(path);
+        let mut writer = mcap::Writer::new(BufWriter::new(file)).map_err(&e)?;
+        let none = BTreeMap::new();
+        let channel = |w: &mut mcap::Writer<BufWriter<File>>,
+                       schema: &str,
+                       body: &str,
+                       topic: &str|
+         -> Result<u16, Error> {
+            let id = w
+                .add_schema(schema, "jsonschema", body.as_bytes())
+                .map_err(&e)?;
+            w.add_channel(id, topic, "json", &none).map_err(&e)
+        };
+        let tf = channel(
+            &mut writer,
+            "foxglove.FrameTransforms",
+            &frame_transforms_schema(),
+            "/tf",
+        )?;
+        let image = compressed_image_schema();
+        let mut robots = Vec::new();
+        for r in &model.robots {
+            let n = &r.name;
+            let (colour, mask) = match r.camera {
+                Some(_) => (
+                    Some(channel(
+                        &mut writer,
+                        "foxglove.CompressedImage",
+                        &image,
+                        &format!("/{n}/camera/colour"),
+                    )?),
+                    Some(channel(
+                        &mut writer,
+                        "foxglove.CompressedImage",
+                        &image,
+                        &format!("/{n}/camera/mask"),
+                    )?),
+                ),
+                None => (None, None),
+            };
+            let path = match r.controller {
+                crate::model::Controller::Navigation(_) => Some(channel(
+                    &mut writer,
+                    "foxglove.PosesInFrame",
+                    &poses_in_frame_schema(),
+                    &format!("/{n}/path"),
+                )?),
+                crate::model::Controller::GoToGoal(_) => None,
+            };
+            robots.push(RobotChannels {
+                colour,
+                mask,
+                path,
+                command: channel(
+                    &mut writer,
+                    "roboloop.Command",
+                    OBJECT_SCHEMA,
+                    &format!("/{n}/command"),
+                )?,
+                metrics: channel(
+                    &mut writer,
+                    "roboloop.Metrics",
+                    OBJECT_SCHEMA,
+                    &format!("/{n}/metrics"),
+                )?,
+            });
+        }
+        let mut quads = Vec::new();
+        for q in &model.quadrotors {
+            let n = &q.name;
+            quads.push(RobotChannels {
+                colour: Some(channel(
+                    &mut writer,
+                    "foxglove.CompressedImage",
+                    &image,
+                    &format!("/{n}/camera/colour"),
+                )?),
+                mask: Some(channel(
+                    &mut writer,
+                    "foxglove.CompressedImage",
+                    &image,
+                    &format!("/{n}/camera/mask"),
+                )?),
+                path: None,
+                command: channel(
+                    &mut writer,
+                    "roboloop.Command",
+                    OBJECT_SCHEMA,
+                    &format!("/{n}/command"),
+                )?,
+                metrics: channel(
+                    &mut writer,
+                    "roboloop.Metrics",
+                    OBJECT_SCHEMA,
+                    &format!("/{n}/metrics"),
+                )?,
+            });
+        }
+        Ok(Self {
+            path: path.to_path_buf(),
+            writer,
+            tf,
+            robots,
+            quads,
+            sequence: 0,
+            png: Vec::new(),
+        })
+    }
+
+    fn write(&mut self, channel: u16, t_ns: u64, value: &serde_json::Value) -> Result<(), Error> {
+        let bytes = serde_json::to_vec(value).map_err(|e| Error::Io {
+            path: self.path.clone(),
+            source: e.into(),
+        })?;
+        self.sequence += 1;
+        self.writer
+            .write_to_known_channel(
+                &MessageHeader {
+                    channel_id: channel,
+                    sequence: self.sequence,
+                    log_time: t_ns,
+                    publish_time: t_ns,
+                },
+                &bytes,
+            )
+            .map_err(err(&self.path))
+    }
+
+    fn image(
+        &mut self,
+        channel: Option<u16>,
+        t_ns: u64,
+        frame_id: &str,
+        width: u32,
+        height: u32,
+        data: &[u8],
+        color: image::ExtendedColorType,
+    ) -> Result<(), Error> {
+        let Some(channel) = channel else {
+            return Ok(());
+        };
+        self.png.clear();
+        let encoder = image::codecs::png::PngEncoder::new(&mut self.png);
+        image::ImageEncoder::write_image(encoder, data, width, height, color).map_err(|e| {
+            Error::Io {
+                path: self.path.clone(),
+                source: std::io::Error::other(e),
+            }
+        })?;
+        let value = json!({
+            "timestamp": stamp(t_ns),
+            "frame_id": frame_id,
+            "format": "png",
+            "data": base64::engine::general_purpose::STANDARD.encode(&self.png),
+        });
+        self.write(channel, t_ns, &value)
+    }
+
+    fn camera(
+        &mut self,
+        which: (Option<u16>, Option<u16>),
+        t_ns: u64,
+        name: &str,
+        out: &CameraOutput,
+    ) -> Result<(), Error> {
+        let f = &out.frame;
+        if f.width == 0 {
+            return Ok(());
+        }
+        let rgb: Vec<u8> = f
+            .color_rgba
+            .chunks_exact(4)
+            .flat_map(|p| [p[0], p[1], p[2]])
+            .collect();
+        let frame_id = format!("{name}/camera");
+        self.image(
+            which.0,
+            t_ns,
+            &frame_id,
+            f.width,
+            f.height,
+            &rgb,
+            image::ExtendedColorType::Rgb8,
+        )?;
+        if out.floor.width == f.width && out.floor.height == f.height {
+            let mask: Vec<u8> = out.floor.data.iter().map(|&v| v * 255).collect();
+            self.image(
+                which.1,
+                t_ns,
+                &frame_id,
+                f.width,
+                f.height,
+                &mask,
+                image::ExtendedColorType::L8,
+            )?;
+        }
+        Ok(())
+    }
+
+    /// Records the tick that ran at step `n` (`state` is after it): camera images for the
+    /// cameras that fired; transforms, paths, commands and metrics when `n` is a trace step.
+    pub fn record(
+        &mut self,
+        model: &Model,
+        state: &RunState,
+        rig: Option<&SensorRig>,
+        n: u64,
+    ) -> Result<(), Error> {
+        let t_ns = (n as f64 * model.dt_secs * 1e9).round() as u64;
+        if let Some(rig) = rig {
+            for (i, r) in model.robots.iter().enumerate() {
+                let (Some(camera), Some(Some(out))) = (&r.camera, rig.outputs.get(i)) else {
+                    continue;
+                };
+                if n.is_multiple_of(camera.period) {
+                    let ch = (self.robots[i].colour, self.robots[i].mask);
+                    self.camera(ch, t_ns, &r.name, out)?;
+                }
+            }
+            for (k, (q, s)) in model.quadrotors.iter().zip(&rig.quads).enumerate() {
+                if n.is_multiple_of(q.camera.period) {
+                    let ch = (self.quads[k].colour, self.quads[k].mask);
+                    self.camera(ch, t_ns, &q.name, &s.out)?;
+                }
+            }
+        }
+        if !n.is_multiple_of(model.trace_period) {
+            return Ok(());
+        }
+        let mut transforms = Vec::new();
+        let mut tf = |name: &str, pose: nalgebra::Isometry3<f64>| {
+            let (p, q) = (pose.translation.vector, pose.rotation);
+            transforms.push(json!({
+                "timestamp": stamp(t_ns),
+                "parent_frame_id": "world",
+                "child_frame_id": name,
+                "translation": {"x": p.x, "y": p.y, "z": p.z},
+                "rotation": {"x": q.i, "y": q.j, "z": q.k, "w": q.w},
+            }));
+        };
+        for (r, robot) in model.robots.iter().zip(&state.robots) {
+            if let Some(pose) = state.world.body_pose(robot.body.chassis) {
+                tf(&r.name, pose);
+            }
+        }
+        for (q, st) in model.quadrotors.iter().zip(&state.quadrotors) {
+            if let Some(pose) = st.body.pose(&state.world) {
+                tf(&q.name, pose);
+            }
+        }
+        self.write(self.tf, t_ns, &json!({ "transforms": transforms }))?;
+        for (i, robot) in state.robots.iter().enumerate() {
+            let ch = &self.robots[i];
+            let (command, metrics, path) = (ch.command, ch.metrics, ch.path);
+            self.write(
+                command,
+                t_ns,
+                &json!({
+                    "linear_mps": robot.held_velocity.linear_mps,
+                    "angular_radps": robot.held_velocity.angular_radps,
+                    "wheel_left_radps": robot.ramp.current.left_radps,
+                    "wheel_right_radps": robot.ramp.current.right_radps,
+                }),
+            )?;
+            self.write(
+                metrics,
+                t_ns,
+                &json!({
+                    "path_length_m": robot.metrics.path_length_m,
+                    "collisions": robot.metrics.collisions,
+                    "min_clearance_m": robot.metrics.min_clearance_m,
+                    "camera_frames": robot.metrics.camera_frames,
+                }),
+            )?;
+            if let (Some(path), Some(nav)) = (path, &robot.nav) {
+                let poses: Vec<_> = nav
+                    .path
+                    .points_m
+                    .iter()
+                    .map(|p| {
+                        json!({
+                            "position": {"x": p[0], "y": p[1], "z": 0.01},
+                            "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0},
+                        })
+                    })
+                    .collect();
+                self.write(
+                    path,
+                    t_ns,
+                    &json!({"timestamp": stamp(t_ns), "frame_id": "world", "poses": poses}),
+                )?;
+            }
+        }
+        for (k, st) in state.quadrotors.iter().enumerate() {
+            let ch = &self.quads[k];
+            let (command, metrics) = (ch.command, ch.metrics);
+            self.write(command, t_ns, &json!({ "motors": st.motors }))?;
+            let m = &st.metrics;
+            self.write(
+                metrics,
+                t_ns,
+                &json!({
+                    "along_road_m": m.along_m,
+                    "path_length_m": m.path_length_m,
+                    "cross_track_max_m": m.cross_track_max_m,
+                    "no_road_frames": m.no_road_frames,
+                }),
+            )?;
+        }
+        Ok(())
+    }
+
+    /// Writes the summary and closes the file.
+    pub fn finish(mut self) -> Result<(), Error> {
+        self.writer.finish().map(|_| ()).map_err(err(&self.path))
+    }
+}
+
+fn stamp(t_ns: u64) -> serde_json::Value {
+    json!({"sec": t_ns / 1_000_000_000, "nsec": t_ns % 1_000_000_000})
+}
