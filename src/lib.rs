@@ -7,6 +7,7 @@
 //! Data flows one way each tick: sense -> perceive -> plan -> control -> actuate ->
 //! physics step (see [`tick`]).
 
+pub mod arm;
 pub mod batch;
 pub mod bench;
 pub mod dataset;

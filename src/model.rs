@@ -43,6 +43,8 @@ pub struct Model {
     pub road: Option<roboloop_sim::RoadWorld>,
     /// The quadrotors.
     pub quadrotors: Vec<crate::quadrotor::QuadrotorModel>,
+    /// The arms.
+    pub arms: Vec<crate::arm::ArmModel>,
     /// Walls and obstacles after randomisation.
     pub objects: Vec<StaticObject>,
     /// Lights after randomisation.
@@ -174,6 +176,7 @@ pub fn compile(scenario: Scenario, source: &Path) -> Result<Model, Error> {
     let total_steps = (scenario.duration_secs / dt).round() as u64;
     let mut robots = Vec::new();
     let mut quadrotors = Vec::new();
+    let mut arms = Vec::new();
     for r in &scenario.robots {
         let perception = match &r.perception {
             PerceptionSpec::GroundTruth => Perception::GroundTruth,
@@ -184,6 +187,7 @@ pub fn compile(scenario: Scenario, source: &Path) -> Result<Model, Error> {
         let default_class = match r.kind {
             RobotKind::DiffDrive(_) => SemanticClass::Floor,
             RobotKind::Quadrotor(_) => SemanticClass::Road,
+            RobotKind::Arm(_) => SemanticClass::Workpiece,
         };
         let positive_classes: Vec<u8> = r
             .positive_classes
@@ -212,11 +216,28 @@ pub fn compile(scenario: Scenario, source: &Path) -> Result<Model, Error> {
                 perception,
                 positive_classes,
             )?),
+            RobotKind::Arm(spec) => {
+                if !matches!(r.controller, ControllerSpec::PegInHole) {
+                    return Err(Error::Unsupported(format!(
+                        "robot '{}': the arm runs the PegInHole controller",
+                        r.name
+                    )));
+                }
+                arms.push(crate::arm::compile(
+                    &r.name,
+                    spec,
+                    &scenario.physics,
+                    scenario.duration_secs,
+                )?);
+            }
         }
     }
     // Tags index robots: the wheeled ones first, then the quadrotors.
     for (k, q) in quadrotors.iter_mut().enumerate() {
         q.index = robots.len() + k;
+    }
+    for (k, a) in arms.iter_mut().enumerate() {
+        a.index = robots.len() + quadrotors.len() + k;
     }
     let ground = scenario
         .world
@@ -231,6 +252,7 @@ pub fn compile(scenario: Scenario, source: &Path) -> Result<Model, Error> {
         ground,
         road,
         quadrotors,
+        arms,
         objects,
         lights,
         robots,
@@ -376,9 +398,9 @@ fn compile_robot(
                 n.rate_hz,
             )
         }
-        ControllerSpec::RoadFollowing(_) => {
+        ControllerSpec::RoadFollowing(_) | ControllerSpec::PegInHole => {
             return Err(Error::Unsupported(format!(
-                "robot '{}': RoadFollowing is the quadrotor's controller",
+                "robot '{}': the wheeled robot runs GoToGoal or Navigation",
                 r.name
             )));
         }

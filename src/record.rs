@@ -219,11 +219,14 @@ impl Recorder {
         channel: Option<u16>,
         t_ns: u64,
         frame_id: &str,
-        width: u32,
-        height: u32,
-        data: &[u8],
-        color: image::ExtendedColorType,
+        img: Img<'_>,
     ) -> Result<(), Error> {
+        let Img {
+            width,
+            height,
+            data,
+            color,
+        } = img;
         let Some(channel) = channel else {
             return Ok(());
         };
@@ -261,14 +264,17 @@ impl Recorder {
             .flat_map(|p| [p[0], p[1], p[2]])
             .collect();
         let frame_id = format!("{name}/camera");
+        let (width, height) = (f.width, f.height);
         self.image(
             which.0,
             t_ns,
             &frame_id,
-            f.width,
-            f.height,
-            &rgb,
-            image::ExtendedColorType::Rgb8,
+            Img {
+                width,
+                height,
+                data: &rgb,
+                color: image::ExtendedColorType::Rgb8,
+            },
         )?;
         if out.floor.width == f.width && out.floor.height == f.height {
             let mask: Vec<u8> = out.floor.data.iter().map(|&v| v * 255).collect();
@@ -276,10 +282,12 @@ impl Recorder {
                 which.1,
                 t_ns,
                 &frame_id,
-                f.width,
-                f.height,
-                &mask,
-                image::ExtendedColorType::L8,
+                Img {
+                    width,
+                    height,
+                    data: &mask,
+                    color: image::ExtendedColorType::L8,
+                },
             )?;
         }
         Ok(())
@@ -402,6 +410,14 @@ impl Recorder {
     pub fn finish(mut self) -> Result<(), Error> {
         self.writer.finish().map(|_| ()).map_err(err(&self.path))
     }
+}
+
+/// An image to encode.
+struct Img<'a> {
+    width: u32,
+    height: u32,
+    data: &'a [u8],
+    color: image::ExtendedColorType,
 }
 
 fn stamp(t_ns: u64) -> serde_json::Value {

@@ -68,7 +68,7 @@ impl Report {
     ) -> Self {
         let mut robots = BTreeMap::new();
         let mut metrics = BTreeMap::new();
-        let several = model.robots.len() + model.quadrotors.len() > 1;
+        let several = model.robots.len() + model.quadrotors.len() + model.arms.len() > 1;
         for (robot, r) in state.robots.iter().zip(&model.robots) {
             let mut m: BTreeMap<String, f64> = BTreeMap::new();
             m.insert("path_length_m".into(), robot.metrics.path_length_m);
@@ -169,6 +169,35 @@ impl Report {
             }
             robots.insert(
                 q.name.clone(),
+                RobotReport {
+                    outcome,
+                    reason,
+                    metrics: m,
+                },
+            );
+        }
+        for (st, a) in state.arms.iter().zip(&model.arms) {
+            let m = crate::arm::metrics(st);
+            let (outcome, reason) = match &st.status {
+                TaskStatus::Succeeded(t) => {
+                    (Outcome::Success, format!("every hole filled by t={t:.3} s"))
+                }
+                TaskStatus::Failed(why) => (Outcome::Failure, why.clone()),
+                TaskStatus::Running => (
+                    Outcome::Failure,
+                    "still inserting when the run ended".into(),
+                ),
+            };
+            for (k, v) in &m {
+                let key = if several {
+                    format!("{}/{k}", a.name)
+                } else {
+                    k.clone()
+                };
+                metrics.insert(key, *v);
+            }
+            robots.insert(
+                a.name.clone(),
                 RobotReport {
                     outcome,
                     reason,

@@ -26,6 +26,8 @@ pub struct RunState {
     pub robots: Vec<RobotState>,
     /// One entry per quadrotor of the model, in order.
     pub quadrotors: Vec<crate::quadrotor::QuadState>,
+    /// One entry per arm of the model, in order.
+    pub arms: Vec<crate::arm::ArmState>,
 }
 
 /// Where a robot stands with its task.
@@ -149,11 +151,17 @@ impl RunState {
             .iter()
             .map(|q| crate::quadrotor::initial_state(&mut world, q, model.scenario.seed))
             .collect::<Result<Vec<_>, _>>()?;
+        let arms = model
+            .arms
+            .iter()
+            .map(|a| crate::arm::initial_state(&mut world, a, model.scenario.seed))
+            .collect::<Result<Vec<_>, _>>()?;
         Ok(Self {
             world,
             step: 0,
             robots,
             quadrotors,
+            arms,
         })
     }
 

@@ -261,6 +261,9 @@ fn control(
         robot.held_velocity = cmd;
         robot.held_wheels = r.params.geometry().wheel_command(cmd);
     }
+    for (a, st) in model.arms.iter().zip(&mut state.arms) {
+        crate::arm::control(a, st, &state.world, n, model.dt_secs);
+    }
     if let Some(road) = &model.road {
         for (k, (q, st)) in model
             .quadrotors
@@ -297,6 +300,9 @@ fn actuate(model: &Model, state: &mut RunState) {
     let t = state.time_secs(model);
     for st in &mut state.quadrotors {
         quadrotor::actuate(st, &mut state.world, t, model.dt_secs);
+    }
+    for st in &mut state.arms {
+        crate::arm::actuate(st, &mut state.world);
     }
     for (robot, r) in state.robots.iter_mut().zip(&model.robots) {
         let wheels = robot.ramp.update(
@@ -366,11 +372,15 @@ fn evaluate(model: &Model, state: &mut RunState) -> Option<Ending> {
             quadrotor::evaluate(q, st, &state.world, road, state.step, model.dt_secs);
         }
     }
+    for (a, st) in model.arms.iter().zip(&mut state.arms) {
+        crate::arm::evaluate(a, st, &state.world, state.step, model.dt_secs);
+    }
     let done = state.robots.iter().all(|r| r.status != TaskStatus::Running)
         && state
             .quadrotors
             .iter()
-            .all(|q| q.status != TaskStatus::Running);
+            .all(|q| q.status != TaskStatus::Running)
+        && state.arms.iter().all(|a| a.status != TaskStatus::Running);
     if done || state.step >= model.total_steps {
         return Some(final_ending(model, state));
     }
@@ -398,12 +408,19 @@ fn final_ending(model: &Model, state: &RunState) -> Ending {
                 .zip(&model.quadrotors)
                 .filter_map(|(st, q)| status(&q.name, &st.status)),
         )
+        .chain(
+            state
+                .arms
+                .iter()
+                .zip(&model.arms)
+                .filter_map(|(st, a)| status(&a.name, &st.status)),
+        )
         .collect();
-    let count = state.robots.len() + state.quadrotors.len();
+    let count = state.robots.len() + state.quadrotors.len() + state.arms.len();
     if failures.is_empty() {
         Ending {
             outcome: Outcome::Success,
-            reason: match (count, state.quadrotors.is_empty()) {
+            reason: match (count, state.quadrotors.is_empty() && state.arms.is_empty()) {
                 (1, true) => "goal reached".into(),
                 (1, false) => "task completed".into(),
                 _ => "every robot completed its task".into(),

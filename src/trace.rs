@@ -54,6 +54,11 @@ impl<W: Write> TraceWriter<W> {
                 let _ = write!(writer.line, ",{}.{c}", q.name);
             }
         }
+        for a in &model.arms {
+            for c in crate::arm::TRACE_COLUMNS {
+                let _ = write!(writer.line, ",{}.{c}", a.name);
+            }
+        }
         writer.emit()?;
         Ok(writer)
     }
@@ -87,6 +92,11 @@ impl<W: Write> TraceWriter<W> {
         }
         for q in &state.quadrotors {
             for v in crate::quadrotor::trace_values(q, &state.world) {
+                let _ = write!(self.line, ",{v}");
+            }
+        }
+        for a in &state.arms {
+            for v in crate::arm::trace_values(a, &state.world) {
                 let _ = write!(self.line, ",{v}");
             }
         }

@@ -6,12 +6,13 @@ use std::path::Path;
 
 use roboloop_sim::render::BackendChoice;
 
-fn read(
-    path: &Path,
-) -> (
+/// Per topic: schema name and message count; and each topic's first message.
+type Channels = (
     BTreeMap<String, (String, usize)>,
     Vec<(String, serde_json::Value)>,
-) {
+);
+
+fn read(path: &Path) -> Channels {
     let bytes = std::fs::read(path).expect("mcap file");
     let mut topics: BTreeMap<String, (String, usize)> = BTreeMap::new();
     let mut first = Vec::new();

@@ -1,7 +1,17 @@
 //! Scripted peg-in-hole on rapier: the Panda multibody, the five-hole plate as a compound of
 //! convex pieces, the control crate's differential IK and `PegInHoleController` (approach ->
-//! descend -> Lissajous search -> admittance insertion -> retract), with hole estimates
-//! 1-2 mm off the truth.
+//! descend -> touch search -> admittance insertion -> retract), with hole estimates 1-2 mm
+//! off the truth.
+//!
+//! Physics that decide it (measured here): dt 1/1000 s, `contact_recycling = false`,
+//! contacts against the fixed plate at 300 Hz (a 60 g peg pressed with 10 N sinks 1.2 mm
+//! at rapier's 60 Hz, more than the clearance), `length_unit = 0.01` (see `Cell::new`).
+//!
+//! Debug knobs (env): PEG_TRACE=1 (trace every 25 ms), PEG_OFF / PEG_DIR / PEG_HOLE (the
+//! single-hole case: estimate error in mm, its direction in degrees, the hole), PEG_PRESS,
+//! PEG_INS (forces, N), PEG_LK / PEG_LD / PEG_LMAX / PEG_AD (admittance), PEG_FREQ,
+//! PEG_LU, PEG_ITERS, PEG_MCV, PEG_PRED, PEG_MASS, PEG_SECT (physics and geometry),
+//! PEG_SLIDE=1 with PEG_AX / PEG_W (the Lissajous slide search instead of touching).
 //!
 //! Success is judged against the true hole, never the controller's own claim: the peg tip
 //! must be `depth` below the entry plane AND the peg axis must lie within the radial
@@ -16,12 +26,14 @@ use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use roboloop_control::arm::{
     ARM_DOF, AdmittanceAxis, AdmittanceParams, ArmModel, DifferentialIk, HoleEstimate, HoleOutcome,
     IkParams, InsertionCriterion, JointVector, LissajousParams, LowPassFilter, PegInHoleController,
-    PegInHoleInput, PegInHoleParams, PegPhase,
+    PegInHoleInput, PegInHoleParams, PegPhase, SearchMode,
 };
 use roboloop_sim::{Panda, PandaParams, PhysicsSettings, SimWorld, Workpiece, WorkpieceSpec};
 
 const URDF: &str = include_str!("../../assets/robots/panda.urdf");
 const DT: f64 = 1.0 / 1000.0;
+/// rapier's `IntegrationParameters::length_unit` for the peg-in-hole world, metres.
+const PEG_LENGTH_UNIT: f32 = 0.01;
 
 struct Cell {
     world: SimWorld,
@@ -39,8 +51,34 @@ impl Cell {
         let mut world = SimWorld::new(&PhysicsSettings {
             dt_secs: DT,
             contact_recycling: false,
+            static_contact_hz: 300.0,
             ..PhysicsSettings::default()
         });
+        // rapier's lengths are scaled by `length_unit` (default 1 m): it predicts contacts
+        // 20 mm out, tolerates 5 mm of slop and pushes penetrations out at up to 3 m/s, all
+        // far beyond a 0.5 mm clearance. At 0.01 (a centimetre world) those are 0.2 mm,
+        // 0.05 mm and 0.03 m/s; with the default the search chattered and the peg hopped
+        // off the plate (measured: 150-220 N contact spikes, 1-3 of 5 holes found).
+        world.physics.integration_parameters.length_unit = PEG_LENGTH_UNIT;
+        if let Ok(f) = std::env::var("PEG_ITERS") {
+            world.physics.integration_parameters.num_solver_iterations =
+                f.parse().expect("PEG_ITERS");
+        }
+        if let Ok(f) = std::env::var("PEG_LU") {
+            world.physics.integration_parameters.length_unit = f.parse().expect("PEG_LU");
+        }
+        if let Ok(f) = std::env::var("PEG_MCV") {
+            world
+                .physics
+                .integration_parameters
+                .normalized_max_corrective_velocity = f.parse().expect("PEG_MCV");
+        }
+        if let Ok(f) = std::env::var("PEG_PRED") {
+            world
+                .physics
+                .integration_parameters
+                .normalized_prediction_distance = f.parse().expect("PEG_PRED");
+        }
         if let Ok(f) = std::env::var("PEG_FREQ") {
             let f: f32 = f.parse().expect("PEG_FREQ");
             world
@@ -55,7 +93,10 @@ impl Cell {
             0,
             URDF,
             Isometry3::identity(),
-            &PandaParams::default(),
+            &PandaParams {
+                peg_mass_kg: env_f64("PEG_MASS", PandaParams::default().peg_mass_kg),
+                ..PandaParams::default()
+            },
         )
         .expect("spawn the arm");
         let workpiece = spec.spawn(&mut world).expect("spawn the workpiece");
@@ -177,12 +218,18 @@ struct HoleRun {
     insert_secs: f64,
     max_force_n: f64,
     max_penetration_m: f64,
+    /// Filtered (20 Hz) wrist force during the insertion phase: peak and mean, N.
+    insert_force_peak_n: f64,
+    insert_force_mean_n: f64,
 }
 
 /// Runs the controller over `holes` (indices into the workpiece's holes) with estimates
 /// offset by `offsets_m` (hole frame x, y); returns per-hole results and steps/s.
 fn run_holes(holes: &[usize], offsets_m: &[[f64; 2]]) -> (Vec<HoleRun>, f64) {
-    let spec = WorkpieceSpec::default();
+    let spec = WorkpieceSpec {
+        sectors: env_f64("PEG_SECT", WorkpieceSpec::default().sectors as f64) as usize,
+        ..WorkpieceSpec::default()
+    };
     let mut cell = Cell::new(&spec);
     let truth = spec.hole_frames_world();
     let base_from_world = cell.panda.world_from_base.inverse();
@@ -204,9 +251,18 @@ fn run_holes(holes: &[usize], offsets_m: &[[f64; 2]]) -> (Vec<HoleRun>, f64) {
         insertion_depth_m: 0.02,
         search_timeout_secs: 20.0,
         search: search_pattern(),
-        press_force_n: env_f64("PEG_PRESS", 10.0),
+        press_force_n: env_f64("PEG_PRESS", 5.0),
         ..PegInHoleParams::default()
     };
+    let mut params = params;
+    params.lateral.stiffness_npm = env_f64("PEG_LK", params.lateral.stiffness_npm);
+    params.lateral.damping_nspm = env_f64("PEG_LD", params.lateral.damping_nspm);
+    params.lateral.max_offset_m = env_f64("PEG_LMAX", params.lateral.max_offset_m);
+    params.axial.damping_nspm = env_f64("PEG_AD", params.axial.damping_nspm);
+    params.insertion_force_n = env_f64("PEG_INS", params.insertion_force_n);
+    if std::env::var("PEG_SLIDE").is_ok() {
+        params.search_mode = SearchMode::Slide;
+    }
     let approach_height = params.approach_height_m;
     // Start above the first estimate, at rest.
     let start = above(
@@ -226,6 +282,8 @@ fn run_holes(holes: &[usize], offsets_m: &[[f64; 2]]) -> (Vec<HoleRun>, f64) {
     let mut insert_start = 0.0;
     let mut max_force: f64 = 0.0;
     let mut max_pen: f64 = 0.0;
+    let mut insert_filter = LowPassFilter::new(20.0);
+    let (mut insert_peak, mut insert_sum, mut insert_n) = (0.0f64, 0.0f64, 0usize);
     let mut last_check = (0.0, f64::INFINITY);
     let trace = std::env::var("PEG_TRACE").is_ok();
     let wall = Instant::now();
@@ -246,6 +304,14 @@ fn run_holes(holes: &[usize], offsets_m: &[[f64; 2]]) -> (Vec<HoleRun>, f64) {
         }
         if phase != PegPhase::Insert && controller.phase() == PegPhase::Insert {
             insert_start = cell.time;
+            insert_filter = LowPassFilter::new(20.0);
+            (insert_peak, insert_sum, insert_n) = (0.0, 0.0, 0);
+        }
+        if controller.phase() == PegPhase::Insert {
+            let f = insert_filter.update(wrench.force_n.norm(), DT);
+            insert_peak = insert_peak.max(f);
+            insert_sum += f;
+            insert_n += 1;
         }
         if phase == PegPhase::Insert && controller.phase() == PegPhase::Retract {
             last_check = cell.peg_vs_hole(&truth[hole]);
@@ -261,6 +327,8 @@ fn run_holes(holes: &[usize], offsets_m: &[[f64; 2]]) -> (Vec<HoleRun>, f64) {
                 insert_secs: cell.time - insert_start,
                 max_force_n: max_force,
                 max_penetration_m: max_pen,
+                insert_force_peak_n: insert_peak,
+                insert_force_mean_n: insert_sum / insert_n.max(1) as f64,
             });
         }
         if phase == PegPhase::Retract && controller.phase() != PegPhase::Retract {
@@ -280,6 +348,35 @@ fn run_holes(holes: &[usize], offsets_m: &[[f64; 2]]) -> (Vec<HoleRun>, f64) {
             let f = (base_from_world * truth[hole]).inverse().rotation * wrench.force_n;
             let d =
                 (base_from_world * truth[hole]).inverse() * desired * cell.panda.flange_from_tip;
+            let flange_tip = truth[hole].inverse()
+                * cell.panda.world_from_base
+                * cell.panda.flange_pose(&cell.world)
+                * cell.panda.flange_from_tip;
+            let slip = (tip.translation.vector - flange_tip.translation.vector) * 1e3;
+            let tilt = (tip.rotation * Vector3::z())
+                .angle(&-Vector3::z())
+                .to_degrees();
+            let ftilt = (flange_tip.rotation * Vector3::z())
+                .angle(&-Vector3::z())
+                .to_degrees();
+            let q_tip = truth[hole].inverse()
+                * cell.panda.world_from_base
+                * cell.ik.model.flange_pose(&cell.q_cmd)
+                * cell.panda.flange_from_tip;
+            let fc = (base_from_world * truth[hole]).inverse().rotation
+                * cell.panda.peg_contact_force(&cell.world);
+            eprintln!(
+                "  peg-vs-flange [{:.2} {:.2} {:.2}] mm tilt peg {tilt:.2} flange {ftilt:.2} deg qcmd-tip [{:.2} {:.2} {:.2}] contactF [{:.1} {:.1} {:.1}]",
+                slip.x,
+                slip.y,
+                slip.z,
+                q_tip.translation.x * 1e3,
+                q_tip.translation.y * 1e3,
+                q_tip.translation.z * 1e3,
+                fc.x,
+                fc.y,
+                fc.z
+            );
             eprintln!(
                 "t {:.3} {:?} tip [{:.2} {:.2} {:.2}] mm cmd [{:.2} {:.2} {:.2}] mm F [{:.1} {:.1} {:.1}] N pen {:.3}",
                 cell.time,
@@ -314,13 +411,16 @@ fn run_holes(holes: &[usize], offsets_m: &[[f64; 2]]) -> (Vec<HoleRun>, f64) {
                 insert_secs: 0.0,
                 max_force_n: report.max_axial_force_n,
                 max_penetration_m: 0.0,
+                insert_force_peak_n: 0.0,
+                insert_force_mean_n: 0.0,
             });
         }
     }
     for r in &runs {
         eprintln!(
             "hole {}: {:?}, inserted {} (depth {:.2} mm, axis offset {:.3} mm), search {:.2} s, \
-             insertion {:.2} s, max filtered wrist force {:.1} N, max penetration {:.3} mm",
+             insertion {:.2} s, max filtered wrist force {:.1} N (insertion: peak {:.1} N, \
+             mean {:.1} N), max penetration {:.3} mm",
             r.hole,
             r.outcome,
             r.inserted,
@@ -329,6 +429,8 @@ fn run_holes(holes: &[usize], offsets_m: &[[f64; 2]]) -> (Vec<HoleRun>, f64) {
             r.search_secs,
             r.insert_secs,
             r.max_force_n,
+            r.insert_force_peak_n,
+            r.insert_force_mean_n,
             r.max_penetration_m * 1e3
         );
     }
@@ -339,22 +441,21 @@ fn run_holes(holes: &[usize], offsets_m: &[[f64; 2]]) -> (Vec<HoleRun>, f64) {
     (runs, rate)
 }
 
-/// One hole, estimate 1.5 mm off: found by the search and inserted to 20 mm.
+/// One hole, estimate 1.5 mm off: found by the touch search and inserted to 20 mm, judged
+/// against the true hole (depth AND axis within clearance + 0.2 mm).
 #[test]
-#[ignore = "does not pass yet: the peg jams tilted on the rim (1.5 mm offset) or, with a \
-            perfect estimate, the controller mistakes wall friction for surface contact; \
-            see the helper's report"]
 fn inserts_a_peg_into_one_hole_with_an_offset_estimate() {
     let off = env_f64("PEG_OFF", 1.5) * 1e-3;
-    let (runs, _) = run_holes(&[2], &[[0.8 * off, -0.6 * off]]);
+    let dir = env_f64("PEG_DIR", (-0.6f64).atan2(0.8).to_degrees()).to_radians();
+    let hole = env_f64("PEG_HOLE", 2.0) as usize;
+    let (runs, _) = run_holes(&[hole], &[[off * dir.cos(), off * dir.sin()]]);
     assert_eq!(runs.len(), 1);
     assert!(runs[0].inserted, "not inserted");
     assert_eq!(runs[0].outcome, HoleOutcome::Inserted);
 }
 
-/// All five holes, estimates 1-2 mm off in different directions.
+/// All five holes in one run, estimates 1-2 mm off in different directions.
 #[test]
-#[ignore = "does not pass yet (see the single-hole test); about 5x its run time"]
 fn inserts_pegs_into_all_five_holes() {
     let offsets = [
         [0.0015, 0.0],
@@ -367,6 +468,48 @@ fn inserts_pegs_into_all_five_holes() {
     let inserted = runs.iter().filter(|r| r.inserted).count();
     eprintln!("{inserted} of 5 inserted");
     assert_eq!(inserted, 5);
+}
+
+/// A deterministic uniform in [0, 1) from (seed, index): splitmix64.
+fn unit_random(seed: u64, index: u64) -> f64 {
+    let mut z = seed
+        .wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        .wrapping_add(index.wrapping_mul(0xBF58_476D_1CE4_E5B9))
+        .wrapping_add(0x94D0_49BB_1331_11EB);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^= z >> 31;
+    (z >> 11) as f64 / (1u64 << 53) as f64
+}
+
+/// Measurement, not a gate: five holes per run over `PEG_SEEDS` (default 4) estimate-error
+/// seeds, each hole's estimate off by a uniform 1-2 mm in a uniform direction. Prints the
+/// success count, times and forces.
+#[test]
+#[ignore = "measurement sweep: ~5x the five-hole test per seed"]
+fn insertion_over_estimate_error_seeds() {
+    let seeds = env_f64("PEG_SEEDS", 4.0) as u64;
+    let (mut inserted, mut total) = (0, 0);
+    let mut insert_secs = Vec::new();
+    for seed in 0..seeds {
+        let offsets: Vec<[f64; 2]> = (0..5u64)
+            .map(|h| {
+                let r = 0.001 + 0.001 * unit_random(seed, 2 * h);
+                let a = std::f64::consts::TAU * unit_random(seed, 2 * h + 1);
+                [r * a.cos(), r * a.sin()]
+            })
+            .collect();
+        let (runs, rate) = run_holes(&[0, 1, 2, 3, 4], &offsets);
+        let ok = runs.iter().filter(|r| r.inserted).count();
+        eprintln!("seed {seed}: {ok} of 5 inserted at {rate:.0} steps/s");
+        inserted += ok;
+        total += 5;
+        insert_secs.extend(runs.iter().filter(|r| r.inserted).map(|r| r.insert_secs));
+    }
+    eprintln!(
+        "over {seeds} seeds: {inserted} of {total} inserted, mean insertion {:.2} s",
+        insert_secs.iter().sum::<f64>() / insert_secs.len().max(1) as f64
+    );
 }
 
 /// Straight down 2 mm beside a hole (more than the 0.5 mm clearance), pressing 20 N for 2 s

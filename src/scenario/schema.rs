@@ -206,7 +206,8 @@ pub struct RobotSpec {
     pub name: String,
     /// The kind of robot and its physical parameters.
     pub kind: RobotKind,
-    /// Where it starts.
+    /// Where it starts (the arm's base pose is in its `kind`).
+    #[serde(default)]
     pub start: StartSpec,
     /// Its sensors.
     #[serde(default)]
@@ -221,6 +222,7 @@ pub struct RobotSpec {
     /// Its controller.
     pub controller: ControllerSpec,
     /// What it must do.
+    #[serde(default)]
     pub task: TaskSpec,
 }
 
@@ -231,10 +233,12 @@ pub enum RobotKind {
     DiffDrive(DiffDriveParams),
     /// The X-configuration quadrotor (PX4-like flight stack).
     Quadrotor(roboloop_sim::QuadrotorParams),
+    /// The 7-DOF Panda-like arm with its peg-in-hole task (arm, workpiece, controller).
+    Arm(Box<crate::arm::ArmTaskSpec>),
 }
 
 /// A start pose on the floor.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct StartSpec {
     /// Position (x, y), metres.
@@ -334,6 +338,9 @@ pub enum ControllerSpec {
     /// road mask -> RENA boundaries and target point -> PID velocity and yaw-rate
     /// setpoints -> PX4-like cascade -> mixer -> rotors (needs a camera).
     RoadFollowing(RoadFollowingSpec),
+    /// The arm's peg-in-hole sequence: approach, search, admittance insertion, for every
+    /// hole (tuned in the `Arm` kind).
+    PegInHole,
     /// Follow waypoints, then the goal, on the ground-truth pose.
     GoToGoal {
         /// Controller rate, Hz; must divide the physics rate.
@@ -428,7 +435,7 @@ impl Default for NavigationSpec {
 }
 
 /// What a robot must do, and what ends its attempt.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TaskSpec {
     /// The region to reach (the wheeled robot's task).

@@ -312,10 +312,23 @@ fn check_robot(c: &mut Checker, p: &str, r: &RobotSpec, base: &Path) {
             if r.task.goal.is_none() {
                 c.fail(&t, "the wheeled robot's task needs a goal".into());
             }
-            if matches!(r.controller, ControllerSpec::RoadFollowing(_)) {
+            if matches!(
+                r.controller,
+                ControllerSpec::RoadFollowing(_) | ControllerSpec::PegInHole
+            ) {
                 c.fail(
                     &format!("{p}.controller"),
-                    "RoadFollowing is the quadrotor's controller".into(),
+                    "the wheeled robot runs GoToGoal or Navigation".into(),
+                );
+            }
+        }
+        RobotKind::Arm(_) => {
+            // The arm's own checks (time step, contact settings, peg vs holes) run when
+            // it is compiled; here, the controller must match.
+            if !matches!(r.controller, ControllerSpec::PegInHole) {
+                c.fail(
+                    &format!("{p}.controller"),
+                    "the arm runs the PegInHole controller".into(),
                 );
             }
         }
@@ -414,7 +427,7 @@ fn check_robot(c: &mut Checker, p: &str, r: &RobotSpec, base: &Path) {
         c.file(&format!("{p}.perception.path"), base, path);
     }
     match &r.controller {
-        ControllerSpec::RoadFollowing(_) => {}
+        ControllerSpec::RoadFollowing(_) | ControllerSpec::PegInHole => {}
         ControllerSpec::Navigation(n) => {
             let q = format!("{p}.controller");
             if r.sensors.camera.is_none() {

@@ -31,6 +31,6 @@ pub use kinematics::{ARM_DOF, ArmJacobian, ArmModel, ArmPoses, DhJoint, JointLim
 pub use lissajous::LissajousParams;
 pub use peg_in_hole::{
     HoleEstimate, HoleOutcome, HoleReport, PegInHoleController, PegInHoleInput, PegInHoleParams,
-    PegPhase,
+    PegPhase, SearchMode,
 };
 pub use trajectory::{CartesianLimits, MinJerkSegment};

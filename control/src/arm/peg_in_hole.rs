@@ -9,15 +9,30 @@
 //!    is realised here as a pose target; the closed-loop IK tracks it).
 //! 2. `Descend`: straight down at `descend_speed_mps` until the axial force exceeds
 //!    `contact_force_n` (contact detected; the paper uses a momentum observer, we a wrist
-//!    sensor). Passing 1 cm below the estimate without contact means the peg went straight
-//!    in: go to `Insert`.
-//! 3. `Search`: the Lissajous pattern (Eq. 6) from the contact instant `t_c` while the axial
-//!    admittance presses with `press_force_n` and the lateral axes stay compliant. The hole
-//!    is found when the tip drops `hole_found_drop_m` (about 1 mm, as in the paper) below the
-//!    contact height. A smaller dip (`dip_m`) pauses the pattern for `dwell_secs` so the peg
-//!    can sink (our addition: at the paper's speeds the tip crosses the hole in ~10 ms).
-//! 4. `Insert`: the pattern freezes; the axial admittance pushes with `insertion_force_n`
-//!    until the tip is `insertion_depth_m` below the contact height.
+//!    sensor). A tip more than `in_hole_depth_m` below the estimated surface, or a contact
+//!    felt more than `hole_found_drop_m` below it, means the peg went straight in (a force
+//!    felt there is wall friction or the bottom, not the surface): go to `Insert`, depth
+//!    counted from the estimate.
+//! 3. `Search`, in one of two modes ([`SearchMode`]):
+//!    - `Touch` (default): touch down on a sunflower spiral of points around the estimate,
+//!      nearest first, `touch_spacing_m` apart (below the capture width, clearance +
+//!      chamfer): lift `touch_lift_m` (laterally following the tip, so a peg caught on the
+//!      rim comes free), move, descend until contact, press with `press_force_n` for
+//!      `touch_press_secs`. The hole is found when the tip sinks `hole_found_drop_m`
+//!      (about 1 mm, as in the paper) below the surface.
+//!    - `Slide`: the paper's Lissajous pattern (Eq. 6) from the contact instant `t_c` while
+//!      the axial admittance presses with `press_force_n` and the lateral axes stay
+//!      compliant, found on the same 1 mm drop; a smaller dip (`dip_m`) pauses the pattern
+//!      for `dwell_secs`. On rapier's compound hole the sliding peg chatters on the seams
+//!      between convex pieces and on the rim (measured: 1-3 of 5 found at 1.5 mm error,
+//!      against 5 of 5 touching), so it is kept for comparison only.
+//!
+//!    The surface height is the tip's height at the first contact, capped at the estimate's
+//!    (an early force spike must not lift the reference the drop is measured from).
+//! 4. `Insert`: the axial admittance pushes with `insertion_force_n` until the tip is
+//!    `insertion_depth_m` below the surface; the lateral reference follows the measured tip
+//!    (within `in_hole_depth_m` of where the hole was found), so the walls centre the peg
+//!    and the lateral axes do not preload it against one.
 //! 5. `Retract`: back to the approach height, then the next hole; `Done` after the last.
 //!
 //! The controller only knows its estimate: whether a peg is really in is the world's call
@@ -73,6 +88,11 @@ pub struct PegInHoleParams {
     pub descend_speed_mps: f64,
     /// Axial force that signals contact, N.
     pub contact_force_n: f64,
+    /// A tip this far below the estimated surface during the descent is in the hole
+    /// (contact or not), as is one that feels contact more than `hole_found_drop_m` below
+    /// it: the controller skips the search and inserts, metres. Both must exceed the
+    /// estimate's error along the normal and the contact's give.
+    pub in_hole_depth_m: f64,
     /// Axial force held during the search, N.
     pub press_force_n: f64,
     /// Axial force held during the insertion, N.
@@ -85,10 +105,28 @@ pub struct PegInHoleParams {
     pub dip_m: f64,
     /// How long the pattern dwells on a dip before it resumes, seconds.
     pub dwell_secs: f64,
+    /// Time constant with which the lateral reference follows the measured tip during the
+    /// insertion, seconds (small: the peg is free to centre itself in the hole).
+    pub insert_follow_secs: f64,
     /// Insertion depth below the contact height, metres.
     pub insertion_depth_m: f64,
-    /// The search pattern.
+    /// How the search moves: sliding along the Lissajous pattern, or touching down on a
+    /// spiral of points.
+    pub search_mode: SearchMode,
+    /// The search pattern of [`SearchMode::Slide`].
     pub search: LissajousParams,
+    /// [`SearchMode::Touch`]: distance between neighbouring touch points, metres (below the
+    /// capture width, radial clearance + chamfer, so some touch lands on the chamfer).
+    pub touch_spacing_m: f64,
+    /// [`SearchMode::Touch`]: points are laid out to this distance from the estimate,
+    /// metres; past it the spiral starts again, turned by half a step.
+    pub touch_radius_m: f64,
+    /// [`SearchMode::Touch`]: lift above the surface between touches, metres.
+    pub touch_lift_m: f64,
+    /// [`SearchMode::Touch`]: how long each touch presses, seconds.
+    pub touch_press_secs: f64,
+    /// [`SearchMode::Touch`]: lateral speed between touch points, m/s.
+    pub touch_move_speed_mps: f64,
     /// Search gives up after this long, seconds.
     pub search_timeout_secs: f64,
     /// Insertion gives up after this long, seconds.
@@ -109,13 +147,21 @@ impl Default for PegInHoleParams {
             approach_tolerance_m: 0.001,
             descend_speed_mps: 0.01,
             contact_force_n: 3.0,
-            press_force_n: 10.0,
+            in_hole_depth_m: 0.002,
+            press_force_n: 5.0,
             insertion_force_n: 10.0,
             hole_found_drop_m: 0.001,
             dip_m: 0.0003,
             dwell_secs: 0.5,
+            insert_follow_secs: 0.05,
             insertion_depth_m: 0.02,
+            search_mode: SearchMode::Touch,
             search: LissajousParams::drifting(),
+            touch_spacing_m: 0.0008,
+            touch_radius_m: 0.004,
+            touch_lift_m: 0.0005,
+            touch_press_secs: 0.15,
+            touch_move_speed_mps: 0.02,
             search_timeout_secs: 60.0,
             insertion_timeout_secs: 15.0,
             axial: AdmittanceParams::axial(),
@@ -123,6 +169,36 @@ impl Default for PegInHoleParams {
             limits: CartesianLimits::default(),
         }
     }
+}
+
+/// A touch's lift gives up waiting for the tip to clear the surface after this long,
+/// seconds, and moves on.
+const TOUCH_LIFT_TIMEOUT_SECS: f64 = 0.5;
+
+/// How [`PegPhase::Search`] looks for the hole.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum SearchMode {
+    /// The paper's Eq. 6: slide along the Lissajous pattern while pressing, until the tip
+    /// drops. On rapier's compound hole the sliding peg chatters on the seams between the
+    /// convex pieces and on the rim (measured: 1-3 of 5 holes found at 1.5 mm error).
+    Slide,
+    /// Touch down on a sunflower spiral of points around the estimate (nearest first):
+    /// lift, move, descend until contact, press for `touch_press_secs`; the hole is found
+    /// when a touch sinks `hole_found_drop_m` below the surface. No sliding contact.
+    Touch,
+}
+
+/// Stage of one touch of [`SearchMode::Touch`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+enum TouchStage {
+    /// Rising to `touch_lift_m` above the surface.
+    Lift,
+    /// Moving to the next point at the lift height.
+    Move,
+    /// Descending until contact.
+    Descend,
+    /// Pressing with `press_force_n`.
+    Press,
 }
 
 /// Phase of the task.
@@ -177,8 +253,8 @@ pub struct PegInHoleInput {
     pub wrist_force_n: Vector3<f64>,
 }
 
-/// The task state machine.
-#[derive(Clone, Debug)]
+/// The task state machine. Serde: a snapshot resumes exactly.
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct PegInHoleController {
     params: PegInHoleParams,
     holes: Vec<HoleEstimate>,
@@ -199,6 +275,14 @@ pub struct PegInHoleController {
     /// Remaining dwell, seconds (0 when the pattern runs).
     dwell_left_secs: f64,
     max_force_n: f64,
+    /// Where the search found the hole (hole frame xy), metres.
+    found_xy: Vector2<f64>,
+    /// Touch search: index of the current touch point.
+    touch_index: usize,
+    /// Touch search: what the current touch is doing.
+    touch_stage: TouchStage,
+    /// Touch search: when the current stage began, seconds.
+    touch_stage_start_secs: f64,
     pending: Option<HoleOutcome>,
     reports: Vec<HoleReport>,
 }
@@ -233,6 +317,10 @@ impl PegInHoleController {
             pattern_secs: 0.0,
             dwell_left_secs: 0.0,
             max_force_n: 0.0,
+            found_xy: Vector2::zeros(),
+            touch_index: 0,
+            touch_stage: TouchStage::Press,
+            touch_stage_start_secs: 0.0,
             pending: None,
             reports: Vec::new(),
         }
@@ -288,8 +376,29 @@ impl PegInHoleController {
             }
             PegPhase::Descend => {
                 self.tip_cmd.z -= self.params.descend_speed_mps * dt_secs;
-                if force.z > self.params.contact_force_n {
-                    self.contact_height_m = tip.z;
+                // Below the estimated surface by more than `in_hole_depth_m`, or touching
+                // something more than `hole_found_drop_m` below it, the peg can only be in
+                // the hole (the surface is rigid): a force felt there is wall friction or
+                // the bottom, not the surface, and a search from there would take a point
+                // inside the hole for the surface.
+                let in_hole = tip.z < -self.params.in_hole_depth_m
+                    || (force.z > self.params.contact_force_n
+                        && tip.z < -self.params.hole_found_drop_m);
+                if in_hole {
+                    self.contact_height_m = 0.0;
+                    self.axial_base_m = self.tip_cmd.z;
+                    self.lateral_ref = tip.xy();
+                    self.found_xy = tip.xy();
+                    self.axial.reset();
+                    self.lateral.iter_mut().for_each(AdmittanceAxis::reset);
+                    self.max_force_n = force.z.max(0.0);
+                    self.search_time_secs = 0.0;
+                    self.enter(PegPhase::Insert, now);
+                } else if force.z > self.params.contact_force_n {
+                    // The surface is where the tip stopped, but never above the estimate:
+                    // an early or spurious force spike (impact, a speculative contact) must
+                    // not lift the reference the 1 mm drop is measured from.
+                    self.contact_height_m = tip.z.min(0.0);
                     self.axial_base_m = self.tip_cmd.z;
                     self.lateral_ref = self.tip_cmd.xy();
                     self.axial.reset();
@@ -297,34 +406,29 @@ impl PegInHoleController {
                     self.max_force_n = force.z;
                     self.pattern_secs = 0.0;
                     self.dwell_left_secs = 0.0;
+                    self.touch_index = 0;
+                    self.touch_stage = TouchStage::Press;
+                    self.touch_stage_start_secs = now;
                     self.enter(PegPhase::Search, now);
-                } else if tip.z < -0.01 {
-                    // No surface where expected: the peg is already in the hole.
-                    self.contact_height_m = 0.0;
-                    self.axial_base_m = self.tip_cmd.z;
-                    self.lateral_ref = self.tip_cmd.xy();
-                    self.search_time_secs = 0.0;
-                    self.enter(PegPhase::Insert, now);
                 }
                 self.tip_pose()
             }
             PegPhase::Search => {
                 self.max_force_n = self.max_force_n.max(force.z);
-                let depth_m = self.contact_height_m - tip.z;
-                if self.dwell_left_secs > 0.0 {
-                    self.dwell_left_secs -= dt_secs;
-                } else if depth_m > self.params.dip_m {
-                    self.dwell_left_secs = self.params.dwell_secs;
-                } else {
-                    self.pattern_secs += dt_secs;
-                }
-                let pattern = self.params.search.offset_at(self.pattern_secs);
-                self.comply(&force, self.params.press_force_n, dt_secs, pattern);
-                if tip.z < self.contact_height_m - self.params.hole_found_drop_m {
+                let found = match self.params.search_mode {
+                    SearchMode::Slide => self.slide_search(tip, &force, dt_secs),
+                    SearchMode::Touch => self.touch_search(tip, &force, dt_secs, now),
+                };
+                if found {
                     // Freeze where the tip is (not where the pattern was heading), so the
                     // lateral axes do not load the hole wall.
                     self.search_time_secs = elapsed;
                     self.lateral_ref = tip.xy();
+                    self.found_xy = tip.xy();
+                    self.tip_cmd.x = tip.x;
+                    self.tip_cmd.y = tip.y;
+                    self.axial_base_m = self.tip_cmd.z;
+                    self.axial.reset();
                     self.lateral.iter_mut().for_each(AdmittanceAxis::reset);
                     self.enter(PegPhase::Insert, now);
                 } else if elapsed > self.params.search_timeout_secs {
@@ -335,6 +439,17 @@ impl PegInHoleController {
             }
             PegPhase::Insert => {
                 self.max_force_n = self.max_force_n.max(force.z);
+                // In the hole the walls position the peg: the lateral reference follows the
+                // measured tip (first order, `insert_follow_secs`), so the lateral axes do
+                // not preload the peg against a wall once it has centred itself.
+                let follow = (dt_secs / self.params.insert_follow_secs.max(dt_secs)).min(1.0);
+                self.lateral_ref += (tip.xy() - self.lateral_ref) * follow;
+                // ... but never further than `in_hole_depth_m` from where the hole was found.
+                let shift = self.lateral_ref - self.found_xy;
+                let limit = self.params.in_hole_depth_m;
+                if shift.norm() > limit {
+                    self.lateral_ref = self.found_xy + shift * (limit / shift.norm());
+                }
                 self.comply(
                     &force,
                     self.params.insertion_force_n,
@@ -392,6 +507,112 @@ impl PegInHoleController {
         pose
     }
 
+    /// [`SearchMode::Slide`]: one tick of the Lissajous search; whether the hole is found.
+    fn slide_search(&mut self, tip: Vector3<f64>, force: &Vector3<f64>, dt_secs: f64) -> bool {
+        let depth_m = self.contact_height_m - tip.z;
+        if self.dwell_left_secs > 0.0 {
+            self.dwell_left_secs -= dt_secs;
+        } else if depth_m > self.params.dip_m {
+            self.dwell_left_secs = self.params.dwell_secs;
+        } else {
+            self.pattern_secs += dt_secs;
+        }
+        let pattern = self.params.search.offset_at(self.pattern_secs);
+        self.comply(force, self.params.press_force_n, dt_secs, pattern);
+        tip.z < self.contact_height_m - self.params.hole_found_drop_m
+    }
+
+    /// Touch point `k` of the sunflower spiral (hole frame xy, metres): `r = s sqrt(k /
+    /// pi)`, `theta = k * golden angle`, one point per `s^2` of area, so no spot of the
+    /// disc is further than about `0.6 s` from a point.
+    fn touch_point(&self, k: usize) -> Vector2<f64> {
+        const GOLDEN_ANGLE_RAD: f64 = 2.399_963_229_728_653;
+        let s = self.params.touch_spacing_m.max(1e-5);
+        let per_round = ((self.params.touch_radius_m / s).powi(2) * std::f64::consts::PI)
+            .ceil()
+            .max(1.0) as usize;
+        let round = k / per_round;
+        let j = k % per_round;
+        let r = s * (j as f64 / std::f64::consts::PI).sqrt();
+        let theta = j as f64 * GOLDEN_ANGLE_RAD + round as f64 * 0.5 * GOLDEN_ANGLE_RAD;
+        Vector2::new(r * theta.cos(), r * theta.sin())
+    }
+
+    /// [`SearchMode::Touch`]: one tick of the touch-down search; whether the hole is found.
+    fn touch_search(
+        &mut self,
+        tip: Vector3<f64>,
+        force: &Vector3<f64>,
+        dt_secs: f64,
+        now: f64,
+    ) -> bool {
+        let p = &self.params;
+        let surface = self.contact_height_m;
+        let sunk = tip.z < surface - p.hole_found_drop_m;
+        let stage_secs = now - self.touch_stage_start_secs;
+        let target = self.touch_point(self.touch_index);
+        match self.touch_stage {
+            TouchStage::Lift => {
+                let z_up = surface + p.touch_lift_m;
+                self.tip_cmd.z = (self.tip_cmd.z + p.descend_speed_mps * dt_secs).min(z_up);
+                // Straight up, laterally where the tip is: a peg caught on the rim comes
+                // free when nothing pushes it sideways.
+                let follow = (dt_secs / p.insert_follow_secs.max(dt_secs)).min(1.0);
+                let xy = self.tip_cmd.xy() + (tip.xy() - self.tip_cmd.xy()) * follow;
+                self.tip_cmd.x = xy.x;
+                self.tip_cmd.y = xy.y;
+                let up = self.tip_cmd.z >= z_up && tip.z > surface;
+                if up || stage_secs > TOUCH_LIFT_TIMEOUT_SECS {
+                    self.set_touch_stage(TouchStage::Move, now);
+                }
+                false
+            }
+            TouchStage::Move => {
+                let to = target - self.tip_cmd.xy();
+                let step = p.touch_move_speed_mps * dt_secs;
+                if to.norm() <= step {
+                    self.tip_cmd.x = target.x;
+                    self.tip_cmd.y = target.y;
+                    self.set_touch_stage(TouchStage::Descend, now);
+                } else {
+                    let d = to * (step / to.norm());
+                    self.tip_cmd.x += d.x;
+                    self.tip_cmd.y += d.y;
+                }
+                false
+            }
+            TouchStage::Descend => {
+                self.tip_cmd.z -= p.descend_speed_mps * dt_secs;
+                if force.z > p.contact_force_n {
+                    self.axial_base_m = self.tip_cmd.z;
+                    self.lateral_ref = target;
+                    self.axial.reset();
+                    self.lateral.iter_mut().for_each(AdmittanceAxis::reset);
+                    self.set_touch_stage(TouchStage::Press, now);
+                }
+                sunk
+            }
+            TouchStage::Press => {
+                let press = p.press_force_n;
+                let done = stage_secs > p.touch_press_secs;
+                self.comply(force, press, dt_secs, Vector2::zeros());
+                if sunk {
+                    return true;
+                }
+                if done {
+                    self.touch_index += 1;
+                    self.set_touch_stage(TouchStage::Lift, now);
+                }
+                false
+            }
+        }
+    }
+
+    fn set_touch_stage(&mut self, stage: TouchStage, now: f64) {
+        self.touch_stage = stage;
+        self.touch_stage_start_secs = now;
+    }
+
     /// Admittance in contact: axial force regulation plus lateral compliance around
     /// `lateral_ref + pattern`.
     fn comply(&mut self, force: &Vector3<f64>, f_des_n: f64, dt_secs: f64, pattern: Vector2<f64>) {
@@ -434,5 +655,110 @@ impl PegInHoleController {
             PegPhase::Done
         };
         self.enter(next, now);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn controller() -> PegInHoleController {
+        let hole = HoleEstimate {
+            position_m: Vector3::new(0.5, 0.0, 0.1),
+            normal: Unit::new_normalize(Vector3::z()),
+        };
+        PegInHoleController::new(PegInHoleParams::default(), vec![hole])
+    }
+
+    /// Perfect tracking with `force_at(tip_z)` until `phase` is left or `max_ticks` pass.
+    fn run_until_not(
+        c: &mut PegInHoleController,
+        phase: PegPhase,
+        flange: &mut Isometry3<f64>,
+        t: &mut f64,
+        force_at: impl Fn(f64) -> f64,
+    ) {
+        let dt = 1e-3;
+        let base_from_hole = c.holes[0].frame();
+        for _ in 0..20_000 {
+            let tip = (base_from_hole.inverse() * *flange * c.params.flange_from_tip)
+                .translation
+                .vector;
+            let input = PegInHoleInput {
+                time_secs: *t,
+                base_from_flange: *flange,
+                wrist_force_n: base_from_hole.rotation * Vector3::new(0.0, 0.0, force_at(tip.z)),
+            };
+            *flange = c.step(&input, dt);
+            *t += dt;
+            if c.phase() != phase {
+                return;
+            }
+        }
+    }
+
+    #[test]
+    fn a_force_felt_below_the_estimated_surface_means_the_peg_is_in() {
+        let mut c = controller();
+        let base_from_hole = c.holes[0].frame();
+        let start = base_from_hole
+            * Isometry3::from_parts(
+                Translation3::new(0.0, 0.0, 0.01),
+                PegInHoleController::hole_from_tip_rotation(),
+            )
+            * c.params.flange_from_tip.inverse();
+        let (mut flange, mut t) = (start, 0.0);
+        run_until_not(&mut c, PegPhase::Approach, &mut flange, &mut t, |_| 0.0);
+        assert_eq!(c.phase(), PegPhase::Descend);
+        // Wall friction from 3 mm below the surface on: not the surface.
+        run_until_not(&mut c, PegPhase::Descend, &mut flange, &mut t, |z| {
+            if z < -0.003 { 5.0 } else { 0.0 }
+        });
+        assert_eq!(c.phase(), PegPhase::Insert);
+    }
+
+    #[test]
+    fn contact_at_the_surface_starts_the_search() {
+        let mut c = controller();
+        let base_from_hole = c.holes[0].frame();
+        let start = base_from_hole
+            * Isometry3::from_parts(
+                Translation3::new(0.0, 0.0, 0.01),
+                PegInHoleController::hole_from_tip_rotation(),
+            )
+            * c.params.flange_from_tip.inverse();
+        let (mut flange, mut t) = (start, 0.0);
+        run_until_not(&mut c, PegPhase::Approach, &mut flange, &mut t, |_| 0.0);
+        run_until_not(&mut c, PegPhase::Descend, &mut flange, &mut t, |z| {
+            if z < 0.0 { 5.0 } else { 0.0 }
+        });
+        assert_eq!(c.phase(), PegPhase::Search);
+    }
+
+    #[test]
+    fn touch_points_start_at_the_estimate_and_cover_the_disc() {
+        let c = controller();
+        let s = c.params.touch_spacing_m;
+        assert_eq!(c.touch_point(0), Vector2::zeros());
+        let n = ((c.params.touch_radius_m / s).powi(2) * std::f64::consts::PI).ceil() as usize;
+        let points: Vec<_> = (0..n).map(|k| c.touch_point(k)).collect();
+        // Every spot of the inner disc (radius - spacing) is within 0.75 s of a point.
+        let r_in = c.params.touch_radius_m - s;
+        let mut worst: f64 = 0.0;
+        for i in -20..=20 {
+            for j in -20..=20 {
+                let q = Vector2::new(i as f64, j as f64) * (r_in / 20.0);
+                if q.norm() > r_in {
+                    continue;
+                }
+                let d = points
+                    .iter()
+                    .map(|p| (p - q).norm())
+                    .fold(f64::INFINITY, f64::min);
+                worst = worst.max(d);
+            }
+        }
+        assert!(worst < 0.75 * s, "gap {worst} m for spacing {s} m");
+        assert!(points.iter().all(|p| p.norm() <= c.params.touch_radius_m));
     }
 }

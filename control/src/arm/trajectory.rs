@@ -45,7 +45,7 @@ impl Default for CartesianLimits {
 }
 
 /// One minimum-jerk segment between two poses.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct MinJerkSegment {
     /// Pose at t = 0.
     pub start: Isometry3<f64>,

@@ -1,0 +1,678 @@
+//! The arm's closed loop (`peg-in-hole-segmentation.txt`, Sections 7-8): hole estimates ->
+//! approach -> touch search -> admittance insertion, for every hole of the workpiece.
+//!
+//! Pipeline per physics step (1 kHz; the Panda's own controller runs at 1 kHz too):
+//! wrist wrench and flange pose (sensors) -> [`PegInHoleController`] (approach, descend,
+//! search, insert, retract, next hole) -> desired flange pose -> differential IK -> joint
+//! position-motor targets. The hole estimates are the workpiece's true hole frames
+//! perturbed by a seeded lateral error (`rng::stream(seed, "arm/estimate")`, Gaussian with
+//! `estimate_error_std_m` per axis of the hole's tangent plane): the camera, segmentation
+//! and ICP stages are not in this loop yet, and the error stands in for theirs.
+//!
+//! Physics this needs (measured in `sim/tests/peg_in_hole.rs`): dt <= 1/1000 s,
+//! `contact_recycling = false` (checked by [`compile`]), contacts against fixed bodies at
+//! ~300 Hz (`static_contact_hz`, checked), and rapier's `length_unit` at 0.01 so contact
+//! prediction, slop and push-out speed are millimetre-sized: [`initial_state`] sets it
+//! (`contact_length_unit_m`), since [`roboloop_sim::PhysicsSettings`] has no such field.
+//!
+//! Success is judged against the true hole, never the controller's claim
+//! ([`InsertionCriterion`]): the tip `required_depth_m` below the entry plane AND the peg
+//! axis within the radial clearance plus `penetration_tolerance_m` of the hole axis, at the
+//! tip and at the entry plane, checked when the controller ends the insertion.
+//!
+//! Metrics: `holes_inserted`, `holes_attempted`, `success_rate`, `search_time_mean_secs`,
+//! `insertion_time_mean_secs`, `contact_force_peak_n` (20 Hz filtered wrist force, search
+//! and insertion), `insertion_force_peak_n` / `insertion_force_mean_n` (insertion only),
+//! `axis_offset_max_mm` (of the inserted pegs), `hole_estimate_error_mm_mean`,
+//! `task_time_secs`.
+
+use nalgebra::{Isometry3, Translation3, Unit, Vector3};
+use rand::Rng;
+use roboloop_control::arm::{
+    ARM_DOF, DifferentialIk, HoleEstimate, HoleOutcome, IkParams, InsertionCriterion, JointVector,
+    LowPassFilter, PegInHoleController, PegInHoleInput, PegInHoleParams, PegPhase,
+};
+use roboloop_sim::{Panda, PandaParams, SimWorld, Workpiece, WorkpieceSpec};
+use serde::{Deserialize, Serialize};
+
+use crate::error::Error;
+use crate::state::TaskStatus;
+
+/// The arm's URDF (`assets/robots/panda.urdf`).
+pub const PANDA_URDF: &str = include_str!("../assets/robots/panda.urdf");
+
+/// The scenario's description of the peg-in-hole task (what a scene file holds).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ArmTaskSpec {
+    /// The arm and its peg (base pose, motors, peg size).
+    pub arm: PandaParams,
+    /// The workpiece: plate, holes, clearance, chamfer, placement.
+    pub workpiece: WorkpieceSpec,
+    /// The controller; its `flange_from_tip` is replaced by the arm's peg.
+    pub peg_in_hole: PegInHoleParams,
+    /// The differential IK.
+    pub ik: IkParams,
+    /// Standard deviation of the hole estimates' lateral error, per axis, metres.
+    pub estimate_error_std_m: f64,
+    /// Uniform random shift of the workpiece within this radius, metres (the paper: up to
+    /// 0.26; keep the holes within the arm's reach). 0: placed as specified.
+    pub placement_offset_m: f64,
+    /// Uniform random yaw of the workpiece within +- this, radians.
+    pub placement_yaw_rad: f64,
+    /// Depth below the entry plane that counts as inserted, metres.
+    pub required_depth_m: f64,
+    /// Lateral slop allowed beyond the radial clearance, metres.
+    pub penetration_tolerance_m: f64,
+    /// rapier's `length_unit` for this world, metres (see the module docs).
+    pub contact_length_unit_m: f64,
+    /// Cutoff of the force filter behind the force metrics, Hz.
+    pub force_filter_hz: f64,
+    /// The task fails when not done by then, seconds (None: the scenario's duration).
+    pub time_limit_secs: Option<f64>,
+    /// Start at rest with the peg `approach_height_m` above the first estimate (the IK's
+    /// solution from the initial posture), instead of at the initial posture.
+    pub start_above_first_hole: bool,
+}
+
+impl Default for ArmTaskSpec {
+    fn default() -> Self {
+        Self {
+            arm: PandaParams::default(),
+            workpiece: WorkpieceSpec::default(),
+            peg_in_hole: PegInHoleParams {
+                descend_speed_mps: 0.02,
+                search_timeout_secs: 20.0,
+                ..PegInHoleParams::default()
+            },
+            ik: IkParams::default(),
+            estimate_error_std_m: 0.001,
+            placement_offset_m: 0.0,
+            placement_yaw_rad: 0.0,
+            required_depth_m: 0.019,
+            penetration_tolerance_m: 0.0002,
+            contact_length_unit_m: 0.01,
+            force_filter_hz: 20.0,
+            time_limit_secs: None,
+            start_above_first_hole: true,
+        }
+    }
+}
+
+/// The compiled description of one arm and its workpiece.
+#[derive(Clone, Debug)]
+pub struct ArmModel {
+    /// Unique name.
+    pub name: String,
+    /// Index in the world's robot tags.
+    pub index: usize,
+    /// The scenario's description (workpiece placement before the random shift).
+    pub spec: ArmTaskSpec,
+    /// `world_from_base`.
+    pub world_from_base: Isometry3<f64>,
+    /// The controller's tuning, with the arm's `flange_from_tip`.
+    pub peg_in_hole: PegInHoleParams,
+    /// The IK (kinematics plus tuning; stateless).
+    pub ik: DifferentialIk,
+    /// What counts as inserted.
+    pub criterion: InsertionCriterion,
+    /// The URDF text.
+    pub urdf: String,
+    /// Failure when the task is not done by this step.
+    pub time_limit_steps: u64,
+}
+
+/// Compiles the arm `name` from `spec`, for physics steps of `dt_secs` and a scenario of
+/// `duration_secs`. Checks the physics the insertion needs (`physics`: dt, contact
+/// recycling, contact stiffness) and the workpiece's geometry.
+///
+/// Spawn order matters (measured): [`initial_state`] spawns the arm before the workpiece.
+pub fn compile(
+    name: &str,
+    spec: &ArmTaskSpec,
+    physics: &roboloop_sim::PhysicsSettings,
+    duration_secs: f64,
+) -> Result<ArmModel, Error> {
+    let dt = physics.dt_secs;
+    let unsupported = |m: String| Err(Error::Unsupported(format!("arm '{name}': {m}")));
+    if !(dt > 0.0 && dt <= 1.0 / 500.0 + 1e-12) {
+        return unsupported(format!(
+            "peg-in-hole needs physics.dt_secs <= 1/500 s (1/1000 measured), not {dt}"
+        ));
+    }
+    if physics.contact_recycling {
+        return unsupported(
+            "peg-in-hole needs physics.contact_recycling = false (a recycled manifold \
+             normal holds the peg on the rim)"
+                .into(),
+        );
+    }
+    if physics.static_contact_hz < 200.0 {
+        return unsupported(format!(
+            "peg-in-hole needs physics.static_contact_hz >= 200 (300 measured; at {} the \
+             peg sinks into the rim by more than the clearance)",
+            physics.static_contact_hz
+        ));
+    }
+    if !(spec.contact_length_unit_m > 0.0 && spec.contact_length_unit_m <= 1.0) {
+        return unsupported("contact_length_unit_m must be in (0, 1]".into());
+    }
+    spec.workpiece.validate()?;
+    if (spec.workpiece.peg_radius_m - spec.arm.peg_radius_m).abs() > 1e-9 {
+        return unsupported(format!(
+            "the holes are made for a {} m peg, the arm holds a {} m one",
+            spec.workpiece.peg_radius_m, spec.arm.peg_radius_m
+        ));
+    }
+    let peg_in_hole = PegInHoleParams {
+        flange_from_tip: spec.arm.flange_from_tip(),
+        ..spec.peg_in_hole.clone()
+    };
+    let time_limit = spec.time_limit_secs.unwrap_or(duration_secs);
+    Ok(ArmModel {
+        name: name.to_string(),
+        // Set by the model once every robot is compiled.
+        index: 0,
+        spec: spec.clone(),
+        world_from_base: spec.arm.base_pose(),
+        peg_in_hole,
+        ik: DifferentialIk::new(roboloop_control::arm::ArmModel::panda(), spec.ik.clone()),
+        criterion: InsertionCriterion {
+            depth_m: spec.required_depth_m,
+            clearance_m: spec.workpiece.radial_clearance_m,
+            penetration_tolerance_m: spec.penetration_tolerance_m,
+        },
+        urdf: PANDA_URDF.to_string(),
+        time_limit_steps: ((time_limit / dt).round() as u64)
+            .min((duration_secs / dt).round() as u64),
+    })
+}
+
+/// The outcome of one hole, judged against the truth.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct HoleResult {
+    /// Hole index.
+    pub hole: usize,
+    /// How the controller ended it.
+    pub outcome: HoleOutcome,
+    /// Whether the peg really is in ([`InsertionCriterion`]).
+    pub inserted: bool,
+    /// Tip depth below the true entry plane at the end of the insertion, metres.
+    pub depth_m: f64,
+    /// Largest distance of the peg axis from the true hole axis (tip, entry plane), metres.
+    pub axis_offset_m: f64,
+    /// Search time, seconds.
+    pub search_secs: f64,
+    /// Insertion time, seconds.
+    pub insertion_secs: f64,
+    /// Filtered wrist force during the insertion: peak and mean, N.
+    pub insertion_force_peak_n: f64,
+    /// See `insertion_force_peak_n`.
+    pub insertion_force_mean_n: f64,
+}
+
+/// Running metrics of one arm.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ArmMetrics {
+    /// Finished holes.
+    pub holes: Vec<HoleResult>,
+    /// Lateral error of each hole estimate, metres.
+    pub estimate_errors_m: Vec<f64>,
+    /// Peak filtered wrist force in search and insertion, N.
+    pub contact_force_peak_n: f64,
+    /// Time the current insertion began, seconds.
+    pub insertion_start_secs: f64,
+    /// Current insertion: peak, sum and count of the filtered force.
+    pub insertion_force: (f64, f64, u64),
+    /// Time the controller finished, seconds.
+    pub done_secs: Option<f64>,
+}
+
+/// The mutable state of one arm.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ArmState {
+    /// The arm's handles into the world.
+    pub panda: Panda,
+    /// The workpiece's handles and geometry (after the random placement).
+    pub workpiece: Workpiece,
+    /// `base_from_hole` of every true hole.
+    pub truth: Vec<Isometry3<f64>>,
+    /// The estimates the controller works from.
+    pub estimates: Vec<HoleEstimate>,
+    /// The task state machine.
+    pub controller: PegInHoleController,
+    /// Commanded joint angles (the IK's state), radians.
+    pub q_cmd: [f64; ARM_DOF],
+    /// Commanded joint rates, rad/s.
+    pub qd_cmd: [f64; ARM_DOF],
+    /// The controller's phase after the last control step.
+    pub phase: PegPhase,
+    /// Filtered wrist-force magnitude, N.
+    pub force_filter: LowPassFilter,
+    /// Running metrics.
+    pub metrics: ArmMetrics,
+    /// Task status.
+    pub status: TaskStatus,
+}
+
+/// A standard normal draw (Box-Muller).
+fn gaussian(rng: &mut impl Rng) -> f64 {
+    let u1: f64 = rng.random::<f64>().max(1e-300);
+    let u2: f64 = rng.random();
+    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+}
+
+/// The state at t = 0: sets the world's `length_unit` (module docs), places the workpiece
+/// (seeded shift and yaw, `rng::stream(seed, "arm/placement")`), spawns the arm and then
+/// the workpiece (the order matters, see the code), draws the hole estimates
+/// (`rng::stream(seed, "arm/estimate")`) and, with `start_above_first_hole`, teleports the
+/// arm to rest above the first estimate.
+pub fn initial_state(world: &mut SimWorld, m: &ArmModel, seed: u64) -> Result<ArmState, Error> {
+    world.physics.integration_parameters.length_unit = m.spec.contact_length_unit_m as f32;
+    let mut placement = crate::rng::stream(seed, "arm/placement");
+    let mut spec = m.spec.workpiece.clone();
+    if m.spec.placement_offset_m > 0.0 {
+        let r = m.spec.placement_offset_m * placement.random::<f64>().sqrt();
+        let a = std::f64::consts::TAU * placement.random::<f64>();
+        spec.position_m[0] += r * a.cos();
+        spec.position_m[1] += r * a.sin();
+    }
+    if m.spec.placement_yaw_rad > 0.0 {
+        spec.yaw_rad += m.spec.placement_yaw_rad * (2.0 * placement.random::<f64>() - 1.0);
+    }
+    // The arm before the workpiece: with the workpiece first (so the plate is collider 1
+    // of the peg's contact pairs and comes first in the solver) the peg jammed at 5-12 mm
+    // in 4 of 5 insertions; arm first, as in `sim/tests/peg_in_hole.rs`, 3 of 3 went in.
+    let panda = Panda::spawn(
+        world,
+        &m.name,
+        m.index,
+        &m.urdf,
+        m.world_from_base,
+        &m.spec.arm,
+    )?;
+    let workpiece = spec.spawn(world)?;
+    let base_from_world = m.world_from_base.inverse();
+    let truth: Vec<Isometry3<f64>> = spec
+        .hole_frames_world()
+        .iter()
+        .map(|h| base_from_world * h)
+        .collect();
+    let mut rng = crate::rng::stream(seed, "arm/estimate");
+    let mut errors = Vec::new();
+    let estimates = truth
+        .iter()
+        .map(|h| {
+            let e = [
+                m.spec.estimate_error_std_m * gaussian(&mut rng),
+                m.spec.estimate_error_std_m * gaussian(&mut rng),
+            ];
+            errors.push(e[0].hypot(e[1]));
+            let f = h * Translation3::new(e[0], e[1], 0.0);
+            HoleEstimate {
+                position_m: f.translation.vector,
+                normal: Unit::new_normalize(f.rotation * Vector3::z()),
+            }
+        })
+        .collect::<Vec<_>>();
+    if let (true, Some(first)) = (m.spec.start_above_first_hole, estimates.first()) {
+        let tip = first.frame()
+            * Isometry3::from_parts(
+                Translation3::new(0.0, 0.0, m.peg_in_hole.approach_height_m),
+                nalgebra::UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI),
+            );
+        let seed_q = JointVector::from(panda.joint_positions(world));
+        let sol =
+            m.ik.solve(&(tip * m.peg_in_hole.flange_from_tip.inverse()), &seed_q);
+        if !sol.converged {
+            return Err(Error::Unsupported(format!(
+                "arm '{}': no IK solution above the first hole ({:.4} m off)",
+                m.name, sol.position_error_m
+            )));
+        }
+        let q: [f64; ARM_DOF] = sol.q.into();
+        panda.set_joint_positions(world, &q)?;
+        panda.set_joint_targets(world, &q, &[0.0; ARM_DOF]);
+    }
+    let q_cmd = panda.joint_positions(world);
+    Ok(ArmState {
+        controller: PegInHoleController::new(m.peg_in_hole.clone(), estimates.clone()),
+        panda,
+        workpiece,
+        truth,
+        estimates,
+        q_cmd,
+        qd_cmd: [0.0; ARM_DOF],
+        phase: PegPhase::Approach,
+        force_filter: LowPassFilter::new(m.spec.force_filter_hz),
+        metrics: ArmMetrics {
+            estimate_errors_m: errors,
+            ..ArmMetrics::default()
+        },
+        status: TaskStatus::Running,
+    })
+}
+
+/// The peg against the true hole `base_from_hole`: (tip depth below the entry plane,
+/// largest lateral distance of the peg axis from the hole axis at the tip and at the entry
+/// plane), metres.
+pub fn peg_vs_hole(panda: &Panda, world: &SimWorld, base_from_hole: &Isometry3<f64>) -> (f64, f64) {
+    let hole_from_tip = base_from_hole.inverse() * panda.peg_tip_pose(world);
+    let p = hole_from_tip.translation.vector;
+    let axis = hole_from_tip.rotation * Vector3::z();
+    let lateral_tip = p.xy().norm();
+    let lateral_entry = if axis.z.abs() > 1e-6 {
+        (p + axis * (-p.z / axis.z)).xy().norm()
+    } else {
+        f64::INFINITY
+    };
+    (-p.z, lateral_tip.max(lateral_entry))
+}
+
+/// Control at step `n`: the state machine from the measured flange pose and wrist force,
+/// the IK to its desired flange pose. At the end of each insertion the peg is judged
+/// against the true hole.
+pub fn control(m: &ArmModel, st: &mut ArmState, world: &SimWorld, n: u64, dt_secs: f64) {
+    let t = n as f64 * dt_secs;
+    if st.status != TaskStatus::Running {
+        st.qd_cmd = [0.0; ARM_DOF];
+        return;
+    }
+    let wrench = st.panda.wrist_wrench(world);
+    let input = PegInHoleInput {
+        time_secs: t,
+        base_from_flange: st.panda.flange_pose(world),
+        wrist_force_n: wrench.force_n,
+    };
+    let hole = st.controller.current_hole();
+    let desired = st.controller.step(&input, dt_secs);
+    let phase = st.controller.phase();
+    if st.phase != PegPhase::Insert && phase == PegPhase::Insert {
+        st.metrics.insertion_start_secs = t;
+        st.metrics.insertion_force = (0.0, 0.0, 0);
+    }
+    if st.phase == PegPhase::Insert && phase == PegPhase::Retract {
+        let (depth, lateral) = st
+            .truth
+            .get(hole)
+            .map_or((0.0, f64::INFINITY), |h| peg_vs_hole(&st.panda, world, h));
+        let (peak, sum, count) = st.metrics.insertion_force;
+        st.metrics.holes.push(HoleResult {
+            hole,
+            // Replaced by the controller's report once the retract ends.
+            outcome: HoleOutcome::Inserted,
+            inserted: m.criterion.inserted(depth, lateral),
+            depth_m: depth,
+            axis_offset_m: lateral,
+            search_secs: 0.0,
+            insertion_secs: t - st.metrics.insertion_start_secs,
+            insertion_force_peak_n: peak,
+            insertion_force_mean_n: sum / count.max(1) as f64,
+        });
+    }
+    // Reports of holes just finished: the outcome and search time, and a result for holes
+    // that never reached the insertion.
+    for report in st.controller.reports() {
+        match st.metrics.holes.iter_mut().find(|r| r.hole == report.hole) {
+            Some(r) => {
+                r.outcome = report.outcome;
+                r.search_secs = report.search_time_secs;
+            }
+            None => st.metrics.holes.push(HoleResult {
+                hole: report.hole,
+                outcome: report.outcome,
+                inserted: false,
+                depth_m: 0.0,
+                axis_offset_m: f64::INFINITY,
+                search_secs: report.search_time_secs,
+                insertion_secs: 0.0,
+                insertion_force_peak_n: 0.0,
+                insertion_force_mean_n: 0.0,
+            }),
+        }
+    }
+    st.phase = phase;
+    if phase == PegPhase::Done {
+        st.qd_cmd = [0.0; ARM_DOF];
+        if st.metrics.done_secs.is_none() {
+            st.metrics.done_secs = Some(t);
+        }
+        return;
+    }
+    let seed = JointVector::from(st.q_cmd);
+    let sol = m.ik.solve(&desired, &seed);
+    if sol.q.iter().all(|v| v.is_finite()) {
+        st.qd_cmd = ((sol.q - seed) / dt_secs.max(1e-9)).into();
+        st.q_cmd = sol.q.into();
+    }
+}
+
+/// Actuate every physics step: the joint motors' targets.
+pub fn actuate(st: &mut ArmState, world: &mut SimWorld) {
+    st.panda.set_joint_targets(world, &st.q_cmd, &st.qd_cmd);
+}
+
+/// Evaluate after the physics step: the force metrics and the task (all holes inserted:
+/// success when the controller is done; failure on a missed hole or the time limit).
+pub fn evaluate(m: &ArmModel, st: &mut ArmState, world: &SimWorld, step: u64, dt_secs: f64) {
+    let t = step as f64 * dt_secs;
+    let force = st.panda.wrist_wrench(world).force_n.norm();
+    let f = st.force_filter.update(force, dt_secs);
+    let metrics = &mut st.metrics;
+    if matches!(st.phase, PegPhase::Search | PegPhase::Insert) {
+        metrics.contact_force_peak_n = metrics.contact_force_peak_n.max(f);
+    }
+    if st.phase == PegPhase::Insert {
+        let (peak, sum, count) = metrics.insertion_force;
+        metrics.insertion_force = (peak.max(f), sum + f, count + 1);
+    }
+    if st.status != TaskStatus::Running {
+        return;
+    }
+    let n = st.truth.len();
+    if metrics.done_secs.is_some() {
+        let inserted = metrics.holes.iter().filter(|r| r.inserted).count();
+        st.status = if inserted == n {
+            TaskStatus::Succeeded(t)
+        } else {
+            TaskStatus::Failed(format!("inserted {inserted} of {n} pegs"))
+        };
+    } else if step >= m.time_limit_steps {
+        let inserted = metrics.holes.iter().filter(|r| r.inserted).count();
+        st.status = TaskStatus::Failed(format!(
+            "inserted {inserted} of {n} pegs within {t:.3} s (hole {} unfinished)",
+            st.controller.current_hole()
+        ));
+    }
+}
+
+fn mean(values: impl Iterator<Item = f64>) -> Option<f64> {
+    let (sum, count) = values.fold((0.0, 0usize), |(s, c), v| (s + v, c + 1));
+    (count > 0).then(|| sum / count as f64)
+}
+
+/// The report metrics of one arm.
+pub fn metrics(st: &ArmState) -> std::collections::BTreeMap<String, f64> {
+    let m = &st.metrics;
+    let mut out = std::collections::BTreeMap::new();
+    let inserted: Vec<&HoleResult> = m.holes.iter().filter(|r| r.inserted).collect();
+    let holes = st.truth.len().max(1) as f64;
+    out.insert("holes_inserted".into(), inserted.len() as f64);
+    out.insert("holes_attempted".into(), m.holes.len() as f64);
+    out.insert("success_rate".into(), inserted.len() as f64 / holes);
+    if let Some(v) = mean(inserted.iter().map(|r| r.search_secs)) {
+        out.insert("search_time_mean_secs".into(), v);
+    }
+    if let Some(v) = mean(inserted.iter().map(|r| r.insertion_secs)) {
+        out.insert("insertion_time_mean_secs".into(), v);
+    }
+    out.insert("contact_force_peak_n".into(), m.contact_force_peak_n);
+    if let Some(v) = inserted
+        .iter()
+        .map(|r| r.insertion_force_peak_n)
+        .reduce(f64::max)
+    {
+        out.insert("insertion_force_peak_n".into(), v);
+    }
+    if let Some(v) = mean(inserted.iter().map(|r| r.insertion_force_mean_n)) {
+        out.insert("insertion_force_mean_n".into(), v);
+    }
+    if let Some(v) = inserted.iter().map(|r| r.axis_offset_m).reduce(f64::max) {
+        out.insert("axis_offset_max_mm".into(), v * 1e3);
+    }
+    if let Some(v) = mean(m.estimate_errors_m.iter().copied()) {
+        out.insert("hole_estimate_error_mm_mean".into(), v * 1e3);
+    }
+    if let Some(t) = m.done_secs {
+        out.insert("task_time_secs".into(), t);
+    }
+    out.insert(
+        "reached_goal".into(),
+        f64::from(u8::from(matches!(st.status, TaskStatus::Succeeded(_)))),
+    );
+    out
+}
+
+/// Trace columns of one arm.
+pub const TRACE_COLUMNS: [&str; 12] = [
+    "tip_x_m",
+    "tip_y_m",
+    "tip_z_m",
+    "phase",
+    "hole",
+    "force_x_n",
+    "force_y_n",
+    "force_z_n",
+    "force_filtered_n",
+    "tip_depth_m",
+    "tip_lateral_m",
+    "holes_inserted",
+];
+
+/// The phase as a number for the trace: 0 approach, 1 descend, 2 search, 3 insert,
+/// 4 retract, 5 done.
+fn phase_code(p: PegPhase) -> f64 {
+    match p {
+        PegPhase::Approach => 0.0,
+        PegPhase::Descend => 1.0,
+        PegPhase::Search => 2.0,
+        PegPhase::Insert => 3.0,
+        PegPhase::Retract => 4.0,
+        PegPhase::Done => 5.0,
+    }
+}
+
+/// The trace values of one arm, in [`TRACE_COLUMNS`] order: the peg tip in the world, the
+/// wrist force in the base frame, the tip against the current true hole.
+pub fn trace_values(st: &ArmState, world: &SimWorld) -> [f64; 12] {
+    let tip = st.panda.peg_tip_pose_world(world).translation.vector;
+    let f = st.panda.wrist_wrench(world).force_n;
+    let hole = st.controller.current_hole();
+    let (depth, lateral) = st
+        .truth
+        .get(hole.min(st.truth.len().saturating_sub(1)))
+        .map_or((f64::NAN, f64::NAN), |h| peg_vs_hole(&st.panda, world, h));
+    [
+        tip.x,
+        tip.y,
+        tip.z,
+        phase_code(st.phase),
+        hole as f64,
+        f.x,
+        f.y,
+        f.z,
+        st.force_filter.value.unwrap_or(0.0),
+        depth,
+        lateral,
+        st.metrics.holes.iter().filter(|r| r.inserted).count() as f64,
+    ]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use roboloop_sim::PhysicsSettings;
+
+    fn physics() -> PhysicsSettings {
+        PhysicsSettings {
+            dt_secs: 1.0 / 1000.0,
+            contact_recycling: false,
+            static_contact_hz: 300.0,
+            ..PhysicsSettings::default()
+        }
+    }
+
+    #[test]
+    fn compile_refuses_physics_that_cannot_insert() {
+        let spec = ArmTaskSpec::default();
+        assert!(compile("arm", &spec, &physics(), 10.0).is_ok());
+        let recycling = PhysicsSettings {
+            contact_recycling: true,
+            ..physics()
+        };
+        assert!(compile("arm", &spec, &recycling, 10.0).is_err());
+        let coarse = PhysicsSettings {
+            dt_secs: 1.0 / 240.0,
+            ..physics()
+        };
+        assert!(compile("arm", &spec, &coarse, 10.0).is_err());
+    }
+
+    /// Runs the whole loop on `spec` with `seed` until the task ends; the metrics.
+    fn run(spec: &ArmTaskSpec, seed: u64) -> (std::collections::BTreeMap<String, f64>, ArmState) {
+        let physics = physics();
+        let model = compile("arm", spec, &physics, 90.0).expect("compile");
+        let mut world = SimWorld::new(&physics);
+        let mut st = initial_state(&mut world, &model, seed).expect("initial state");
+        let dt = physics.dt_secs;
+        let mut step = 0u64;
+        while st.status == TaskStatus::Running {
+            control(&model, &mut st, &world, step, dt);
+            actuate(&mut st, &mut world);
+            world.step();
+            step += 1;
+            evaluate(&model, &mut st, &world, step, dt);
+        }
+        let m = metrics(&st);
+        eprintln!("{m:?} {:?}", st.status);
+        (m, st)
+    }
+
+    /// The closed loop on one hole of the default workpiece (estimate error ~N(0, 1 mm)
+    /// per axis; seed 4 draws 1.9 mm): inserted, judged against the truth.
+    #[test]
+    fn the_loop_inserts_a_peg() {
+        let spec = ArmTaskSpec {
+            workpiece: WorkpieceSpec {
+                holes_m: vec![[-0.04, -0.05]],
+                ..WorkpieceSpec::default()
+            },
+            ..ArmTaskSpec::default()
+        };
+        let (m, st) = run(&spec, 4);
+        assert!(
+            matches!(st.status, TaskStatus::Succeeded(_)),
+            "{:?}",
+            st.status
+        );
+        assert_eq!(m["holes_inserted"], 1.0);
+    }
+
+    /// All five holes of the default workpiece, in one run per seed (`ARM_SEEDS`, default
+    /// 1): prints the metrics.
+    #[test]
+    #[ignore = "measurement: ~15 s per seed"]
+    fn the_loop_over_five_holes() {
+        let seeds: u64 = std::env::var("ARM_SEEDS")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(1);
+        let spec = ArmTaskSpec::default();
+        let mut inserted = 0.0;
+        for seed in 0..seeds {
+            let (m, _) = run(&spec, seed);
+            inserted += m["holes_inserted"];
+        }
+        eprintln!("{inserted} of {} inserted", 5 * seeds);
+    }
+}
