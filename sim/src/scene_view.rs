@@ -68,6 +68,18 @@ impl SceneView {
                     // rapier's cylinders stand on local +Y; the unit mesh on +Z.
                     Isometry3::rotation(Vector3::x() * -std::f32::consts::FRAC_PI_2),
                 ),
+                TypedShape::RoundCylinder(c) => {
+                    // Drawn as the cylinder its rounded edges fit in.
+                    let (r, h) = (
+                        c.inner_shape.radius + c.border_radius,
+                        c.inner_shape.half_height + c.border_radius,
+                    );
+                    (
+                        unit_cylinder,
+                        Vector3::new(2.0 * r, 2.0 * r, 2.0 * h),
+                        Isometry3::rotation(Vector3::x() * -std::f32::consts::FRAC_PI_2),
+                    )
+                }
                 TypedShape::Capsule(c) => {
                     let (a, b) = (vec3(c.segment.a), vec3(c.segment.b));
                     let axis = b - a;
