@@ -293,6 +293,8 @@ fn execute(command: Command) -> anyhow::Result<ExitCode> {
                 std::path::Path::new("scenes/mr_scenario2.ron"),
                 std::path::Path::new("scenes/mr_corridor.ron"),
                 std::path::Path::new("scenes/uav_road_following.ron"),
+                std::path::Path::new("scenes/arm_peg_in_hole.ron"),
+                std::path::Path::new("scenes/factory.ron"),
             ];
             let mut models: Vec<(PathBuf, [u32; 2])> = Vec::new();
             for (file, size) in [

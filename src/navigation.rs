@@ -207,7 +207,7 @@ pub fn map_frame(
     }
     state
         .map
-        .fuse_observation(&s.observation)
+        .fuse_observation_at(&s.touched, &s.observation)
         .map_err(|e| Error::Unsupported(format!("map fusion: {e}")))?;
     state.map_version += 1;
     Ok(())

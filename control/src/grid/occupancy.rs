@@ -171,6 +171,37 @@ impl GridMap {
         Ok(())
     }
 
+    /// [`GridMap::fuse_observation`] for the listed cells only (the others' observations
+    /// are 0.5 and add nothing): the same result at a cost proportional to the view, not
+    /// to the map.
+    pub fn fuse_observation_at(
+        &mut self,
+        indices: &[usize],
+        probabilities: &[f32],
+    ) -> Result<(), GridError> {
+        if probabilities.len() != self.log_odds.len() {
+            return Err(GridError::Cells {
+                expected: self.log_odds.len(),
+                actual: probabilities.len(),
+            });
+        }
+        let p_max = self
+            .params
+            .max_observation_probability
+            .clamp(0.5, 1.0 - 1e-6);
+        let (lo, hi) = (self.params.min_log_odds, self.params.max_log_odds);
+        for &i in indices {
+            let (Some(l), Some(&p)) = (self.log_odds.get_mut(i), probabilities.get(i)) else {
+                continue;
+            };
+            if p.is_finite() {
+                let p = p.clamp(1.0 - p_max, p_max);
+                *l = (*l + (p / (1.0 - p)).ln()).clamp(lo.min(hi), hi.max(lo));
+            }
+        }
+        Ok(())
+    }
+
     /// Forgets old evidence: every log-odds is multiplied by `retain` in [0, 1] (1 keeps
     /// everything, 0 resets to unknown), so obstacles that moved away fade out.
     pub fn decay(&mut self, retain: f32) {

@@ -165,3 +165,26 @@ fn diagonal_segment_through_a_corner_checks_the_side_cells() {
     let costs = m.inflate(&params);
     assert!(costs.segment_cost([0.5, 0.5], [1.5, 1.5], 0.0).is_none());
 }
+
+#[test]
+fn fusing_only_the_observed_cells_equals_fusing_the_whole_map() {
+    let (mut a, mut b) = (map(8, 6), map(8, 6));
+    let mut obs = vec![0.5_f32; 48];
+    let seen = [3usize, 4, 17, 30, 47];
+    for (k, &i) in seen.iter().enumerate() {
+        obs[i] = if k % 2 == 0 { 0.85 } else { 0.3 };
+    }
+    for _ in 0..5 {
+        a.fuse_observation(&obs).expect("sizes match");
+        b.fuse_observation_at(&seen, &obs).expect("sizes match");
+    }
+    for i in 0..48 {
+        let c = a.geometry().cell(i);
+        assert_eq!(
+            a.probability(c).to_bits(),
+            b.probability(c).to_bits(),
+            "cell {i}"
+        );
+    }
+    assert!(b.fuse_observation_at(&seen, &[0.5]).is_err());
+}
