@@ -292,7 +292,7 @@ fn execute(command: Command) -> anyhow::Result<ExitCode> {
                 std::path::Path::new("scenes/mr_go_to_goal.ron"),
                 std::path::Path::new("scenes/mr_scenario2.ron"),
                 std::path::Path::new("scenes/mr_corridor.ron"),
-                std::path::Path::new("scenes/uav_road_following.ron"),
+                std::path::Path::new("scenes/uav_road.ron"),
                 std::path::Path::new("scenes/arm_peg_in_hole.ron"),
                 std::path::Path::new("scenes/factory.ron"),
             ];

@@ -165,7 +165,11 @@ pub fn compile(scenario: Scenario, source: &Path) -> Result<Model, Error> {
     randomize(&scenario, &mut objects, &mut lights);
     let road = match &scenario.world.road {
         Some(spec) => {
-            let road = roboloop_sim::RoadWorld::build(spec)?;
+            let mut spec = spec.clone();
+            if scenario.randomization.road_shape {
+                spec.seed = spec.seed.wrapping_add(scenario.seed);
+            }
+            let road = roboloop_sim::RoadWorld::build(&spec)?;
             // The road's first object is its grass; an explicit ground replaces it.
             let skip = usize::from(scenario.world.ground.is_some());
             objects.extend(road.objects.iter().skip(skip).cloned());

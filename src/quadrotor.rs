@@ -390,7 +390,14 @@ pub fn evaluate(
             "left the road: {xte:.2} m from its centre line at t={t:.3} s, {flown:.1} m along"
         ));
     } else if p.z < road.surface_height_m + 0.5 * q.altitude_m.min(2.0) {
-        st.status = TaskStatus::Failed(format!("lost altitude: z = {:.2} m at t={t:.3} s", p.z));
+        st.status = TaskStatus::Failed(format!(
+            "crashed: lost altitude, z = {:.2} m at t={t:.3} s",
+            p.z
+        ));
+    } else if (s.attitude * Vector3::z()).z < 0.5 {
+        st.status = TaskStatus::Failed(format!(
+            "crashed: tilted beyond 60 deg at t={t:.3} s, {flown:.1} m along"
+        ));
     } else if step >= q.time_limit_steps {
         st.status = TaskStatus::Failed(format!(
             "flew {flown:.1} m of {:.1} m along the road within {:.3} s",
@@ -404,8 +411,14 @@ pub fn metrics(st: &QuadState) -> std::collections::BTreeMap<String, f64> {
     let m = &st.metrics;
     let mut out = std::collections::BTreeMap::new();
     let flown = m.along_m - m.follow_start_along_m;
-    out.insert("distance_along_road_m".into(), flown);
+    // The names: distance flown along the road's centre line since following
+    // began, the flight time of that stretch, and the mean speed along the road.
+    out.insert("distance_flown_m".into(), flown);
     out.insert("path_length_m".into(), m.path_length_m);
+    out.insert(
+        "completed".into(),
+        f64::from(u8::from(matches!(st.status, TaskStatus::Succeeded(_)))),
+    );
     if let Some(t0) = m.follow_start_secs {
         let t1 = match st.status {
             TaskStatus::Succeeded(t) => Some(t),
@@ -414,7 +427,8 @@ pub fn metrics(st: &QuadState) -> std::collections::BTreeMap<String, f64> {
         if let Some(t1) = t1 {
             out.insert("time_to_goal_secs".into(), t1);
             if t1 > t0 {
-                out.insert("mean_speed_along_road_mps".into(), flown / (t1 - t0));
+                out.insert("flight_time_secs".into(), t1 - t0);
+                out.insert("mean_speed_mps".into(), flown / (t1 - t0));
             }
         }
     }

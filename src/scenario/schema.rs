@@ -486,6 +486,8 @@ pub struct RandomizationSpec {
     pub camera_exposure: Option<[f64; 2]>,
     /// Camera brightness offset drawn uniformly from this range, replacing the camera's own.
     pub camera_brightness: Option<[f64; 2]>,
+    /// A new road shape for every seed: the road's own `seed` is offset by the run's.
+    pub road_shape: bool,
 }
 
 /// What a run writes.

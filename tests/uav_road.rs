@@ -9,7 +9,7 @@ use roboloop::state::RunState;
 use roboloop_sim::render::BackendChoice;
 
 fn run(src: &str) -> (roboloop::Report, Vec<u8>) {
-    let path = Path::new("scenes/uav_road_following.ron");
+    let path = Path::new("scenes/uav_road.ron");
     let scenario = roboloop::scenario::parse_str(src, path).expect("valid");
     let model = roboloop::model::compile(scenario, path).expect("compiles");
     let state = RunState::initial(&model).expect("state");
@@ -17,7 +17,7 @@ fn run(src: &str) -> (roboloop::Report, Vec<u8>) {
 }
 
 fn scene() -> String {
-    std::fs::read_to_string("scenes/uav_road_following.ron").expect("scene")
+    std::fs::read_to_string("scenes/uav_road.ron").expect("scene")
 }
 
 #[test]
@@ -30,9 +30,9 @@ fn the_quadrotor_follows_150_m_of_road_on_its_camera() {
         "{}",
         report.reason
     );
-    assert!(m("distance_along_road_m") >= 150.0);
+    assert!(m("distance_flown_m") >= 150.0);
     // The paper flew 150 m at 2.47 m/s; the guidance limit is 2.5 m/s.
-    let v = m("mean_speed_along_road_mps");
+    let v = m("mean_speed_mps");
     assert!(v > 2.3 && v <= 2.5 + 1e-9, "mean speed {v}");
     assert!(m("cross_track_max_m") < 0.5, "{}", m("cross_track_max_m"));
     assert!(
