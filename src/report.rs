@@ -149,60 +149,42 @@ impl Report {
                 },
             );
         }
-        for (st, q) in state.quadrotors.iter().zip(&model.quadrotors) {
-            let m = crate::quadrotor::metrics(st);
-            let (outcome, reason) = match &st.status {
-                TaskStatus::Succeeded(t) => (
-                    Outcome::Success,
-                    format!("flew its stretch of road by t={t:.3} s"),
-                ),
+        let mut add = |name: &str, status: &TaskStatus, done: &str, m: BTreeMap<String, f64>| {
+            let (outcome, reason) = match status {
+                TaskStatus::Succeeded(t) => (Outcome::Success, format!("{done} by t={t:.3} s")),
                 TaskStatus::Failed(why) => (Outcome::Failure, why.clone()),
-                TaskStatus::Running => (Outcome::Failure, "still flying when the run ended".into()),
+                TaskStatus::Running => (
+                    Outcome::Failure,
+                    "still at its task when the run ended".into(),
+                ),
             };
             for (k, v) in &m {
                 let key = if several {
-                    format!("{}/{k}", q.name)
+                    format!("{name}/{k}")
                 } else {
                     k.clone()
                 };
                 metrics.insert(key, *v);
             }
             robots.insert(
-                q.name.clone(),
+                name.to_string(),
                 RobotReport {
                     outcome,
                     reason,
                     metrics: m,
                 },
             );
+        };
+        for (st, q) in state.quadrotors.iter().zip(&model.quadrotors) {
+            let m = crate::quadrotor::metrics(st);
+            add(&q.name, &st.status, "flew its stretch of road", m);
         }
         for (st, a) in state.arms.iter().zip(&model.arms) {
-            let m = crate::arm::metrics(st);
-            let (outcome, reason) = match &st.status {
-                TaskStatus::Succeeded(t) => {
-                    (Outcome::Success, format!("every hole filled by t={t:.3} s"))
-                }
-                TaskStatus::Failed(why) => (Outcome::Failure, why.clone()),
-                TaskStatus::Running => (
-                    Outcome::Failure,
-                    "still inserting when the run ended".into(),
-                ),
-            };
-            for (k, v) in &m {
-                let key = if several {
-                    format!("{}/{k}", a.name)
-                } else {
-                    k.clone()
-                };
-                metrics.insert(key, *v);
-            }
-            robots.insert(
-                a.name.clone(),
-                RobotReport {
-                    outcome,
-                    reason,
-                    metrics: m,
-                },
+            add(
+                &a.name,
+                &st.status,
+                "every hole filled",
+                crate::arm::metrics(st),
             );
         }
         let sim_time_secs = state.time_secs(model);

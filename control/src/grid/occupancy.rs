@@ -151,24 +151,7 @@ impl GridMap {
     /// where the cell was not observed (it adds nothing). Bayesian log-odds update with a
     /// uniform prior, `l += logit(p)`, clamped; non-finite values are skipped.
     pub fn fuse_observation(&mut self, probabilities: &[f32]) -> Result<(), GridError> {
-        if probabilities.len() != self.log_odds.len() {
-            return Err(GridError::Cells {
-                expected: self.log_odds.len(),
-                actual: probabilities.len(),
-            });
-        }
-        let p_max = self
-            .params
-            .max_observation_probability
-            .clamp(0.5, 1.0 - 1e-6);
-        let (lo, hi) = (self.params.min_log_odds, self.params.max_log_odds);
-        for (l, &p) in self.log_odds.iter_mut().zip(probabilities) {
-            if p.is_finite() {
-                let p = p.clamp(1.0 - p_max, p_max);
-                *l = (*l + (p / (1.0 - p)).ln()).clamp(lo.min(hi), hi.max(lo));
-            }
-        }
-        Ok(())
+        self.fuse(0..self.log_odds.len(), probabilities)
     }
 
     /// [`GridMap::fuse_observation`] for the listed cells only (the others' observations
@@ -177,6 +160,14 @@ impl GridMap {
     pub fn fuse_observation_at(
         &mut self,
         indices: &[usize],
+        probabilities: &[f32],
+    ) -> Result<(), GridError> {
+        self.fuse(indices.iter().copied(), probabilities)
+    }
+
+    fn fuse(
+        &mut self,
+        indices: impl Iterator<Item = usize>,
         probabilities: &[f32],
     ) -> Result<(), GridError> {
         if probabilities.len() != self.log_odds.len() {
@@ -190,7 +181,7 @@ impl GridMap {
             .max_observation_probability
             .clamp(0.5, 1.0 - 1e-6);
         let (lo, hi) = (self.params.min_log_odds, self.params.max_log_odds);
-        for &i in indices {
+        for i in indices {
             let (Some(l), Some(&p)) = (self.log_odds.get_mut(i), probabilities.get(i)) else {
                 continue;
             };
