@@ -106,84 +106,70 @@ impl Recorder {
             "/tf",
         )?;
         let image = compressed_image_schema();
-        let mut robots = Vec::new();
-        for r in &model.robots {
-            let n = &r.name;
-            let (colour, mask) = match r.camera {
-                Some(_) => (
-                    Some(channel(
-                        &mut writer,
-                        "foxglove.CompressedImage",
-                        &image,
-                        &format!("/{n}/camera/colour"),
-                    )?),
-                    Some(channel(
-                        &mut writer,
-                        "foxglove.CompressedImage",
-                        &image,
-                        &format!("/{n}/camera/mask"),
-                    )?),
-                ),
-                None => (None, None),
+        // One robot's channels: camera images when it has a camera, a path channel when
+        // it plans one, and always commands and metrics.
+        let robot = |w: &mut mcap::Writer<BufWriter<File>>,
+                     n: &str,
+                     camera: bool,
+                     planned: bool|
+         -> Result<RobotChannels, Error> {
+            let image_channel = |w: &mut mcap::Writer<BufWriter<File>>, what: &str| {
+                channel(
+                    w,
+                    "foxglove.CompressedImage",
+                    &image,
+                    &format!("/{n}/camera/{what}"),
+                )
             };
-            let path = match r.controller {
-                crate::model::Controller::Navigation(_) => Some(channel(
-                    &mut writer,
+            let (colour, mask) = if camera {
+                (
+                    Some(image_channel(w, "colour")?),
+                    Some(image_channel(w, "mask")?),
+                )
+            } else {
+                (None, None)
+            };
+            let path = if planned {
+                Some(channel(
+                    w,
                     "foxglove.PosesInFrame",
                     &poses_in_frame_schema(),
                     &format!("/{n}/path"),
-                )?),
-                crate::model::Controller::GoToGoal(_) => None,
+                )?)
+            } else {
+                None
             };
-            robots.push(RobotChannels {
+            Ok(RobotChannels {
                 colour,
                 mask,
                 path,
                 command: channel(
-                    &mut writer,
+                    w,
                     "roboloop.Command",
                     OBJECT_SCHEMA,
                     &format!("/{n}/command"),
                 )?,
                 metrics: channel(
-                    &mut writer,
+                    w,
                     "roboloop.Metrics",
                     OBJECT_SCHEMA,
                     &format!("/{n}/metrics"),
                 )?,
-            });
-        }
-        let mut quads = Vec::new();
-        for q in &model.quadrotors {
-            let n = &q.name;
-            quads.push(RobotChannels {
-                colour: Some(channel(
-                    &mut writer,
-                    "foxglove.CompressedImage",
-                    &image,
-                    &format!("/{n}/camera/colour"),
-                )?),
-                mask: Some(channel(
-                    &mut writer,
-                    "foxglove.CompressedImage",
-                    &image,
-                    &format!("/{n}/camera/mask"),
-                )?),
-                path: None,
-                command: channel(
-                    &mut writer,
-                    "roboloop.Command",
-                    OBJECT_SCHEMA,
-                    &format!("/{n}/command"),
-                )?,
-                metrics: channel(
-                    &mut writer,
-                    "roboloop.Metrics",
-                    OBJECT_SCHEMA,
-                    &format!("/{n}/metrics"),
-                )?,
-            });
-        }
+            })
+        };
+        let robots = model
+            .robots
+            .iter()
+            .map(|r| {
+                let planned = matches!(r.controller, crate::model::Controller::Navigation(_));
+                robot(&mut writer, &r.name, r.camera.is_some(), planned)
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let quads = model
+            .quadrotors
+            .iter()
+            .map(|q| robot(&mut writer, &q.name, true, false))
+            .collect::<Result<Vec<_>, _>>()?;
         Ok(Self {
             path: path.to_path_buf(),
             writer,
