@@ -232,6 +232,9 @@ pub fn compile(scenario: Scenario, source: &Path) -> Result<Model, Error> {
                     spec,
                     &scenario.physics,
                     scenario.duration_secs,
+                    camera,
+                    perception,
+                    positive_classes,
                 )?);
             }
         }

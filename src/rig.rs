@@ -92,6 +92,8 @@ pub struct SensorRig {
     pub nav: Vec<Option<NavScratch>>,
     /// Each quadrotor's camera output and RENA buffers.
     pub quads: Vec<QuadScratch>,
+    /// Each arm's eye-in-hand camera output (`None` without a camera).
+    pub arms: Vec<Option<CameraOutput>>,
 }
 
 impl SensorRig {
@@ -101,7 +103,10 @@ impl SensorRig {
         state: &RunState,
         backend: BackendChoice,
     ) -> Result<Option<Self>, Error> {
-        if model.robots.iter().all(|r| r.camera.is_none()) && model.quadrotors.is_empty() {
+        if model.robots.iter().all(|r| r.camera.is_none())
+            && model.quadrotors.is_empty()
+            && model.arms.iter().all(|a| a.scan.is_none())
+        {
             return Ok(None);
         }
         let mut renderer = {
@@ -151,12 +156,21 @@ impl SensorRig {
                 })
             })
             .collect::<Result<Vec<_>, _>>()?;
+        let arms = model
+            .arms
+            .iter()
+            .map(|a| match (&a.camera, &a.scan) {
+                (Some(c), Some(_)) => CameraOutput::new(c, &a.perception).map(Some),
+                _ => Ok(None),
+            })
+            .collect::<Result<Vec<_>, _>>()?;
         Ok(Some(Self {
             renderer: Some(renderer),
             view,
             outputs,
             nav,
             quads,
+            arms,
         }))
     }
 
@@ -173,7 +187,11 @@ impl SensorRig {
             .iter()
             .filter_map(|r| r.camera.as_ref())
             .chain(model.quadrotors.iter().map(|q| &q.camera))
-            .any(|c| n.is_multiple_of(c.period));
+            .any(|c| n.is_multiple_of(c.period))
+            || state
+                .arms
+                .iter()
+                .any(|a| a.scan.as_ref().is_some_and(|s| s.wants_frame));
         if !due {
             return Ok(());
         }
@@ -197,7 +215,7 @@ impl SensorRig {
                 renderer,
                 &self.view,
                 camera,
-                world_from_body,
+                mounted(camera, world_from_body),
                 out,
                 &mut robot.camera_rng,
             )?;
@@ -220,26 +238,46 @@ impl SensorRig {
                 renderer,
                 &self.view,
                 &q.camera,
-                world_from_body,
+                mounted(&q.camera, world_from_body),
                 &mut scratch.out,
                 &mut st.camera_rng,
             )?;
             st.metrics.camera_frames += 1;
         }
+        for ((a, st), out) in model.arms.iter().zip(&mut state.arms).zip(&mut self.arms) {
+            let (Some(camera), Some(plan), Some(scan), Some(out)) =
+                (&a.camera, &a.scan, st.scan.as_mut(), out.as_mut())
+            else {
+                continue;
+            };
+            if !scan.wants_frame {
+                continue;
+            }
+            let base_from_flange = st.panda.flange_pose(&state.world);
+            let world_from_camera =
+                a.world_from_base * base_from_flange * scan.true_flange_from_camera;
+            scan.believed_base_from_camera = base_from_flange * plan.flange_from_camera;
+            shoot(
+                renderer,
+                &self.view,
+                camera,
+                world_from_camera,
+                out,
+                &mut st.camera_rng,
+            )?;
+            scan.wants_frame = false;
+            scan.frame_ready = true;
+        }
         Ok(())
     }
 }
 
-/// Renders one camera mounted on a body at `world_from_body` into `out` and applies its
-/// sensor effects. A stabilised camera sees the body's yaw only.
-fn shoot(
-    renderer: &mut Renderer,
-    view: &SceneView,
+/// `world_from_camera` of `camera` mounted on a body at `world_from_body`: at the mount,
+/// tilted down; a stabilised camera sees the body's yaw only.
+fn mounted(
     camera: &CameraModel,
     world_from_body: nalgebra::Isometry3<f64>,
-    out: &mut CameraOutput,
-    rng: &mut rand_chacha::ChaCha8Rng,
-) -> Result<(), Error> {
+) -> nalgebra::Isometry3<f64> {
     let spec = &camera.spec;
     let world_from_mount = if spec.stabilized {
         let (_, _, yaw) = world_from_body.rotation.euler_angles();
@@ -250,14 +288,26 @@ fn shoot(
     } else {
         world_from_body
     };
+    world_from_mount * robot_from_camera(spec.mount_position_m, spec.tilt_down_deg.to_radians())
+}
+
+/// Renders `camera` at `world_from_camera` into `out` and applies its sensor effects.
+fn shoot(
+    renderer: &mut Renderer,
+    view: &SceneView,
+    camera: &CameraModel,
+    world_from_camera: nalgebra::Isometry3<f64>,
+    out: &mut CameraOutput,
+    rng: &mut rand_chacha::ChaCha8Rng,
+) -> Result<(), Error> {
+    let spec = &camera.spec;
     let render_camera = render::CameraSpec {
         width: spec.width_px,
         height: spec.height_px,
         fov_x_rad: spec.fov_deg.to_radians() as f32,
         near_m: spec.near_m as f32,
         far_m: spec.far_m as f32,
-        world_from_camera: world_from_mount
-            * robot_from_camera(spec.mount_position_m, spec.tilt_down_deg.to_radians()),
+        world_from_camera,
     };
     renderer.render(view.scene(), &render_camera, &mut out.frame)?;
     let effects = SensorEffects {

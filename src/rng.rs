@@ -18,6 +18,13 @@ pub fn stream(seed: u64, name: &str) -> ChaCha8Rng {
     rng
 }
 
+/// A standard normal draw (Box-Muller, one of the pair).
+pub fn standard_normal(rng: &mut impl rand::Rng) -> f64 {
+    let u1: f64 = rng.random::<f64>().max(1e-300);
+    let u2: f64 = rng.random();
+    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -198,6 +198,20 @@ fn perceive(
             st.metrics.mask_frames += 1;
         }
     }
+    for ((a, st), out) in model.arms.iter().zip(&mut state.arms).zip(&mut rig.arms) {
+        if let (Some(plan), Some(scan), Some(out)) = (&a.scan, st.scan.as_mut(), out.as_mut())
+            && scan.frame_ready
+        {
+            crate::arm::scan::take_frame(
+                plan,
+                scan,
+                out,
+                &a.positive_classes,
+                &st.truth,
+                &mut st.camera_rng,
+            )?;
+        }
+    }
     Ok(())
 }
 
@@ -212,6 +226,10 @@ fn plan(model: &Model, state: &mut RunState, rig: &mut SensorRig, n: u64) {
         {
             navigation::plan(nav, r.goal_m, nav_state, scratch, robot.ground_truth);
         }
+    }
+    let t = state.time_secs(model);
+    for (a, st) in model.arms.iter().zip(&mut state.arms) {
+        crate::arm::plan(a, st, t);
     }
 }
 

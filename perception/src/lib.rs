@@ -47,6 +47,7 @@ pub use checkerboard::{
 pub use components::{Components, Connectivity};
 pub use error::{PerceptionError, Result};
 pub use homography::{Homography, ReprojectionError, analytic_ground_homography};
+pub use icp::global::{Registration, RegistrationParams, planar_hypotheses, register_to_model};
 pub use icp::{
     IcpError, IcpMethod, IcpParams, IcpResult, IcpTarget, RimFit, RimParams,
     hole_frames_from_registration, icp, refine_hole_centre,
@@ -54,7 +55,7 @@ pub use icp::{
 pub use mask::Mask;
 pub use metrics::{Confusion, SegmentationScores};
 pub use morphology::{Morphology, StructuringElement};
-pub use pointcloud::{backproject_depth, backproject_depth_world, centroid};
+pub use pointcloud::{backproject_depth, backproject_depth_world, centroid, voxel_downsample};
 pub use rena::{
     BoundaryFit, CentreSource, NoRoad, Rena, RenaParams, RenaResult, RoadEstimate, rena,
 };

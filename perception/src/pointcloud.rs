@@ -47,6 +47,42 @@ pub fn centroid(points: &[Point3<f64>]) -> Option<Point3<f64>> {
     })
 }
 
+/// One point per occupied cubic voxel of side `voxel_m`: the mean of the points in it.
+/// Voxels come out in lexicographic order of their integer coordinates, so the result does
+/// not depend on the input order's hash or thread schedule (it is a pure function of the
+/// multiset of points). Non-finite points are dropped; `voxel_m <= 0` returns the finite
+/// points unchanged.
+pub fn voxel_downsample(points: &[Point3<f64>], voxel_m: f64) -> Vec<Point3<f64>> {
+    let finite = points
+        .iter()
+        .filter(|p| p.coords.iter().all(|c| c.is_finite()));
+    if !(voxel_m > 0.0 && voxel_m.is_finite()) {
+        return finite.copied().collect();
+    }
+    let mut keyed: Vec<([i64; 3], Point3<f64>)> = finite
+        .map(|p| {
+            let k = |c: f64| (c / voxel_m).floor() as i64;
+            ([k(p.x), k(p.y), k(p.z)], *p)
+        })
+        .collect();
+    // Stable sort: equal keys keep their input order, so the sums are reproducible.
+    keyed.sort_by_key(|k| k.0);
+    let mut out = Vec::new();
+    let mut i = 0;
+    while i < keyed.len() {
+        let key = keyed[i].0;
+        let mut sum = nalgebra::Vector3::zeros();
+        let mut n = 0usize;
+        while i < keyed.len() && keyed[i].0 == key {
+            sum += keyed[i].1.coords;
+            n += 1;
+            i += 1;
+        }
+        out.push(Point3::from(sum / n as f64));
+    }
+    out
+}
+
 fn backproject_into(
     intrinsics: &Intrinsics,
     depth_m: &[f32],
@@ -109,6 +145,25 @@ mod tests {
             }
         }
         depth
+    }
+
+    #[test]
+    fn voxel_downsampling_averages_each_voxel_in_a_fixed_order() {
+        let points = vec![
+            Point3::new(0.25, 0.25, 0.25),
+            Point3::new(1.5, 0.5, 0.5),
+            Point3::new(0.75, 0.75, 0.75),
+            Point3::new(f64::NAN, 0.0, 0.0),
+        ];
+        let out = voxel_downsample(&points, 1.0);
+        assert_eq!(
+            out,
+            vec![Point3::new(0.5, 0.5, 0.5), Point3::new(1.5, 0.5, 0.5)]
+        );
+        let mut reversed = points.clone();
+        reversed.reverse();
+        assert_eq!(voxel_downsample(&reversed, 1.0), out);
+        assert_eq!(voxel_downsample(&points, 0.0).len(), 3);
     }
 
     #[test]

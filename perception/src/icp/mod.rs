@@ -26,7 +26,7 @@
 //! plane, for instance).
 //!
 //! Frames: a transform named `a_from_b` maps points given in frame b into frame a.
-//! No global registration (RANSAC on features) here: ICP needs a guess inside its basin.
+//! Global registration (a guess inside ICP's basin from the part alone) is in [`global`].
 
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use nalgebra::{
@@ -590,6 +590,8 @@ pub fn refine_hole_centre(
         rms_m,
     })
 }
+
+pub mod global;
 
 #[cfg(test)]
 mod tests;

@@ -4,10 +4,14 @@
 //! Pipeline per physics step (1 kHz; the Panda's own controller runs at 1 kHz too):
 //! wrist wrench and flange pose (sensors) -> [`PegInHoleController`] (approach, descend,
 //! search, insert, retract, next hole) -> desired flange pose -> differential IK -> joint
-//! position-motor targets. The hole estimates are the workpiece's true hole frames
-//! perturbed by a seeded lateral error (`rng::stream(seed, "arm/estimate")`, Gaussian with
-//! `estimate_error_std_m` per axis of the hole's tangent plane): the camera, segmentation
-//! and ICP stages are not in this loop yet, and the error stands in for theirs.
+//! position-motor targets. The hole estimates come from one of two sources:
+//! - `scan: Some(..)`: the eye-in-hand camera ([`scan`]): scan views -> workpiece mask
+//!   (labels or the segmentation model) -> masked point clouds -> registration against
+//!   the CAD cloud -> coarse estimates -> close-up rim refinement. The insertion starts
+//!   once the estimates are final;
+//! - `scan: None`: the workpiece's true hole frames perturbed by a seeded lateral error
+//!   (`rng::stream(seed, "arm/estimate")`, Gaussian with `estimate_error_std_m` per axis of
+//!   the hole's tangent plane), for experiments on the insertion alone.
 //!
 //! Physics this needs (measured in `sim/tests/peg_in_hole.rs`): dt <= 1/1000 s,
 //! `contact_recycling = false` (checked by [`compile`]), contacts against fixed bodies at
@@ -36,10 +40,15 @@ use roboloop_sim::{Panda, PandaParams, SimWorld, Workpiece, WorkpieceSpec};
 use serde::{Deserialize, Serialize};
 
 use crate::error::Error;
+use crate::model::{CameraModel, Perception};
 use crate::state::TaskStatus;
 
+pub mod scan;
+
+use scan::{ScanPlan, ScanSpec, ScanState};
+
 /// The arm's URDF (`assets/robots/panda.urdf`).
-pub const PANDA_URDF: &str = include_str!("../assets/robots/panda.urdf");
+pub const PANDA_URDF: &str = include_str!("../../assets/robots/panda.urdf");
 
 /// The scenario's description of the peg-in-hole task (what a scene file holds).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -53,7 +62,11 @@ pub struct ArmTaskSpec {
     pub peg_in_hole: PegInHoleParams,
     /// The differential IK.
     pub ik: IkParams,
-    /// Standard deviation of the hole estimates' lateral error, per axis, metres.
+    /// The camera pipeline that estimates the holes; `None`: the true holes plus a seeded
+    /// error of `estimate_error_std_m`.
+    pub scan: Option<ScanSpec>,
+    /// Standard deviation of the hole estimates' lateral error, per axis, metres (without
+    /// `scan` only).
     pub estimate_error_std_m: f64,
     /// Uniform random shift of the workpiece within this radius, metres (the paper: up to
     /// 0.26; keep the holes within the arm's reach). 0: placed as specified.
@@ -70,8 +83,9 @@ pub struct ArmTaskSpec {
     pub force_filter_hz: f64,
     /// The task fails when not done by then, seconds (None: the scenario's duration).
     pub time_limit_secs: Option<f64>,
-    /// Start at rest with the peg `approach_height_m` above the first estimate (the IK's
-    /// solution from the initial posture), instead of at the initial posture.
+    /// Start at rest at the first target (the first scan view with `scan`, else the peg
+    /// `approach_height_m` above the first estimate; the IK's solution from the initial
+    /// posture), instead of at the initial posture.
     pub start_above_first_hole: bool,
 }
 
@@ -86,6 +100,7 @@ impl Default for ArmTaskSpec {
                 ..PegInHoleParams::default()
             },
             ik: IkParams::default(),
+            scan: None,
             estimate_error_std_m: 0.001,
             placement_offset_m: 0.0,
             placement_yaw_rad: 0.0,
@@ -120,6 +135,14 @@ pub struct ArmModel {
     pub urdf: String,
     /// Failure when the task is not done by this step.
     pub time_limit_steps: u64,
+    /// The eye-in-hand camera.
+    pub camera: Option<CameraModel>,
+    /// Where its masks come from.
+    pub perception: Perception,
+    /// The mask's classes (the workpiece).
+    pub positive_classes: Vec<u8>,
+    /// The scan's views and CAD model, with `scan`.
+    pub scan: Option<ScanPlan>,
 }
 
 /// Compiles the arm `name` from `spec`, for physics steps of `dt_secs` and a scenario of
@@ -127,11 +150,16 @@ pub struct ArmModel {
 /// recycling, contact stiffness) and the workpiece's geometry.
 ///
 /// Spawn order matters (measured): [`initial_state`] spawns the arm before the workpiece.
+/// `camera` is mounted on the flange at its `mount_position_m` (flange frame), looking
+/// along the flange's z axis (its `tilt_down_deg` does not apply to the arm).
 pub fn compile(
     name: &str,
     spec: &ArmTaskSpec,
     physics: &roboloop_sim::PhysicsSettings,
     duration_secs: f64,
+    camera: Option<CameraModel>,
+    perception: Perception,
+    positive_classes: Vec<u8>,
 ) -> Result<ArmModel, Error> {
     let dt = physics.dt_secs;
     let unsupported = |m: String| Err(Error::Unsupported(format!("arm '{name}': {m}")));
@@ -169,6 +197,23 @@ pub fn compile(
         ..spec.peg_in_hole.clone()
     };
     let time_limit = spec.time_limit_secs.unwrap_or(duration_secs);
+    let scan = match (&spec.scan, &camera) {
+        (None, _) => None,
+        (Some(_), None) => {
+            return unsupported(
+                "scan needs an eye-in-hand camera: add sensors: (camera: Some((..)))".into(),
+            );
+        }
+        (Some(s), Some(c)) => {
+            s.validate(name)?;
+            Some(ScanPlan::new(
+                s,
+                &spec.workpiece,
+                &spec.arm.base_pose(),
+                c.spec.mount_position_m,
+            )?)
+        }
+    };
     Ok(ArmModel {
         name: name.to_string(),
         // Set by the model once every robot is compiled.
@@ -185,6 +230,10 @@ pub fn compile(
         urdf: PANDA_URDF.to_string(),
         time_limit_steps: ((time_limit / dt).round() as u64)
             .min((duration_secs / dt).round() as u64),
+        camera,
+        perception,
+        positive_classes,
+        scan,
     })
 }
 
@@ -253,13 +302,10 @@ pub struct ArmState {
     pub metrics: ArmMetrics,
     /// Task status.
     pub status: TaskStatus,
-}
-
-/// A standard normal draw (Box-Muller).
-fn gaussian(rng: &mut impl Rng) -> f64 {
-    let u1: f64 = rng.random::<f64>().max(1e-300);
-    let u2: f64 = rng.random();
-    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+    /// The camera pipeline's state, with `scan` (the insertion waits until it is done).
+    pub scan: Option<ScanState>,
+    /// The camera's noise stream.
+    pub camera_rng: rand_chacha::ChaCha8Rng,
 }
 
 /// The state at t = 0: sets the world's `length_unit` (module docs), places the workpiece
@@ -300,12 +346,12 @@ pub fn initial_state(world: &mut SimWorld, m: &ArmModel, seed: u64) -> Result<Ar
         .collect();
     let mut rng = crate::rng::stream(seed, "arm/estimate");
     let mut errors = Vec::new();
-    let estimates = truth
+    let seeded = truth
         .iter()
         .map(|h| {
             let e = [
-                m.spec.estimate_error_std_m * gaussian(&mut rng),
-                m.spec.estimate_error_std_m * gaussian(&mut rng),
+                m.spec.estimate_error_std_m * crate::rng::standard_normal(&mut rng),
+                m.spec.estimate_error_std_m * crate::rng::standard_normal(&mut rng),
             ];
             errors.push(e[0].hypot(e[1]));
             let f = h * Translation3::new(e[0], e[1], 0.0);
@@ -315,18 +361,37 @@ pub fn initial_state(world: &mut SimWorld, m: &ArmModel, seed: u64) -> Result<Ar
             }
         })
         .collect::<Vec<_>>();
-    if let (true, Some(first)) = (m.spec.start_above_first_hole, estimates.first()) {
-        let tip = first.frame()
-            * Isometry3::from_parts(
-                Translation3::new(0.0, 0.0, m.peg_in_hole.approach_height_m),
-                nalgebra::UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI),
-            );
+    // With a scan the estimates come later; the seeded draw above still happens, so the
+    // random streams do not depend on the choice.
+    let (estimates, scan) = match &m.scan {
+        Some(plan) => {
+            errors.clear();
+            let mut hand_eye = crate::rng::stream(seed, "arm/hand_eye");
+            (Vec::new(), Some(ScanState::new(plan, &mut hand_eye)))
+        }
+        None => (seeded, None),
+    };
+    let first_target = match (&m.scan, estimates.first()) {
+        (Some(plan), _) => plan.views.first().copied(),
+        (None, Some(first)) => Some(
+            first.frame()
+                * Isometry3::from_parts(
+                    Translation3::new(0.0, 0.0, m.peg_in_hole.approach_height_m),
+                    nalgebra::UnitQuaternion::from_axis_angle(
+                        &Vector3::x_axis(),
+                        std::f64::consts::PI,
+                    ),
+                )
+                * m.peg_in_hole.flange_from_tip.inverse(),
+        ),
+        (None, None) => None,
+    };
+    if let (true, Some(flange)) = (m.spec.start_above_first_hole, first_target) {
         let seed_q = JointVector::from(panda.joint_positions(world));
-        let sol =
-            m.ik.solve(&(tip * m.peg_in_hole.flange_from_tip.inverse()), &seed_q);
+        let sol = m.ik.solve(&flange, &seed_q);
         if !sol.converged {
             return Err(Error::Unsupported(format!(
-                "arm '{}': no IK solution above the first hole ({:.4} m off)",
+                "arm '{}': no IK solution at the first target ({:.4} m off)",
                 m.name, sol.position_error_m
             )));
         }
@@ -350,6 +415,8 @@ pub fn initial_state(world: &mut SimWorld, m: &ArmModel, seed: u64) -> Result<Ar
             ..ArmMetrics::default()
         },
         status: TaskStatus::Running,
+        scan,
+        camera_rng: crate::rng::stream(seed, &format!("camera/{}", m.name)),
     })
 }
 
@@ -377,6 +444,33 @@ pub fn control(m: &ArmModel, st: &mut ArmState, world: &SimWorld, n: u64, dt_sec
     if st.status != TaskStatus::Running {
         st.qd_cmd = [0.0; ARM_DOF];
         return;
+    }
+    if let (Some(plan), Some(scan)) = (&m.scan, st.scan.as_mut()) {
+        if !scan.done() {
+            let measured = st.panda.flange_pose(world);
+            if let Some(desired) = scan.desired(plan, &measured, t) {
+                let seed = JointVector::from(st.q_cmd);
+                let sol = m.ik.solve(&desired, &seed);
+                if sol.q.iter().all(|v| v.is_finite()) {
+                    st.qd_cmd = ((sol.q - seed) / dt_secs.max(1e-9)).into();
+                    st.q_cmd = sol.q.into();
+                }
+            } else {
+                st.qd_cmd = [0.0; ARM_DOF];
+            }
+            return;
+        }
+        if scan.result.done_secs.is_none() {
+            // The estimates are final: the insertion starts from here.
+            scan.result.done_secs = Some(t);
+            st.estimates.clone_from(&scan.estimates);
+            st.metrics.estimate_errors_m = if scan.result.refined_errors_m.is_empty() {
+                scan.result.coarse_errors_m.clone()
+            } else {
+                scan.result.refined_errors_m.clone()
+            };
+            st.controller = PegInHoleController::new(m.peg_in_hole.clone(), st.estimates.clone());
+        }
     }
     let wrench = st.panda.wrist_wrench(world);
     let input = PegInHoleInput {
@@ -444,6 +538,20 @@ pub fn control(m: &ArmModel, st: &mut ArmState, world: &SimWorld, n: u64, dt_sec
     if sol.q.iter().all(|v| v.is_finite()) {
         st.qd_cmd = ((sol.q - seed) / dt_secs.max(1e-9)).into();
         st.q_cmd = sol.q.into();
+    }
+}
+
+/// Plan: the scan's registration, once every view is in. A registration that fails ends
+/// the task with the reason.
+pub fn plan(m: &ArmModel, st: &mut ArmState, t_secs: f64) {
+    let (Some(plan), Some(scan)) = (&m.scan, st.scan.as_mut()) else {
+        return;
+    };
+    if scan.task != scan::ScanTask::Register || st.status != TaskStatus::Running {
+        return;
+    }
+    if let Err(e) = scan::register(plan, scan, &st.truth) {
+        st.status = TaskStatus::Failed(format!("{e} (t={t_secs:.3} s)"));
     }
 }
 
@@ -526,11 +634,49 @@ pub fn metrics(st: &ArmState) -> std::collections::BTreeMap<String, f64> {
     if let Some(t) = m.done_secs {
         out.insert("task_time_secs".into(), t);
     }
+    for r in &m.holes {
+        out.insert(format!("hole{}_search_secs", r.hole), r.search_secs);
+    }
+    if let Some(scan) = &st.scan {
+        scan_metrics(&scan.result, &mut out);
+    }
     out.insert(
         "reached_goal".into(),
         f64::from(u8::from(matches!(st.status, TaskStatus::Succeeded(_)))),
     );
     out
+}
+
+/// The scan's metrics: estimate errors per hole before and after refinement (mm), the
+/// registration's score, runner-up score and RMSE, the fused cloud's size, the rims found,
+/// the scan's duration and the mask IoU (with a model).
+fn scan_metrics(r: &scan::ScanResult, out: &mut std::collections::BTreeMap<String, f64>) {
+    let mut errors = |name: &str, values: &[f64]| {
+        for (i, e) in values.iter().enumerate() {
+            out.insert(format!("hole{i}_{name}_error_mm"), e * 1e3);
+        }
+        if let Some(v) = mean(values.iter().copied()) {
+            out.insert(format!("{name}_estimate_error_mm_mean"), v * 1e3);
+        }
+        if let Some(v) = values.iter().copied().reduce(f64::max) {
+            out.insert(format!("{name}_estimate_error_mm_max"), v * 1e3);
+        }
+    };
+    errors("coarse", &r.coarse_errors_m);
+    errors("refined", &r.refined_errors_m);
+    if !r.coarse_errors_m.is_empty() {
+        out.insert("registration_score".into(), r.score);
+        out.insert("registration_runner_up_score".into(), r.runner_up_score);
+        out.insert("registration_rmse_mm".into(), r.rmse_m * 1e3);
+        out.insert("scan_cloud_points".into(), r.cloud_points as f64);
+        out.insert("rims_found".into(), r.rims_found as f64);
+    }
+    if let Some(t) = r.done_secs {
+        out.insert("scan_time_secs".into(), t);
+    }
+    if r.mask_frames > 0 {
+        out.insert("mask_iou".into(), r.mask_iou_sum / r.mask_frames as f64);
+    }
 }
 
 /// Trace columns of one arm.
@@ -550,7 +696,7 @@ pub const TRACE_COLUMNS: [&str; 12] = [
 ];
 
 /// The phase as a number for the trace: 0 approach, 1 descend, 2 search, 3 insert,
-/// 4 retract, 5 done.
+/// 4 retract, 5 done (6: the scan, see [`trace_values`]).
 fn phase_code(p: PegPhase) -> f64 {
     match p {
         PegPhase::Approach => 0.0,
@@ -576,7 +722,11 @@ pub fn trace_values(st: &ArmState, world: &SimWorld) -> [f64; 12] {
         tip.x,
         tip.y,
         tip.z,
-        phase_code(st.phase),
+        if st.scan.as_ref().is_some_and(|s| !s.done()) {
+            6.0
+        } else {
+            phase_code(st.phase)
+        },
         hole as f64,
         f.x,
         f.y,
@@ -605,23 +755,65 @@ mod tests {
     #[test]
     fn compile_refuses_physics_that_cannot_insert() {
         let spec = ArmTaskSpec::default();
-        assert!(compile("arm", &spec, &physics(), 10.0).is_ok());
+        assert!(
+            compile(
+                "arm",
+                &spec,
+                &physics(),
+                10.0,
+                None,
+                Perception::GroundTruth,
+                Vec::new()
+            )
+            .is_ok()
+        );
         let recycling = PhysicsSettings {
             contact_recycling: true,
             ..physics()
         };
-        assert!(compile("arm", &spec, &recycling, 10.0).is_err());
+        assert!(
+            compile(
+                "arm",
+                &spec,
+                &recycling,
+                10.0,
+                None,
+                Perception::GroundTruth,
+                Vec::new()
+            )
+            .is_err()
+        );
         let coarse = PhysicsSettings {
             dt_secs: 1.0 / 240.0,
             ..physics()
         };
-        assert!(compile("arm", &spec, &coarse, 10.0).is_err());
+        assert!(
+            compile(
+                "arm",
+                &spec,
+                &coarse,
+                10.0,
+                None,
+                Perception::GroundTruth,
+                Vec::new()
+            )
+            .is_err()
+        );
     }
 
     /// Runs the whole loop on `spec` with `seed` until the task ends; the metrics.
     fn run(spec: &ArmTaskSpec, seed: u64) -> (std::collections::BTreeMap<String, f64>, ArmState) {
         let physics = physics();
-        let model = compile("arm", spec, &physics, 90.0).expect("compile");
+        let model = compile(
+            "arm",
+            spec,
+            &physics,
+            90.0,
+            None,
+            Perception::GroundTruth,
+            Vec::new(),
+        )
+        .expect("compile");
         let mut world = SimWorld::new(&physics);
         let mut st = initial_state(&mut world, &model, seed).expect("initial state");
         let dt = physics.dt_secs;

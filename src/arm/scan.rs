@@ -1,0 +1,505 @@
+//! The arm's eyes (`peg-in-hole-segmentation.txt`, Sections 4-6): an eye-in-hand RGB-D
+//! scan of the work cell -> workpiece segmentation -> masked point clouds -> registration
+//! against the CAD model -> hole estimates -> close-up refinement of each hole.
+//!
+//! The scan is a little state machine that runs before the insertion controller, through
+//! the tick's stages:
+//! - control: the flange follows a minimum-jerk segment to the current view, waits
+//!   `settle_secs`, then asks for a frame ([`ScanState::wants_frame`]);
+//! - sense: the rig renders the arm's camera at the measured flange pose;
+//! - perceive ([`take_frame`]): the mask (labels or the segmentation model) selects the
+//!   workpiece's pixels; their depths are back-projected into the base frame with the
+//!   measured camera pose (forward kinematics, as a real arm would) and cropped to the
+//!   work cell; a scan view's points join the fused cloud, a close-up refines its hole;
+//! - plan ([`register`]): once every view is in, the fused cloud (voxel-filtered) is
+//!   registered to the CAD cloud ([`roboloop_perception::register_to_model`]: principal-
+//!   axis hypotheses, coarse point-to-point ICP, scoring, fine point-to-plane ICP); the
+//!   CAD holes mapped through it are the coarse estimates;
+//! - with `refine`, the camera then looks straight down each coarse estimate from
+//!   `closeup_height_m`, and the rim of the hole in that close-up cloud (the largest empty
+//!   disc of surface points, then a circle fit: [`roboloop_perception::refine_hole_centre`])
+//!   moves the estimate to the rim's centre. Each refinement is measured against the truth
+//!   next to the coarse estimate it refines.
+//!
+//! The consecutive views are not ICP-aligned to each other: their poses come from the
+//! arm's kinematics, which are exact in the simulator (the Panda's FK matches rapier's link
+//! poses to ~1e-7 m), so view-to-view ICP has nothing to correct here. It matters on a
+//! real arm with hand-eye calibration error; that error is not simulated.
+//!
+//! The ablation of the paper (no networks): `segmentation: false` back-projects every pixel
+//! in the work-cell crop, table included; `refine: false` inserts at the coarse estimates.
+
+use nalgebra::{Isometry3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use roboloop_control::arm::{CartesianLimits, HoleEstimate, MinJerkSegment};
+use roboloop_perception::{
+    IcpTarget, RegistrationParams, RimParams, backproject_depth, refine_hole_centre,
+    register_to_model, voxel_downsample,
+};
+use roboloop_sim::WorkpieceSpec;
+use serde::{Deserialize, Serialize};
+
+use crate::error::Error;
+use crate::rig::CameraOutput;
+
+/// How the arm scans the work cell for the workpiece (a scenario's `scan:`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ScanSpec {
+    /// Views of the scan (the paper: 8), on a ring above the nominal workpiece.
+    pub views: usize,
+    /// Camera height of the views above the nominal top face, metres.
+    pub height_m: f64,
+    /// Radius of the ring of views around the nominal centre, metres; every view looks
+    /// at the nominal centre.
+    pub ring_radius_m: f64,
+    /// Mask the clouds with the perception's workpiece mask (labels or the model). Off:
+    /// every pixel in the crop counts (the paper's ablation without segmentation).
+    pub segmentation: bool,
+    /// Points farther than this from the nominal centre, horizontally, are dropped (the
+    /// work cell), metres.
+    pub crop_radius_m: f64,
+    /// Refine each hole from a close-up view (the paper's step 4).
+    pub refine: bool,
+    /// Camera height of the close-ups above the estimated hole, metres.
+    pub closeup_height_m: f64,
+    /// Wait this long at each view before the frame, seconds.
+    pub settle_secs: f64,
+    /// Speed limits of the moves between views.
+    pub limits: CartesianLimits,
+    /// Voxel of the fused cloud, metres.
+    pub voxel_m: f64,
+    /// Grid step of the CAD cloud, metres.
+    pub model_spacing_m: f64,
+    /// Registration tuning.
+    pub registration: RegistrationParams,
+    /// How far from its coarse estimate a hole is looked for in the close-up, metres.
+    pub refine_search_radius_m: f64,
+    /// Depth noise of the RGB-D camera: standard deviation at 1 m, growing with the
+    /// square of the depth (stereo and structured-light sensors), metres. 0.004 gives
+    /// 0.6 mm at the scan height and 0.06 mm at the close-ups.
+    pub depth_noise_at_1m_m: f64,
+    /// Hand-eye calibration error: the camera's true mount differs from the one
+    /// perception assumes by a seeded offset with this standard deviation per axis,
+    /// metres...
+    pub hand_eye_error_m: f64,
+    /// ...and a seeded rotation with this standard deviation per axis, radians.
+    pub hand_eye_error_rad: f64,
+}
+
+impl Default for ScanSpec {
+    fn default() -> Self {
+        Self {
+            views: 8,
+            height_m: 0.40,
+            ring_radius_m: 0.10,
+            segmentation: true,
+            crop_radius_m: 0.40,
+            refine: true,
+            closeup_height_m: 0.12,
+            settle_secs: 0.2,
+            limits: CartesianLimits {
+                max_speed_mps: 0.5,
+                max_angular_speed_radps: 1.5,
+                max_accel_mps2: 2.0,
+                min_duration_secs: 0.2,
+            },
+            voxel_m: 0.002,
+            model_spacing_m: 0.002,
+            registration: RegistrationParams::default(),
+            refine_search_radius_m: 0.008,
+            depth_noise_at_1m_m: 0.004,
+            hand_eye_error_m: 0.0005,
+            hand_eye_error_rad: 0.00175,
+        }
+    }
+}
+
+impl ScanSpec {
+    /// Checks ranges; `name` prefixes the message.
+    pub fn validate(&self, name: &str) -> Result<(), Error> {
+        let bad = |m: &str| Err(Error::Unsupported(format!("arm '{name}': scan.{m}")));
+        if self.views == 0 || self.views > 64 {
+            return bad("views must be in 1..=64");
+        }
+        let positive = [
+            ("height_m", self.height_m),
+            ("crop_radius_m", self.crop_radius_m),
+            ("closeup_height_m", self.closeup_height_m),
+            ("voxel_m", self.voxel_m),
+            ("model_spacing_m", self.model_spacing_m),
+            ("refine_search_radius_m", self.refine_search_radius_m),
+        ];
+        let non_negative = [
+            ("depth_noise_at_1m_m", self.depth_noise_at_1m_m),
+            ("hand_eye_error_m", self.hand_eye_error_m),
+            ("hand_eye_error_rad", self.hand_eye_error_rad),
+        ];
+        for (field, v) in non_negative {
+            if !(v >= 0.0 && v.is_finite()) {
+                return bad(&format!("{field} must be non-negative and finite, not {v}"));
+            }
+        }
+        for (field, v) in positive {
+            if !(v > 0.0 && v.is_finite()) {
+                return bad(&format!("{field} must be positive and finite, not {v}"));
+            }
+        }
+        if !(self.ring_radius_m >= 0.0 && self.settle_secs >= 0.0) {
+            return bad("ring_radius_m and settle_secs must not be negative");
+        }
+        Ok(())
+    }
+}
+
+/// What the camera is looking at now.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum ScanTask {
+    /// Scan view k.
+    View(usize),
+    /// Close-up of hole k.
+    Closeup(usize),
+    /// Every view is in: register (the plan stage).
+    Register,
+    /// The estimates are final.
+    Done,
+}
+
+/// The scan's compiled geometry (from the model; never changes).
+#[derive(Clone, Debug)]
+pub struct ScanPlan {
+    /// The scenario's scan.
+    pub spec: ScanSpec,
+    /// `base_from_flange` of each scan view.
+    pub views: Vec<Isometry3<f64>>,
+    /// `flange_from_camera` as perception believes it (the nominal mount; OpenCV axes,
+    /// the optical axis along the flange's z). The true mount is in [`ScanState`].
+    pub flange_from_camera: Isometry3<f64>,
+    /// The nominal workpiece centre (top face), base frame.
+    pub centre: Point3<f64>,
+    /// `model_from_hole` of each CAD hole (the plate frame).
+    pub model_holes: Vec<Isometry3<f64>>,
+    /// The CAD cloud with normals, model frame (built once per model).
+    pub model: std::sync::Arc<IcpTarget>,
+    /// The close-up hole detector's tuning.
+    pub rim: RimParams,
+}
+
+/// `base_from_camera` looking from `eye` at `target`, the camera's x as close to the
+/// base's x as the optical axis allows.
+fn look_at(eye: Point3<f64>, target: Point3<f64>) -> Isometry3<f64> {
+    let z = (target - eye).try_normalize(1e-9).unwrap_or(-Vector3::z());
+    let seed = if z.x.abs() < 0.9 {
+        Vector3::x()
+    } else {
+        Vector3::y()
+    };
+    let x = (seed - z * z.dot(&seed)).normalize();
+    let y = z.cross(&x);
+    Isometry3::from_parts(
+        Translation3::from(eye.coords),
+        UnitQuaternion::from_rotation_matrix(&Rotation3::from_basis_unchecked(&[x, y, z])),
+    )
+}
+
+impl ScanPlan {
+    /// The views for a workpiece nominally at `workpiece` (before any random placement),
+    /// with an arm based at `world_from_base` and a camera mounted at `mount_m` in the
+    /// flange frame.
+    pub fn new(
+        spec: &ScanSpec,
+        workpiece: &WorkpieceSpec,
+        world_from_base: &Isometry3<f64>,
+        mount_m: [f64; 3],
+    ) -> Result<Self, Error> {
+        let flange_from_camera = Isometry3::translation(mount_m[0], mount_m[1], mount_m[2]);
+        let camera_from_flange = flange_from_camera.inverse();
+        let centre = world_from_base.inverse() * Point3::from(workpiece.position_m);
+        let views = (0..spec.views)
+            .map(|k| {
+                let a = std::f64::consts::TAU * k as f64 / spec.views as f64;
+                let eye = centre
+                    + Vector3::new(
+                        spec.ring_radius_m * a.cos(),
+                        spec.ring_radius_m * a.sin(),
+                        spec.height_m,
+                    );
+                look_at(eye, centre) * camera_from_flange
+            })
+            .collect();
+        let cad = workpiece.sample_surface(spec.model_spacing_m, true);
+        let model = IcpTarget::new(cad.points, Some(cad.normals))
+            .map_err(|e| Error::Unsupported(format!("the workpiece's CAD cloud: {e}")))?;
+        Ok(Self {
+            spec: spec.clone(),
+            views,
+            flange_from_camera,
+            centre,
+            model_holes: workpiece.hole_frames_plate(),
+            model: std::sync::Arc::new(model),
+            rim: RimParams {
+                hole_radius_m: workpiece.hole_radius_m() + workpiece.chamfer_m,
+                search_radius_m: spec.refine_search_radius_m,
+                ..RimParams::default()
+            },
+        })
+    }
+
+    /// `base_from_flange` of the close-up of `estimate`.
+    pub fn closeup(&self, estimate: &HoleEstimate) -> Isometry3<f64> {
+        let p = Point3::from(estimate.position_m);
+        let eye = p + estimate.normal.into_inner() * self.spec.closeup_height_m;
+        look_at(eye, p) * self.flange_from_camera.inverse()
+    }
+}
+
+/// The scan's outcome, for the metrics.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ScanResult {
+    /// Points of the fused cloud (after the voxel filter).
+    pub cloud_points: usize,
+    /// Registration score (fraction of scene points on the model) and the runner-up's.
+    pub score: f64,
+    /// See `score`.
+    pub runner_up_score: f64,
+    /// RMSE of the fine registration, metres.
+    pub rmse_m: f64,
+    /// Wall time of the registration, seconds (a measurement, never simulation input).
+    pub registration_wall_secs: f64,
+    /// Lateral error of each coarse estimate against the true hole, metres.
+    pub coarse_errors_m: Vec<f64>,
+    /// Lateral error after refinement (the coarse error where the detector found no rim).
+    pub refined_errors_m: Vec<f64>,
+    /// Holes whose close-up found a rim.
+    pub rims_found: usize,
+    /// Sum and count of the mask IoU over the frames (with a model).
+    pub mask_iou_sum: f64,
+    /// See `mask_iou_sum`.
+    pub mask_frames: u64,
+    /// Simulated time at which the estimates were final, seconds.
+    pub done_secs: Option<f64>,
+}
+
+/// The scan's mutable state.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ScanState {
+    /// The camera's true `flange_from_camera` (the nominal mount with the seeded hand-eye
+    /// error): the rig renders from it, perception never sees it.
+    pub true_flange_from_camera: Isometry3<f64>,
+    /// `base_from_camera` as perception computes it for the frame just taken (measured
+    /// flange pose times the nominal mount).
+    pub believed_base_from_camera: Isometry3<f64>,
+    /// What the camera is on now.
+    pub task: ScanTask,
+    /// The move to the current view and its start time, once started.
+    pub segment: Option<(MinJerkSegment, f64)>,
+    /// The control stage asks the rig for a frame.
+    pub wants_frame: bool,
+    /// The rig took the frame this step (for perceive).
+    pub frame_ready: bool,
+    /// The fused cloud, base frame.
+    pub cloud: Vec<Point3<f64>>,
+    /// The hole estimates (coarse, then refined).
+    pub estimates: Vec<HoleEstimate>,
+    /// The outcome so far.
+    pub result: ScanResult,
+    /// Scratch for back-projection.
+    #[serde(skip)]
+    points: Vec<Point3<f64>>,
+    /// Scratch: the noisy depth image.
+    #[serde(skip)]
+    depth: Vec<f32>,
+}
+
+impl ScanState {
+    /// The state at t = 0: heading for the first view; the hand-eye error drawn from `rng`.
+    pub fn new(plan: &ScanPlan, rng: &mut impl rand::Rng) -> Self {
+        let mut n = || crate::rng::standard_normal(rng);
+        let (t, r) = (plan.spec.hand_eye_error_m, plan.spec.hand_eye_error_rad);
+        let error = Isometry3::new(
+            Vector3::new(t * n(), t * n(), t * n()),
+            Vector3::new(r * n(), r * n(), r * n()),
+        );
+        Self {
+            true_flange_from_camera: plan.flange_from_camera * error,
+            believed_base_from_camera: Isometry3::identity(),
+            task: ScanTask::View(0),
+            segment: None,
+            wants_frame: false,
+            frame_ready: false,
+            cloud: Vec::new(),
+            estimates: Vec::new(),
+            result: ScanResult::default(),
+            points: Vec::new(),
+            depth: Vec::new(),
+        }
+    }
+
+    /// Whether the estimates are final.
+    pub fn done(&self) -> bool {
+        self.task == ScanTask::Done
+    }
+
+    /// The flange target of the current task.
+    fn target(&self, plan: &ScanPlan) -> Option<Isometry3<f64>> {
+        match self.task {
+            ScanTask::View(k) => plan.views.get(k).copied(),
+            ScanTask::Closeup(h) => self.estimates.get(h).map(|e| plan.closeup(e)),
+            ScanTask::Register | ScanTask::Done => None,
+        }
+    }
+
+    /// The desired `base_from_flange` at `t_secs`, from the measured `base_from_flange`
+    /// when a move starts; asks for a frame once the arm has settled at the view.
+    pub fn desired(
+        &mut self,
+        plan: &ScanPlan,
+        base_from_flange: &Isometry3<f64>,
+        t_secs: f64,
+    ) -> Option<Isometry3<f64>> {
+        let target = self.target(plan)?;
+        let (segment, start) = self.segment.get_or_insert_with(|| {
+            (
+                MinJerkSegment::new(*base_from_flange, target, &plan.spec.limits),
+                t_secs,
+            )
+        });
+        let elapsed = t_secs - *start;
+        if elapsed >= segment.duration_secs + plan.spec.settle_secs && !self.frame_ready {
+            self.wants_frame = true;
+        }
+        Some(segment.pose_at(elapsed))
+    }
+}
+
+/// Lateral distance of `estimate` from the true `base_from_hole`, metres.
+pub fn lateral_error(estimate: &HoleEstimate, base_from_hole: &Isometry3<f64>) -> f64 {
+    let local = base_from_hole.inverse() * Point3::from(estimate.position_m);
+    local.x.hypot(local.y)
+}
+
+/// Perceive: the frame the rig just took: the mask, the depth with the sensor's noise
+/// (drawn from `rng`), the back-projected points at the believed camera pose; a view's
+/// points join the cloud, a close-up refines its hole. Advances to the next task.
+pub fn take_frame(
+    plan: &ScanPlan,
+    st: &mut ScanState,
+    out: &mut CameraOutput,
+    positive_classes: &[u8],
+    truth: &[Isometry3<f64>],
+    rng: &mut impl rand::Rng,
+) -> Result<(), Error> {
+    st.frame_ready = false;
+    if let Some(iou) = out.segment(positive_classes)? {
+        st.result.mask_iou_sum += iou;
+        st.result.mask_frames += 1;
+    }
+    let frame = &out.frame;
+    let i = &frame.intrinsics;
+    let k = roboloop_perception::Intrinsics {
+        fx: i.fx,
+        fy: i.fy,
+        cx: i.cx,
+        cy: i.cy,
+        width: frame.width,
+        height: frame.height,
+    };
+    let mask = plan.spec.segmentation.then_some(&out.floor);
+    let sigma = plan.spec.depth_noise_at_1m_m;
+    if sigma > 0.0 {
+        // The noise goes into the depth image the camera hands over (a copy: the frame
+        // stays as rendered for recordings).
+        st.depth.clear();
+        st.depth.extend(frame.depth_m.iter().map(|&z| {
+            if z.is_finite() {
+                let zf = f64::from(z);
+                (zf + sigma * zf * zf * crate::rng::standard_normal(rng)) as f32
+            } else {
+                z
+            }
+        }));
+        backproject_depth(&k, &st.depth, mask, &mut st.points)?;
+    } else {
+        backproject_depth(&k, &frame.depth_m, mask, &mut st.points)?;
+    }
+    let base_from_camera = st.believed_base_from_camera;
+    let r2 = plan.spec.crop_radius_m * plan.spec.crop_radius_m;
+    let centre = plan.centre;
+    let in_cell = |p: &Point3<f64>| (p.xy() - centre.xy()).norm_squared() <= r2;
+    match st.task {
+        ScanTask::View(v) => {
+            st.cloud.extend(
+                st.points
+                    .iter()
+                    .map(|p| base_from_camera * p)
+                    .filter(|p| in_cell(p)),
+            );
+            st.task = if v + 1 < plan.views.len() {
+                ScanTask::View(v + 1)
+            } else {
+                ScanTask::Register
+            };
+        }
+        ScanTask::Closeup(h) => {
+            let scene: Vec<Point3<f64>> = st.points.iter().map(|p| base_from_camera * p).collect();
+            if let Some(e) = st.estimates.get_mut(h)
+                && let Some(fit) = refine_hole_centre(&scene, &e.frame(), &plan.rim)
+            {
+                e.position_m = fit.scene_from_hole.translation.vector;
+                st.result.rims_found += 1;
+            }
+            if let (Some(e), Some(t)) = (st.estimates.get(h), truth.get(h)) {
+                st.result.refined_errors_m.push(lateral_error(e, t));
+            }
+            st.task = if h + 1 < st.estimates.len() {
+                ScanTask::Closeup(h + 1)
+            } else {
+                ScanTask::Done
+            };
+        }
+        ScanTask::Register | ScanTask::Done => {}
+    }
+    st.segment = None;
+    Ok(())
+}
+
+/// Plan: registers the fused cloud to the CAD model; the coarse hole estimates follow.
+/// `truth` (`base_from_hole`) only scores them.
+pub fn register(
+    plan: &ScanPlan,
+    st: &mut ScanState,
+    truth: &[Isometry3<f64>],
+) -> Result<(), Error> {
+    let start = std::time::Instant::now();
+    let scene = voxel_downsample(&st.cloud, plan.spec.voxel_m);
+    st.result.cloud_points = scene.len();
+    let reg = register_to_model(&scene, &plan.model, &plan.spec.registration)
+        .map_err(|e| Error::Unsupported(format!("registration of the scan failed: {e}")))?;
+    st.result.registration_wall_secs = start.elapsed().as_secs_f64();
+    st.result.score = reg.score;
+    st.result.runner_up_score = reg.runner_up_score;
+    st.result.rmse_m = reg.rmse_m;
+    st.estimates = plan
+        .model_holes
+        .iter()
+        .map(|h| {
+            let f = reg.scene_from_model * h;
+            HoleEstimate {
+                position_m: f.translation.vector,
+                normal: nalgebra::Unit::new_normalize(f.rotation * Vector3::z()),
+            }
+        })
+        .collect();
+    st.result.coarse_errors_m = st
+        .estimates
+        .iter()
+        .zip(truth)
+        .map(|(e, t)| lateral_error(e, t))
+        .collect();
+    st.task = if plan.spec.refine && !st.estimates.is_empty() {
+        ScanTask::Closeup(0)
+    } else {
+        ScanTask::Done
+    };
+    st.segment = None;
+    Ok(())
+}
