@@ -50,6 +50,10 @@ pub struct DatasetOptions {
     pub randomize: bool,
     /// Floor textures drawn from when randomising.
     pub floor_textures: Vec<TextureKind>,
+    /// Probability that a frame's background (every pixel outside the positive classes)
+    /// is replaced by a random procedural background (peg-in-hole-segmentation.txt,
+    /// Algorithm 1: the workpiece composited onto random backgrounds). 0: never.
+    pub composite: f64,
     /// Render backend.
     pub backend: BackendChoice,
 }
@@ -70,6 +74,7 @@ impl Default for DatasetOptions {
                 TextureKind::Soil,
             ],
             backend: BackendChoice::Auto,
+            composite: 0.0,
         }
     }
 }
@@ -212,6 +217,14 @@ fn randomize(scenario: &mut scenario::Scenario, seed: u64, options: &DatasetOpti
     rz.camera_exposure = Some([0.8, 1.2]);
     rz.camera_brightness = Some([-0.08, 0.08]);
     for r in &mut scenario.robots {
+        if let scenario::RobotKind::Arm(arm) = &mut r.kind {
+            // The carbon fibre's tone and sheen vary from part to part.
+            let a = &mut arm.workpiece.appearance;
+            for c in a.color.iter_mut().chain(&mut a.secondary_color) {
+                *c = (*c + rng.random_range(-0.03..=0.05f32)).clamp(0.0, 1.0);
+            }
+            a.specular = (a.specular + rng.random_range(-0.3..=0.3f32)).clamp(0.0, 1.0);
+        }
         r.start.position_m[0] += rng.random_range(-0.1..=0.1);
         r.start.position_m[1] += rng.random_range(-0.1..=0.1);
         r.start.yaw_deg += rng.random_range(-40.0..=40.0);
@@ -245,9 +258,18 @@ fn render_run(
     let mut taken = 0;
     let mut rgb = Vec::new();
     let mut label = Vec::new();
+    let mut composite_rng = stream(seed, "dataset/composite");
+    let mut arm_frames = vec![0u64; model.arms.len()];
     loop {
         let n = state.step;
         let ending = tick(&model, &mut state, Some(&mut rig), &mut timers);
+        // An arm's camera shoots when its scan asks: each new frame counts.
+        let mut arm_due = vec![false; model.arms.len()];
+        for ((due, seen), st) in arm_due.iter_mut().zip(&mut arm_frames).zip(&state.arms) {
+            let now = st.scan.as_ref().map_or(0, |s| s.result.frames);
+            *due = now > *seen;
+            *seen = now;
+        }
         let wheeled = model.robots.iter().enumerate().filter_map(|(i, r)| {
             let out = rig.outputs.get(i)?.as_ref()?;
             Some((&r.name, r.camera.as_ref()?, &r.positive_classes, out))
@@ -257,10 +279,19 @@ fn render_run(
             .iter()
             .zip(&rig.quads)
             .map(|(q, s)| (&q.name, &q.camera, &q.positive_classes, &s.out));
-        for (name, camera, positive_classes, out) in wheeled.chain(flying) {
-            if !n.is_multiple_of(camera.period * options.every)
-                || (n as f64) * model.dt_secs < options.start_secs
-            {
+        let periodic = wheeled
+            .chain(flying)
+            .map(|(name, c, p, out)| (name, n.is_multiple_of(c.period * options.every), p, out));
+        let arms = model
+            .arms
+            .iter()
+            .zip(&rig.arms)
+            .zip(&arm_due)
+            .filter_map(|((a, out), due)| {
+                Some((&a.name, *due, &a.positive_classes, out.as_ref()?))
+            });
+        for (name, due, positive_classes, out) in periodic.chain(arms) {
+            if !due || (n as f64) * model.dt_secs < options.start_secs {
                 continue;
             }
             let f = &out.frame;
@@ -293,6 +324,9 @@ fn render_run(
             for px in f.color_rgba.chunks_exact(4) {
                 rgb.extend_from_slice(&px[..3]);
             }
+            if options.composite > 0.0 && composite_rng.random::<f64>() < options.composite {
+                composite_background(&mut rgb, &out.truth.data, f.width, &mut composite_rng);
+            }
             label.clear();
             label.extend(
                 out.truth
@@ -314,6 +348,64 @@ fn render_run(
         }
         if ending.is_some() || taken >= options.frames_per_run || frames.len() >= options.frames {
             return Ok(());
+        }
+    }
+}
+
+/// Replaces every background pixel (`mask == 0`) of the RGB image `rgb` (`width` wide) by
+/// a random procedural background: a two-colour gradient, a checkerboard, random
+/// rectangles or stripes, each with pixel noise. The foreground keeps its pixels, so the
+/// model learns the part, not the scene around it.
+fn composite_background(rgb: &mut [u8], mask: &[u8], width: u32, rng: &mut impl Rng) {
+    let w = width.max(1) as usize;
+    let h = mask.len() / w;
+    let mut colour = || -> [f32; 3] { std::array::from_fn(|_| rng.random_range(0.0..=255.0f32)) };
+    let (a, b) = (colour(), colour());
+    let rects: Vec<([usize; 4], [f32; 3])> = (0..12)
+        .map(|_| {
+            let x0 = rng.random_range(0..w);
+            let y0 = rng.random_range(0..h.max(1));
+            let rw = rng.random_range(4..=w / 2 + 4);
+            let rh = rng.random_range(4..=h / 2 + 4);
+            (
+                [x0, y0, x0 + rw, y0 + rh],
+                std::array::from_fn(|_| rng.random_range(0.0..=255.0f32)),
+            )
+        })
+        .collect();
+    let kind = rng.random_range(0..4u8);
+    let period = rng.random_range(4..=24usize);
+    let angle = rng.random_range(0.0..std::f32::consts::PI);
+    let (s, c) = angle.sin_cos();
+    let noise = rng.random_range(0.0..=20.0f32);
+    for (i, &m) in mask.iter().enumerate() {
+        if m != 0 {
+            continue;
+        }
+        let (x, y) = (i % w, i / w);
+        let t = ((x as f32 * c + y as f32 * s) / (w + h) as f32 + 0.5).clamp(0.0, 1.0);
+        let base = match kind {
+            0 => std::array::from_fn(|k| a[k] + (b[k] - a[k]) * t),
+            1 => {
+                if ((x / period) + (y / period)) % 2 == 0 {
+                    a
+                } else {
+                    b
+                }
+            }
+            2 => rects
+                .iter()
+                .rev()
+                .find(|(r, _)| x >= r[0] && x < r[2] && y >= r[1] && y < r[3])
+                .map_or(a, |(_, col)| *col),
+            _ => {
+                let u = (x as f32 * c + y as f32 * s) / period as f32;
+                if u.rem_euclid(2.0) < 1.0 { a } else { b }
+            }
+        };
+        for k in 0..3 {
+            let v = base[k] + noise * (rng.random::<f32>() - 0.5) * 2.0;
+            rgb[3 * i + k] = v.clamp(0.0, 255.0) as u8;
         }
     }
 }

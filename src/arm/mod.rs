@@ -670,6 +670,9 @@ fn scan_metrics(r: &scan::ScanResult, out: &mut std::collections::BTreeMap<Strin
         out.insert("registration_rmse_mm".into(), r.rmse_m * 1e3);
         out.insert("scan_cloud_points".into(), r.cloud_points as f64);
         out.insert("rims_found".into(), r.rims_found as f64);
+        if let Some(v) = r.axis_errors_rad.iter().copied().reduce(f64::max) {
+            out.insert("hole_axis_error_deg_max".into(), v.to_degrees());
+        }
     }
     if let Some(t) = r.done_secs {
         out.insert("scan_time_secs".into(), t);

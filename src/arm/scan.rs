@@ -269,6 +269,8 @@ pub struct ScanResult {
     pub coarse_errors_m: Vec<f64>,
     /// Lateral error after refinement (the coarse error where the detector found no rim).
     pub refined_errors_m: Vec<f64>,
+    /// Angle between each estimated and true hole axis, radians.
+    pub axis_errors_rad: Vec<f64>,
     /// Holes whose close-up found a rim.
     pub rims_found: usize,
     /// Sum and count of the mask IoU over the frames (with a model).
@@ -277,6 +279,8 @@ pub struct ScanResult {
     pub mask_frames: u64,
     /// Simulated time at which the estimates were final, seconds.
     pub done_secs: Option<f64>,
+    /// Frames taken so far.
+    pub frames: u64,
 }
 
 /// The scan's mutable state.
@@ -389,6 +393,7 @@ pub fn take_frame(
     rng: &mut impl rand::Rng,
 ) -> Result<(), Error> {
     st.frame_ready = false;
+    st.result.frames += 1;
     if let Some(iou) = out.segment(positive_classes)? {
         st.result.mask_iou_sum += iou;
         st.result.mask_frames += 1;
@@ -488,6 +493,12 @@ pub fn register(
                 normal: nalgebra::Unit::new_normalize(f.rotation * Vector3::z()),
             }
         })
+        .collect();
+    st.result.axis_errors_rad = st
+        .estimates
+        .iter()
+        .zip(truth)
+        .map(|(e, t)| e.normal.angle(&(t.rotation * Vector3::z())))
         .collect();
     st.result.coarse_errors_m = st
         .estimates

@@ -15,8 +15,10 @@
 //! 3. Score: the fraction of scene points within `score_distance_m` of the model. Where a
 //!    part is symmetric but for its holes, the wrong turn leaves the hole-bottom points a
 //!    hole depth away from any model point, so the right turn wins.
-//! 4. Fine: point-to-plane ICP (the model's normals) from the best coarse result, on the
-//!    full scene, with a narrow gate.
+//! 4. Fine: point-to-plane ICP (the model's normals) from the two best coarse results, on
+//!    the full scene, with a narrow gate; the one with the better score at
+//!    `score_distance_m` wins (the coarse scores of the right and the mirrored turn can
+//!    lie within a percent of each other: the holes are a small part of the surface).
 //!
 //! This replaces feature-based global registration (FPFH + RANSAC) for the one case the
 //! simulator needs: the part's up direction is known (it lies on the table) and its
@@ -84,8 +86,8 @@ pub struct Registration {
     pub score: f64,
     /// The winner's coarse-stage score (on the sparse scene, at twice the distance).
     pub coarse_score: f64,
-    /// The best coarse-stage score among the other hypotheses: close to `coarse_score`
-    /// means the registration is ambiguous.
+    /// The score of the other refined hypothesis (0 when only one was refined): close
+    /// to `score` means the registration is ambiguous.
     pub runner_up_score: f64,
     /// RMSE of the fine stage's kept pairs, metres.
     pub rmse_m: f64,
@@ -181,33 +183,52 @@ pub fn register_to_model(
             }
         }
     }
-    let Some((best, _)) = results
-        .iter()
-        .enumerate()
-        .filter(|(_, r)| r.0.is_finite())
-        .max_by(|a, b| a.1.0.total_cmp(&b.1.0).then(b.0.cmp(&a.0)))
-    else {
+    // The two best coarse results (ties: the lower index), refined and scored on the
+    // full scene.
+    let mut order: Vec<usize> = (0..results.len())
+        .filter(|&i| results[i].0.is_finite())
+        .collect();
+    order.sort_by(|&a, &b| results[b].0.total_cmp(&results[a].0).then(a.cmp(&b)));
+    if order.is_empty() {
         return Err(last_error.unwrap_or(IcpError::Empty("scene")));
-    };
-    let runner_up = results
-        .iter()
-        .enumerate()
-        .filter(|(i, _)| *i != best)
-        .map(|(_, r)| r.0)
-        .fold(0.0_f64, f64::max);
-    let fine = icp(scene, model, &results[best].1, &params.fine)?;
-    Ok(Registration {
-        scene_from_model: fine.target_from_source.inverse(),
-        score: score(
+    }
+    let mut best: Option<(f64, usize, super::IcpResult)> = None;
+    let mut runner_up = 0.0_f64;
+    let mut fine_error = None;
+    for &i in order.iter().take(2) {
+        let fine = match icp(scene, model, &results[i].1, &params.fine) {
+            Ok(f) => f,
+            Err(e) => {
+                fine_error = Some(e);
+                continue;
+            }
+        };
+        let s = score(
             scene,
             model,
             &fine.target_from_source,
             params.score_distance_m,
-        ),
-        coarse_score: results[best].0,
+        );
+        match &best {
+            Some((b, _, _)) if *b >= s => runner_up = runner_up.max(s),
+            _ => {
+                if let Some((b, _, _)) = &best {
+                    runner_up = runner_up.max(*b);
+                }
+                best = Some((s, i, fine));
+            }
+        }
+    }
+    let Some((s, i, fine)) = best else {
+        return Err(fine_error.unwrap_or(IcpError::Empty("scene")));
+    };
+    Ok(Registration {
+        scene_from_model: fine.target_from_source.inverse(),
+        score: s,
+        coarse_score: results[i].0,
         runner_up_score: runner_up,
         rmse_m: fine.rmse_m,
-        hypothesis: best,
+        hypothesis: i,
         hypotheses: hypotheses.len(),
         scene_points: scene.len(),
     })
@@ -281,7 +302,7 @@ mod tests {
                 assert!(d < 5e-4, "yaw {yaw}: hole off by {d} m ({r:?})");
             }
             assert!(r.score > 0.9, "{r:?}");
-            assert!(r.runner_up_score < r.coarse_score, "{r:?}");
+            assert!(r.runner_up_score < r.score, "{r:?}");
         }
     }
 
