@@ -16,6 +16,7 @@ pub mod learn;
 pub mod model;
 pub mod navigation;
 pub mod optimal;
+pub mod plot;
 pub mod quadrotor;
 pub mod record;
 pub mod render_frames;

@@ -139,6 +139,10 @@ enum Command {
         /// Floor textures to draw from, comma-separated (e.g. FloorTiles,Plain,Wood).
         #[arg(long, value_delimiter = ',')]
         floor_textures: Option<Vec<String>>,
+        /// Probability of compositing a frame's foreground onto a random procedural
+        /// background (peg-in-hole-segmentation.txt, Algorithm 1), 0-1.
+        #[arg(long, default_value_t = 0.0)]
+        composite: f64,
         /// Only the scenarios' own randomisation.
         #[arg(long)]
         no_randomize: bool,
@@ -195,6 +199,17 @@ enum Command {
         /// Print JSON instead of the table.
         #[arg(long)]
         json: bool,
+    },
+    /// Draw the figures of a run folder (from `run --out DIR`: trajectory over the map,
+    /// steering-angle change, a quadrotor's track over the road, an arm's peg and force)
+    /// or of a batch folder (from `batch --out DIR`: success rates with Wilson 95 %
+    /// intervals), as PNG and SVG.
+    Plot {
+        /// The run or batch output folder.
+        dir: PathBuf,
+        /// Folder for the figures [default: DIR/figures].
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
     /// Validate scenario files without running them; prints one line per problem.
     Check {
@@ -403,10 +418,14 @@ fn execute(command: Command) -> anyhow::Result<ExitCode> {
             start_secs,
             seed,
             floor_textures,
+            composite,
             no_randomize,
             out,
             backend,
         } => {
+            if !(0.0..=1.0).contains(&composite) {
+                anyhow::bail!("--composite must be a probability in [0, 1], not {composite}");
+            }
             let mut options = roboloop::dataset::DatasetOptions {
                 frames,
                 every,
@@ -415,6 +434,7 @@ fn execute(command: Command) -> anyhow::Result<ExitCode> {
                 seed,
                 randomize: !no_randomize,
                 backend,
+                composite,
                 ..Default::default()
             };
             if let Some(names) = floor_textures {
@@ -490,6 +510,21 @@ fn execute(command: Command) -> anyhow::Result<ExitCode> {
                 roboloop::learn::eval_table(&rows)
             };
             let _ = write!(std::io::stdout(), "{text}");
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Plot { dir, out } => {
+            let out = out.unwrap_or_else(|| dir.join("figures"));
+            // The error's text already ends with its cause (`FILE: why`); `{:#}` would
+            // print the cause a second time.
+            let plotted =
+                roboloop::plot::plot(&dir, &out).map_err(|e| anyhow::anyhow!(e.to_string()))?;
+            for note in &plotted.notes {
+                eprintln!("note: {note}");
+            }
+            let mut stdout = std::io::stdout().lock();
+            for file in &plotted.files {
+                let _ = writeln!(stdout, "wrote {}", file.display());
+            }
             Ok(ExitCode::SUCCESS)
         }
         Command::Check { files } => {
