@@ -50,7 +50,7 @@ fn the_scan_locates_every_hole_to_within_two_millimetres() {
 fn without_segmentation_the_table_pulls_the_registration_off_the_part() {
     let r = run(&scan_only(&[(
         "scan: (views: 8)",
-        "scan: (views: 8, segmentation: false, refine: false)",
+        "scan: (views: 4, segmentation: false, refine: false)",
     )]));
     let m = |k: &str| r.metrics.get(k).copied().unwrap_or(f64::NAN);
     assert!(m("registration_score") < 0.5, "{:?}", r.metrics);

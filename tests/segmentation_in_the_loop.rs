@@ -169,3 +169,75 @@ fn the_shipped_floor_model_segments_a_held_out_scene() {
     );
     assert!(r.accuracy > 0.93, "held-out accuracy {:.4}", r.accuracy);
 }
+
+/// The shipped workpiece model, on the arm's scan frames rendered now from seeds and a
+/// floor texture (carpet) it was not trained on.
+#[test]
+fn the_shipped_workpiece_model_segments_unseen_placements() {
+    let model = PathBuf::from("assets/models/workpiece_binary_segnet.safetensors");
+    let dir = temp_dir("workpiece");
+    let options = DatasetOptions {
+        frames: 13,
+        frames_per_run: 13,
+        seed: 7000,
+        floor_textures: vec![roboloop_sim::TextureKind::Carpet],
+        backend: BackendChoice::Gl,
+        ..Default::default()
+    };
+    generate(
+        &[PathBuf::from("scenes/peg_in_hole.ron")],
+        &options,
+        &dir,
+        |_| {},
+    )
+    .expect("dataset");
+    let rows = run_eval(&[model], &dir).expect("eval");
+    let r = &rows[0];
+    assert!(
+        r.iou > 0.85,
+        "workpiece IoU {:.4} (stated floor: 0.85)",
+        r.iou
+    );
+}
+
+/// Compositing (peg-in-hole-segmentation.txt, Algorithm 1) replaces the background and
+/// only the background: the labels stay, foreground pixels stay.
+#[test]
+fn compositing_replaces_the_background_only() {
+    let plain = temp_dir("composite-off");
+    let mixed = temp_dir("composite-on");
+    let mut options = DatasetOptions {
+        frames: 4,
+        frames_per_run: 4,
+        seed: 3,
+        backend: BackendChoice::Gl,
+        ..Default::default()
+    };
+    let scene = [PathBuf::from("scenes/peg_in_hole.ron")];
+    generate(&scene, &options, &plain, |_| {}).expect("dataset");
+    options.composite = 1.0;
+    generate(&scene, &options, &mixed, |_| {}).expect("dataset");
+    let read = |d: &Path, f: &str| image::open(d.join(f)).expect("png").into_rgb8();
+    let mut changed_background = 0usize;
+    for k in 0..4 {
+        let (a, b) = (
+            read(&plain, &format!("images/{k:06}.png")),
+            read(&mixed, &format!("images/{k:06}.png")),
+        );
+        let la = image::open(plain.join(format!("labels/{k:06}.png")))
+            .expect("label")
+            .into_luma8();
+        let lb = image::open(mixed.join(format!("labels/{k:06}.png")))
+            .expect("label")
+            .into_luma8();
+        assert_eq!(la, lb, "labels must not change");
+        for ((pa, pb), l) in a.pixels().zip(b.pixels()).zip(la.pixels()) {
+            if l.0[0] != 0 {
+                assert_eq!(pa, pb, "a foreground pixel changed");
+            } else if pa != pb {
+                changed_background += 1;
+            }
+        }
+    }
+    assert!(changed_background > 1000, "{changed_background}");
+}

@@ -636,6 +636,17 @@ pub fn metrics(st: &ArmState) -> std::collections::BTreeMap<String, f64> {
     }
     for r in &m.holes {
         out.insert(format!("hole{}_search_secs", r.hole), r.search_secs);
+        out.insert(
+            format!("hole{}_inserted", r.hole),
+            f64::from(u8::from(r.inserted)),
+        );
+        out.insert(format!("hole{}_depth_mm", r.hole), r.depth_m * 1e3);
+        if r.axis_offset_m.is_finite() {
+            out.insert(
+                format!("hole{}_axis_offset_mm", r.hole),
+                r.axis_offset_m * 1e3,
+            );
+        }
     }
     if let Some(scan) = &st.scan {
         scan_metrics(&scan.result, &mut out);

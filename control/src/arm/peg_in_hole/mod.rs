@@ -10,9 +10,12 @@
 //! 2. `Descend`: straight down at `descend_speed_mps` until the axial force exceeds
 //!    `contact_force_n` (contact detected; the paper uses a momentum observer, we a wrist
 //!    sensor). A tip more than `in_hole_depth_m` below the estimated surface, or a contact
-//!    felt more than `hole_found_drop_m` below it, means the peg went straight in (a force
-//!    felt there is wall friction or the bottom, not the surface): go to `Insert`, depth
-//!    counted from the estimate.
+//!    felt more than `entry_contact_depth_m` below it (past the chamfer), means the peg went
+//!    in or caught in the hole's mouth (a force felt there is the chamfer, a wall or the
+//!    bottom, not the surface): go to `Insert`, depth counted from the estimate. Searching
+//!    from such a contact would take a height inside the mouth for the surface, and no
+//!    touch would ever sink the 1 mm below it (measured: 1 in 10 holes lost at
+//!    estimates within the clearance).
 //! 3. `Search`, in one of two modes ([`SearchMode`]):
 //!    - `Touch` (default): touch down on a sunflower spiral of points around the estimate,
 //!      nearest first, `touch_spacing_m` apart (below the capture width, clearance +
@@ -93,6 +96,12 @@ pub struct PegInHoleParams {
     /// it: the controller skips the search and inserts, metres. Both must exceed the
     /// estimate's error along the normal and the contact's give.
     pub in_hole_depth_m: f64,
+    /// A contact felt during the descent more than this below the estimated surface is
+    /// the peg caught in the hole's mouth (past the chamfer), not the surface: insert,
+    /// letting the walls centre the peg, instead of searching from a reference height
+    /// that lies inside the hole, metres. Chamfer depth plus the estimate's error along
+    /// the normal (default 0.5 + 0.2 mm).
+    pub entry_contact_depth_m: f64,
     /// Axial force held during the search, N.
     pub press_force_n: f64,
     /// Axial force held during the insertion, N.
@@ -148,6 +157,7 @@ impl Default for PegInHoleParams {
             descend_speed_mps: 0.01,
             contact_force_n: 3.0,
             in_hole_depth_m: 0.002,
+            entry_contact_depth_m: 0.0007,
             press_force_n: 5.0,
             insertion_force_n: 10.0,
             hole_found_drop_m: 0.001,
@@ -383,7 +393,7 @@ impl PegInHoleController {
                 // inside the hole for the surface.
                 let in_hole = tip.z < -self.params.in_hole_depth_m
                     || (force.z > self.params.contact_force_n
-                        && tip.z < -self.params.hole_found_drop_m);
+                        && tip.z < -self.params.entry_contact_depth_m);
                 if in_hole {
                     self.contact_height_m = 0.0;
                     self.axial_base_m = self.tip_cmd.z;
@@ -594,7 +604,14 @@ impl PegInHoleController {
             }
             TouchStage::Press => {
                 let press = p.press_force_n;
-                let done = stage_secs > p.touch_press_secs;
+                // A touch ends once the surface has held the press for `touch_press_secs`.
+                // A peg that meets no resistance is sinking into the hole (the axial
+                // admittance lowers it at ~1 mm/s): keep pressing, up to four times as
+                // long, rather than lift it out a fraction of a millimetre short of the
+                // drop (measured: 1 in 10 holes lost that way at estimates within 1 mm).
+                let resisted = force.z > 0.5 * press;
+                let done = (stage_secs > p.touch_press_secs && resisted)
+                    || stage_secs > 4.0 * p.touch_press_secs;
                 self.comply(force, press, dt_secs, Vector2::zeros());
                 if sunk {
                     return true;

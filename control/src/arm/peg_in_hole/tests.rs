@@ -75,6 +75,67 @@ fn contact_at_the_surface_starts_the_search() {
     assert_eq!(c.phase(), PegPhase::Search);
 }
 
+/// A controller descending onto `force_at` (tip height in the hole frame -> axial force),
+/// run until it leaves the descent.
+fn descend_onto(force_at: impl Fn(f64) -> f64 + Copy) -> PegInHoleController {
+    let mut c = controller();
+    let base_from_hole = c.holes[0].frame();
+    let start = base_from_hole
+        * Isometry3::from_parts(
+            Translation3::new(0.0, 0.0, 0.01),
+            PegInHoleController::hole_from_tip_rotation(),
+        )
+        * c.params.flange_from_tip.inverse();
+    let (mut flange, mut t) = (start, 0.0);
+    run_until_not(&mut c, PegPhase::Approach, &mut flange, &mut t, |_| 0.0);
+    run_until_not(&mut c, PegPhase::Descend, &mut flange, &mut t, force_at);
+    c
+}
+
+#[test]
+fn a_contact_in_the_mouth_of_the_hole_inserts_instead_of_searching() {
+    // Caught 0.9 mm down (past the 0.5 mm chamfer): the mouth, not the surface.
+    let c = descend_onto(|z| if z < -0.0009 { 5.0 } else { 0.0 });
+    assert_eq!(c.phase(), PegPhase::Insert);
+    // 0.4 mm down: within the estimate's error of the surface, so search.
+    let c = descend_onto(|z| if z < -0.0004 { 5.0 } else { 0.0 });
+    assert_eq!(c.phase(), PegPhase::Search);
+}
+
+#[test]
+fn an_unresisted_press_keeps_pressing_until_the_peg_drops() {
+    // The surface at z = 0 is felt on the first touch; then the peg is over the hole and
+    // nothing resists: it sinks at the axial admittance's rate, which takes longer than
+    // `touch_press_secs` (0.15 s) to cover the 1 mm drop, so a press that ended on time
+    // alone would lift it out of the hole it had found (the old behaviour fails here).
+    let mut c = controller();
+    let base_from_hole = c.holes[0].frame();
+    let start = base_from_hole
+        * Isometry3::from_parts(
+            Translation3::new(0.0, 0.0, 0.01),
+            PegInHoleController::hole_from_tip_rotation(),
+        )
+        * c.params.flange_from_tip.inverse();
+    let (mut flange, mut t) = (start, 0.0);
+    run_until_not(&mut c, PegPhase::Approach, &mut flange, &mut t, |_| 0.0);
+    run_until_not(&mut c, PegPhase::Descend, &mut flange, &mut t, |z| {
+        if z < 0.0 { 5.0 } else { 0.0 }
+    });
+    assert_eq!(c.phase(), PegPhase::Search);
+    // From here nothing resists: the peg is over the hole and sinks as fast as the
+    // admittance lets it.
+    run_until_not(&mut c, PegPhase::Search, &mut flange, &mut t, |_| 0.0);
+    assert_eq!(
+        c.phase(),
+        PegPhase::Insert,
+        "the unresisted press must find the hole"
+    );
+    assert_eq!(
+        c.touch_index, 0,
+        "found on the first touch, not after lifting out"
+    );
+}
+
 #[test]
 fn touch_points_start_at_the_estimate_and_cover_the_disc() {
     let c = controller();
