@@ -32,8 +32,8 @@
 use nalgebra::{Isometry3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use roboloop_control::arm::{CartesianLimits, HoleEstimate, MinJerkSegment};
 use roboloop_perception::{
-    IcpTarget, RegistrationParams, RimParams, backproject_depth, refine_hole_centre,
-    register_to_model, voxel_downsample,
+    IcpTarget, Mask, Morphology, RegistrationParams, RimParams, StructuringElement,
+    backproject_depth, refine_hole_centre, register_to_model, voxel_downsample,
 };
 use roboloop_sim::WorkpieceSpec;
 use serde::{Deserialize, Serialize};
@@ -55,6 +55,13 @@ pub struct ScanSpec {
     /// Mask the clouds with the perception's workpiece mask (labels or the model). Off:
     /// every pixel in the crop counts (the paper's ablation without segmentation).
     pub segmentation: bool,
+    /// The mask is eroded by a disc of this radius before back-projection, pixels (0: no
+    /// erosion). It keeps a learned mask's boundary errors (table points a plate thickness
+    /// below the top face) out of the cloud, but also the plate's outline, which tells the
+    /// right turn from the mirrored one. Measured with the shipped workpiece model, seeds
+    /// 0..8: 0 px 39/40 holes (coarse error p50 3.2 mm), 2 px 27/40 (p50 1.5 mm, but 3
+    /// runs registered the mirrored plate), 4 px 26/40.
+    pub mask_erosion_px: u32,
     /// Points farther than this from the nominal centre, horizontally, are dropped (the
     /// work cell), metres.
     pub crop_radius_m: f64,
@@ -93,6 +100,7 @@ impl Default for ScanSpec {
             height_m: 0.40,
             ring_radius_m: 0.10,
             segmentation: true,
+            mask_erosion_px: 0,
             crop_radius_m: 0.40,
             refine: true,
             closeup_height_m: 0.12,
@@ -312,6 +320,11 @@ pub struct ScanState {
     /// Scratch: the noisy depth image.
     #[serde(skip)]
     depth: Vec<f32>,
+    /// Scratch: the eroded mask and the morphology buffers.
+    #[serde(skip)]
+    eroded: Mask,
+    #[serde(skip)]
+    morphology: Morphology,
 }
 
 impl ScanState {
@@ -335,6 +348,8 @@ impl ScanState {
             result: ScanResult::default(),
             points: Vec::new(),
             depth: Vec::new(),
+            eroded: Mask::default(),
+            morphology: Morphology::new(),
         }
     }
 
@@ -408,7 +423,18 @@ pub fn take_frame(
         width: frame.width,
         height: frame.height,
     };
-    let mask = plan.spec.segmentation.then_some(&out.floor);
+    let mask = if plan.spec.segmentation && plan.spec.mask_erosion_px > 0 {
+        st.morphology.erode(
+            &out.floor,
+            StructuringElement::Disc {
+                radius: plan.spec.mask_erosion_px,
+            },
+            &mut st.eroded,
+        )?;
+        Some(&st.eroded)
+    } else {
+        plan.spec.segmentation.then_some(&out.floor)
+    };
     let sigma = plan.spec.depth_noise_at_1m_m;
     if sigma > 0.0 {
         // The noise goes into the depth image the camera hands over (a copy: the frame
