@@ -6,7 +6,7 @@
 use std::path::{Path, PathBuf};
 
 use roboloop::dataset::{DatasetOptions, generate, load};
-use roboloop::learn::{TrainOptions, run_eval, run_train};
+use roboloop::learn::{EvalRow, TrainOptions, run_eval, run_train};
 use roboloop_perception::segnet::Arch;
 use roboloop_sim::render::BackendChoice;
 
@@ -138,12 +138,18 @@ fn a_missing_or_corrupt_model_file_is_a_clear_error() {
     assert!(err.contains("bad.safetensors"), "{err}");
 }
 
+/// The eval row of `model` on frames rendered now from `scene` with `options`.
+fn fresh_eval(model: &str, scene: &str, options: &DatasetOptions, name: &str) -> EvalRow {
+    let dir = temp_dir(name);
+    generate(&[PathBuf::from(scene)], options, &dir, |_| {}).expect("dataset");
+    let mut rows = run_eval(&[PathBuf::from(model)], &dir).expect("eval");
+    rows.remove(0)
+}
+
 /// The shipped floor model, on frames rendered now from the held-out corridor (its
 /// layout, carpet and lighting are in no training scene).
 #[test]
 fn the_shipped_floor_model_segments_a_held_out_scene() {
-    let model = PathBuf::from("assets/models/floor_binary_segnet.safetensors");
-    let dir = temp_dir("heldout");
     let options = DatasetOptions {
         frames: 24,
         every: 10,
@@ -153,15 +159,12 @@ fn the_shipped_floor_model_segments_a_held_out_scene() {
         backend: BackendChoice::Gl,
         ..Default::default()
     };
-    generate(
-        &[PathBuf::from("scenes/mr_corridor.ron")],
+    let r = fresh_eval(
+        "assets/models/floor_binary_segnet.safetensors",
+        "scenes/mr_corridor.ron",
         &options,
-        &dir,
-        |_| {},
-    )
-    .expect("dataset");
-    let rows = run_eval(&[model], &dir).expect("eval");
-    let r = &rows[0];
+        "heldout",
+    );
     assert!(
         r.iou > 0.85,
         "held-out IoU {:.4} (stated floor: 0.85)",
@@ -174,8 +177,6 @@ fn the_shipped_floor_model_segments_a_held_out_scene() {
 /// floor texture (carpet) it was not trained on.
 #[test]
 fn the_shipped_workpiece_model_segments_unseen_placements() {
-    let model = PathBuf::from("assets/models/workpiece_binary_segnet.safetensors");
-    let dir = temp_dir("workpiece");
     let options = DatasetOptions {
         frames: 13,
         frames_per_run: 13,
@@ -184,15 +185,12 @@ fn the_shipped_workpiece_model_segments_unseen_placements() {
         backend: BackendChoice::Gl,
         ..Default::default()
     };
-    generate(
-        &[PathBuf::from("scenes/peg_in_hole.ron")],
+    let r = fresh_eval(
+        "assets/models/workpiece_binary_segnet.safetensors",
+        "scenes/peg_in_hole.ron",
         &options,
-        &dir,
-        |_| {},
-    )
-    .expect("dataset");
-    let rows = run_eval(&[model], &dir).expect("eval");
-    let r = &rows[0];
+        "workpiece",
+    );
     assert!(
         r.iou > 0.85,
         "workpiece IoU {:.4} (stated floor: 0.85)",

@@ -29,7 +29,7 @@
 //! The ablation of the paper (no networks): `segmentation: false` back-projects every pixel
 //! in the work-cell crop, table included; `refine: false` inserts at the coarse estimates.
 
-use nalgebra::{Isometry3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Point3, Vector3};
 use roboloop_control::arm::{CartesianLimits, HoleEstimate, MinJerkSegment};
 use roboloop_perception::{
     IcpTarget, Mask, Morphology, RegistrationParams, RimParams, StructuringElement,
@@ -193,20 +193,14 @@ pub struct ScanPlan {
 }
 
 /// `base_from_camera` looking from `eye` at `target`, the camera's x as close to the
-/// base's x as the optical axis allows.
+/// base's x as the optical axis allows (the frame a [`HoleEstimate`] builds about its axis).
 fn look_at(eye: Point3<f64>, target: Point3<f64>) -> Isometry3<f64> {
     let z = (target - eye).try_normalize(1e-9).unwrap_or(-Vector3::z());
-    let seed = if z.x.abs() < 0.9 {
-        Vector3::x()
-    } else {
-        Vector3::y()
-    };
-    let x = (seed - z * z.dot(&seed)).normalize();
-    let y = z.cross(&x);
-    Isometry3::from_parts(
-        Translation3::from(eye.coords),
-        UnitQuaternion::from_rotation_matrix(&Rotation3::from_basis_unchecked(&[x, y, z])),
-    )
+    HoleEstimate {
+        position_m: eye.coords,
+        normal: nalgebra::Unit::new_unchecked(z),
+    }
+    .frame()
 }
 
 impl ScanPlan {

@@ -39,45 +39,27 @@ fn run_until_not(
 
 #[test]
 fn a_force_felt_below_the_estimated_surface_means_the_peg_is_in() {
-    let mut c = controller();
-    let base_from_hole = c.holes[0].frame();
-    let start = base_from_hole
-        * Isometry3::from_parts(
-            Translation3::new(0.0, 0.0, 0.01),
-            PegInHoleController::hole_from_tip_rotation(),
-        )
-        * c.params.flange_from_tip.inverse();
-    let (mut flange, mut t) = (start, 0.0);
-    run_until_not(&mut c, PegPhase::Approach, &mut flange, &mut t, |_| 0.0);
-    assert_eq!(c.phase(), PegPhase::Descend);
     // Wall friction from 3 mm below the surface on: not the surface.
-    run_until_not(&mut c, PegPhase::Descend, &mut flange, &mut t, |z| {
-        if z < -0.003 { 5.0 } else { 0.0 }
-    });
+    let c = descend_onto(|z| if z < -0.003 { 5.0 } else { 0.0 });
     assert_eq!(c.phase(), PegPhase::Insert);
 }
 
 #[test]
 fn contact_at_the_surface_starts_the_search() {
-    let mut c = controller();
-    let base_from_hole = c.holes[0].frame();
-    let start = base_from_hole
-        * Isometry3::from_parts(
-            Translation3::new(0.0, 0.0, 0.01),
-            PegInHoleController::hole_from_tip_rotation(),
-        )
-        * c.params.flange_from_tip.inverse();
-    let (mut flange, mut t) = (start, 0.0);
-    run_until_not(&mut c, PegPhase::Approach, &mut flange, &mut t, |_| 0.0);
-    run_until_not(&mut c, PegPhase::Descend, &mut flange, &mut t, |z| {
-        if z < 0.0 { 5.0 } else { 0.0 }
-    });
+    let c = descend_onto(|z| if z < 0.0 { 5.0 } else { 0.0 });
     assert_eq!(c.phase(), PegPhase::Search);
 }
 
 /// A controller descending onto `force_at` (tip height in the hole frame -> axial force),
 /// run until it leaves the descent.
 fn descend_onto(force_at: impl Fn(f64) -> f64 + Copy) -> PegInHoleController {
+    descend_onto_from(force_at).0
+}
+
+/// [`descend_onto`], with the flange pose and time where the descent ended.
+fn descend_onto_from(
+    force_at: impl Fn(f64) -> f64 + Copy,
+) -> (PegInHoleController, Isometry3<f64>, f64) {
     let mut c = controller();
     let base_from_hole = c.holes[0].frame();
     let start = base_from_hole
@@ -89,7 +71,7 @@ fn descend_onto(force_at: impl Fn(f64) -> f64 + Copy) -> PegInHoleController {
     let (mut flange, mut t) = (start, 0.0);
     run_until_not(&mut c, PegPhase::Approach, &mut flange, &mut t, |_| 0.0);
     run_until_not(&mut c, PegPhase::Descend, &mut flange, &mut t, force_at);
-    c
+    (c, flange, t)
 }
 
 #[test]
@@ -108,19 +90,7 @@ fn an_unresisted_press_keeps_pressing_until_the_peg_drops() {
     // nothing resists: it sinks at the axial admittance's rate, which takes longer than
     // `touch_press_secs` (0.15 s) to cover the 1 mm drop, so a press that ended on time
     // alone would lift it out of the hole it had found (the old behaviour fails here).
-    let mut c = controller();
-    let base_from_hole = c.holes[0].frame();
-    let start = base_from_hole
-        * Isometry3::from_parts(
-            Translation3::new(0.0, 0.0, 0.01),
-            PegInHoleController::hole_from_tip_rotation(),
-        )
-        * c.params.flange_from_tip.inverse();
-    let (mut flange, mut t) = (start, 0.0);
-    run_until_not(&mut c, PegPhase::Approach, &mut flange, &mut t, |_| 0.0);
-    run_until_not(&mut c, PegPhase::Descend, &mut flange, &mut t, |z| {
-        if z < 0.0 { 5.0 } else { 0.0 }
-    });
+    let (mut c, mut flange, mut t) = descend_onto_from(|z| if z < 0.0 { 5.0 } else { 0.0 });
     assert_eq!(c.phase(), PegPhase::Search);
     // From here nothing resists: the peg is over the hole and sinks as fast as the
     // admittance lets it.
