@@ -10,6 +10,7 @@
 pub mod arm;
 pub mod batch;
 pub mod bench;
+pub mod camera_study;
 pub mod dataset;
 pub mod error;
 pub mod learn;
