@@ -87,6 +87,8 @@ pub struct NavScratch {
     touched: Vec<usize>,
     costs: CostGrid,
     costs_version: Option<u64>,
+    raw_path: Path,
+    pruned_path: Path,
     astar: AStarPlanner,
     smoother: PathSmoother,
     dwa: DwaPlanner,
@@ -143,8 +145,15 @@ impl NavScratch {
             closed: Mask::default(),
             observation: vec![0.5; state.map.geometry().len()],
             touched: Vec::new(),
-            costs: CostGrid::new(*state.map.geometry()),
+            // DWA compares clearances only below its horizon; two cells more cover the
+            // clearance interpolation (see `CostGrid::with_distance_horizon`).
+            costs: CostGrid::with_distance_horizon(
+                *state.map.geometry(),
+                nav.tuning.dwa.clearance_horizon_m() + 2.0 * state.map.geometry().resolution_m,
+            ),
             costs_version: None,
+            raw_path: Path::default(),
+            pruned_path: Path::default(),
             astar: AStarPlanner::new(nav.tuning.astar.clone()),
             smoother: PathSmoother::new(nav.tuning.smoothing.clone()),
             dwa: DwaPlanner::new(nav.tuning.dwa.clone()),
@@ -224,14 +233,18 @@ pub fn plan(
 ) {
     scratch.refresh_costs(nav, state);
     state.plans += 1;
-    match scratch.astar.plan(&scratch.costs, [pose.x, pose.y], goal_m) {
-        Some(raw) => {
-            let pruned = scratch.smoother.prune(&scratch.costs, &raw);
-            state.path = scratch.smoother.smooth(&scratch.costs, &pruned);
-            state.dwa = DwaState::default();
-            state.replan = false;
-        }
-        None => state.failed_plans += 1,
+    let s = scratch;
+    if s.astar
+        .plan_into(&s.costs, [pose.x, pose.y], goal_m, &mut s.raw_path)
+    {
+        s.smoother
+            .prune_into(&s.costs, &s.raw_path, &mut s.pruned_path);
+        s.smoother
+            .smooth_into(&s.costs, &s.pruned_path, &mut state.path);
+        state.dwa = DwaState::default();
+        state.replan = false;
+    } else {
+        state.failed_plans += 1;
     }
 }
 

@@ -125,7 +125,8 @@ const NEIGHBOURS: [(i64, i64); 8] = [
 const NONE: u32 = u32::MAX;
 
 /// A* planner with reusable scratch buffers: after the first plan on a grid size, a replan
-/// allocates only the returned [`Path`]. Per-cell arrays are invalidated by bumping a
+/// allocates only the returned [`Path`] ([`Self::plan_into`] reuses the caller's, so it
+/// allocates nothing once the open list has grown). Per-cell arrays are invalidated by bumping a
 /// generation stamp rather than cleared.
 #[derive(Clone, Debug, Default)]
 pub struct AStarPlanner {
@@ -178,11 +179,27 @@ impl AStarPlanner {
     /// leaves it only through traversable cells. Diagonal steps need both side cells
     /// traversable, so the path never cuts an obstacle corner.
     pub fn plan(&mut self, grid: &CostGrid, start_m: [f64; 2], goal_m: [f64; 2]) -> Option<Path> {
+        let mut path = Path::default();
+        self.plan_into(grid, start_m, goal_m, &mut path)
+            .then_some(path)
+    }
+
+    /// [`Self::plan`] into `out`, reusing its buffer; false (and `out` untouched) when
+    /// there is no path.
+    pub fn plan_into(
+        &mut self,
+        grid: &CostGrid,
+        start_m: [f64; 2],
+        goal_m: [f64; 2],
+        out: &mut Path,
+    ) -> bool {
         let geo = *grid.geometry();
-        let start = geo.world_to_cell(start_m)?;
-        let goal = geo.world_to_cell(goal_m)?;
+        let (Some(start), Some(goal)) = (geo.world_to_cell(start_m), geo.world_to_cell(goal_m))
+        else {
+            return false;
+        };
         if !grid.is_traversable(goal) {
-            return None;
+            return false;
         }
         self.prepare(geo.len());
         let weight = if self.params.safety_weight.is_finite() {
@@ -214,7 +231,8 @@ impl AStarPlanner {
             self.closed[index] = stamp;
             self.expanded += 1;
             if index == goal_index {
-                return Some(self.reconstruct(grid, goal_index));
+                self.reconstruct(grid, goal_index, out);
+                return true;
             }
             let cell = geo.cell(index);
             for (dx, dy) in NEIGHBOURS {
@@ -255,11 +273,11 @@ impl AStarPlanner {
                 }
             }
         }
-        None
+        false
     }
 
-    /// Walks `came_from` back from the goal and returns the cell centres in travel order.
-    fn reconstruct(&mut self, grid: &CostGrid, goal_index: usize) -> Path {
+    /// Walks `came_from` back from the goal and writes the cell centres in travel order.
+    fn reconstruct(&mut self, grid: &CostGrid, goal_index: usize, out: &mut Path) {
         self.cells.clear();
         let mut at = goal_index as u32;
         while at != NONE {
@@ -267,14 +285,13 @@ impl AStarPlanner {
             at = self.came_from[at as usize];
         }
         let geo = grid.geometry();
-        Path {
-            points_m: self
-                .cells
+        out.points_m.clear();
+        out.points_m.extend(
+            self.cells
                 .iter()
                 .rev()
-                .map(|&i| geo.cell_to_world(geo.cell(i as usize)))
-                .collect(),
-        }
+                .map(|&i| geo.cell_to_world(geo.cell(i as usize))),
+        );
     }
 }
 

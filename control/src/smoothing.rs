@@ -61,7 +61,8 @@ impl Default for SmoothingParams {
     }
 }
 
-/// The smoother with reusable buffers (replanning allocates only the returned path).
+/// The smoother with reusable buffers (replanning allocates only the returned path; the
+/// `_into` forms reuse the caller's and allocate nothing once the buffers have grown).
 #[derive(Clone, Debug, Default)]
 pub struct PathSmoother {
     /// Tuning.
@@ -83,23 +84,33 @@ impl PathSmoother {
 
     /// Step 1 only: the line-of-sight pruned polyline (first and last points kept).
     pub fn prune(&mut self, grid: &CostGrid, raw: &Path) -> Path {
+        let mut out = Path::default();
+        self.prune_into(grid, raw, &mut out);
+        out
+    }
+
+    /// [`Self::prune`] into `out`, reusing its buffer.
+    pub fn prune_into(&mut self, grid: &CostGrid, raw: &Path, out: &mut Path) {
         self.prune_into_buffer(grid, raw);
-        Path {
-            points_m: self.pruned.clone(),
-        }
+        out.points_m.clone_from(&self.pruned);
     }
 
     /// All three steps: prune, smooth, resample.
     pub fn smooth(&mut self, grid: &CostGrid, raw: &Path) -> Path {
+        let mut out = Path::default();
+        self.smooth_into(grid, raw, &mut out);
+        out
+    }
+
+    /// [`Self::smooth`] into `out`, reusing its buffer.
+    pub fn smooth_into(&mut self, grid: &CostGrid, raw: &Path, out: &mut Path) {
         self.prune_into_buffer(grid, raw);
         let spacing = self.spacing_m();
         resample_into(&self.pruned, spacing, &mut self.anchor);
         self.work.clear();
         self.work.extend_from_slice(&self.anchor);
         self.gradient_smooth(grid);
-        let mut out = Vec::new();
-        resample_into(&self.work, spacing, &mut out);
-        Path { points_m: out }
+        resample_into(&self.work, spacing, &mut out.points_m);
     }
 
     /// Output spacing, with a floor so a bad parameter cannot explode the point count.

@@ -119,6 +119,21 @@ pub struct DwaParams {
     pub adaptive: AdaptiveParams,
 }
 
+impl DwaParams {
+    /// The clearance beyond which the planner's choices no longer depend on its value,
+    /// metres. Trajectories are only compared with clearance limits up to
+    /// `robot_radius_m + safety_margin_m`, a limit that only a start clearance below
+    /// `robot_radius_m + 1.5 safety_margin_m` lowers (see `clearance_limit`), and the
+    /// adaptive crowding only reads clearances below `robot_radius_m + near_distance_m`
+    /// (above, its nearness is negative and loses to the obstacle density, which is never
+    /// negative). So a [`crate::CostGrid`] whose clearances are exact below this (see
+    /// [`crate::CostGrid::with_distance_horizon`]) gives the same commands as an exact one.
+    pub fn clearance_horizon_m(&self) -> f64 {
+        let margin = 1.5 * self.safety_margin_m.max(0.0);
+        self.robot_radius_m + margin.max(self.adaptive.near_distance_m.max(1e-6))
+    }
+}
+
 impl Default for DwaParams {
     fn default() -> Self {
         Self {

@@ -110,3 +110,68 @@ fn free_travel_stops_at_a_wall_ahead() {
     );
     assert_eq!(away, p.obstacle_distance_cap_m);
 }
+
+#[test]
+fn a_cost_grid_with_the_clearance_horizon_gives_the_same_commands() {
+    // Random obstacle fields; from random poses and speeds, DWA on a cost grid whose
+    // distances stop at `clearance_horizon_m` (plus two cells) must command exactly what
+    // it commands on the exact grid.
+    let params = DwaParams {
+        robot_radius_m: 0.19,
+        safety_margin_m: 0.02,
+        ..DwaParams::default()
+    };
+    let mut state = 0x2545_f491_u32;
+    let mut next = move || {
+        state ^= state << 13;
+        state ^= state >> 17;
+        state ^= state << 5;
+        f64::from(state) / f64::from(u32::MAX)
+    };
+    let path = line();
+    let (mut exact_dwa, mut windowed_dwa) = (
+        DwaPlanner::new(params.clone()),
+        DwaPlanner::new(params.clone()),
+    );
+    let mut blocked = 0;
+    for _ in 0..8 {
+        let mut map = GridMap::new([0.0, 0.0], 0.05, 100, 100).expect("valid grid");
+        for _ in 0..6 {
+            let (x, y) = (0.5 + 4.0 * next(), 1.5 + 2.0 * next());
+            let r = 0.05 + 0.2 * next();
+            map.set_obstacle_rect_m([x - r, y - r], [x + r, y + r]);
+        }
+        // A narrow band, so the distance horizon, not the inflation radius, decides
+        // which distances the windowed grid keeps.
+        let inflation = InflationParams {
+            robot_radius_m: 0.19,
+            inflation_radius_m: 0.3,
+            cost_scaling_per_m: 5.0,
+        };
+        let exact = map.inflate(&inflation);
+        let horizon = params.clearance_horizon_m() + 2.0 * 0.05;
+        let mut windowed = CostGrid::with_distance_horizon(*map.geometry(), horizon);
+        windowed.update(&map, &inflation);
+        for _ in 0..40 {
+            let pose = Pose2::new(0.5 + 4.0 * next(), 2.0 + next(), 6.0 * next() - 3.0);
+            let velocity = VelocityCommand {
+                linear_mps: 0.3 * next(),
+                angular_radps: next() - 0.5,
+            };
+            let input = |costs| DwaInput {
+                pose,
+                velocity,
+                path: &path,
+                costs,
+            };
+            let a = exact_dwa.step(&mut DwaState::default(), &input(&exact));
+            let b = windowed_dwa.step(&mut DwaState::default(), &input(&windowed));
+            assert_eq!(format!("{a:?}"), format!("{b:?}"), "at {pose:?}");
+            blocked += usize::from(a.blocked);
+        }
+    }
+    assert!(
+        blocked < 300,
+        "most samples must find a way: {blocked} blocked"
+    );
+}

@@ -35,7 +35,13 @@ pub struct CostGrid {
     costs: Vec<u8>,
     distance_m: Vec<f64>,
     #[serde(skip)]
-    scratch: EdtScratch,
+    edt: IncrementalEdt,
+    /// The inflation the costs were computed with (`None` before the first update).
+    #[serde(skip)]
+    inflation: Option<InflationParams>,
+    /// Distances beyond this are not needed (see [`CostGrid::with_distance_horizon`]).
+    #[serde(skip)]
+    horizon_m: Option<f64>,
 }
 
 /// Per-metre step weight of a cell: `1 + safety_weight * cost / 252`. A* and the path
@@ -45,6 +51,22 @@ pub fn safety_cost_per_m(cost: u8, safety_weight: f64) -> f64 {
     1.0 + safety_weight * f64::from(cost) / f64::from(MAX_SAFETY_COST)
 }
 
+/// The cost of a cell at centre distance `d` metres from the nearest obstacle.
+fn inflated_cost(d: f64, params: &InflationParams) -> u8 {
+    if d <= 0.0 {
+        LETHAL_COST
+    } else if d <= params.robot_radius_m {
+        INSCRIBED_COST
+    } else if d <= params.inflation_radius_m {
+        let decay = (-params.cost_scaling_per_m * (d - params.robot_radius_m)).exp();
+        (f64::from(MAX_SAFETY_COST) * decay)
+            .round()
+            .clamp(0.0, 252.0) as u8
+    } else {
+        0
+    }
+}
+
 impl CostGrid {
     /// An all-free cost grid (no obstacle, infinite clearance).
     pub fn new(geometry: GridGeometry) -> Self {
@@ -52,7 +74,24 @@ impl CostGrid {
             geometry,
             costs: vec![0; geometry.len()],
             distance_m: vec![f64::INFINITY; geometry.len()],
-            scratch: EdtScratch::default(),
+            edt: IncrementalEdt::default(),
+            inflation: None,
+            horizon_m: None,
+        }
+    }
+
+    /// An all-free cost grid whose distances are exact only out to `horizon_m` (at least
+    /// the inflation radius, so costs are unaffected): farther cells get infinity, which
+    /// lets [`CostGrid::update`] recompute only the neighbourhood of the cells that changed.
+    /// [`CostGrid::clearance_m`] is then exact wherever its exact value is below
+    /// `horizon_m - 2 * resolution` and at least that elsewhere (the distances are
+    /// 1-Lipschitz, so the four cells it interpolates are all within 1.5 cells of each
+    /// other). For consumers that only compare clearances with thresholds below that,
+    /// such as [`crate::DwaParams::clearance_horizon_m`].
+    pub fn with_distance_horizon(geometry: GridGeometry, horizon_m: f64) -> Self {
+        Self {
+            horizon_m: Some(horizon_m),
+            ..Self::new(geometry)
         }
     }
 
@@ -60,28 +99,38 @@ impl CostGrid {
     /// allocation when the geometry is unchanged). Cost of a cell at centre distance `d`
     /// from the nearest obstacle: lethal at 0, inscribed up to the robot radius,
     /// `252 * exp(-k (d - r))` up to the inflation radius, 0 beyond.
+    ///
+    /// Incremental: only the cells whose distances changed since the last update (see
+    /// [`IncrementalEdt`]) are recomputed, so an update after a frame that flipped no
+    /// cell costs one pass over the occupancy; the costs are bit-identical to a fresh
+    /// grid's ([`GridMap::inflate`]), and so are the distances within the horizon.
     pub fn update(&mut self, map: &GridMap, params: &InflationParams) {
         self.geometry = *map.geometry();
-        distance_transform_into(
+        let (log_odds, threshold) = (map.log_odds(), map.occupied_log_odds());
+        // One cell beyond the inflation radius, so no cost depends on a dropped distance.
+        let horizon_m = self
+            .horizon_m
+            .map(|h| h.max(params.inflation_radius_m + self.geometry.resolution_m));
+        self.edt.update(
             &self.geometry,
-            |i| map.occupied_at(i),
+            horizon_m,
+            |i| log_odds[i] > threshold,
             &mut self.distance_m,
-            &mut self.scratch,
         );
+        let w = self.geometry.width;
         self.costs.resize(self.geometry.len(), 0);
-        for (cost, &d) in self.costs.iter_mut().zip(&self.distance_m) {
-            *cost = if d <= 0.0 {
-                LETHAL_COST
-            } else if d <= params.robot_radius_m {
-                INSCRIBED_COST
-            } else if d <= params.inflation_radius_m {
-                let decay = (-params.cost_scaling_per_m * (d - params.robot_radius_m)).exp();
-                (f64::from(MAX_SAFETY_COST) * decay)
-                    .round()
-                    .clamp(0.0, 252.0) as u8
-            } else {
-                0
-            };
+        if self.inflation.as_ref() != Some(params) {
+            for (cost, &d) in self.costs.iter_mut().zip(&self.distance_m) {
+                *cost = inflated_cost(d, params);
+            }
+            self.inflation = Some(params.clone());
+            return;
+        }
+        for (col, rows) in self.edt.changed_rows() {
+            for y in rows {
+                let i = y * w + col;
+                self.costs[i] = inflated_cost(self.distance_m[i], params);
+            }
         }
     }
 

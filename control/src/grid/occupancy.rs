@@ -114,8 +114,18 @@ impl GridMap {
 
     /// Whether the cell at a row-major index is an obstacle.
     pub(super) fn occupied_at(&self, index: usize) -> bool {
+        self.log_odds[index] > self.occupied_log_odds()
+    }
+
+    /// The log-odds above which a cell is an obstacle.
+    pub(super) fn occupied_log_odds(&self) -> f32 {
         let p = self.params.occupied_probability.clamp(1e-6, 1.0 - 1e-6);
-        self.log_odds[index] > (p / (1.0 - p)).ln()
+        (p / (1.0 - p)).ln()
+    }
+
+    /// Log-odds per cell, row-major.
+    pub(super) fn log_odds(&self) -> &[f32] {
+        &self.log_odds
     }
 
     /// Whether a cell is an obstacle (false outside the grid).

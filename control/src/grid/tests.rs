@@ -188,3 +188,118 @@ fn fusing_only_the_observed_cells_equals_fusing_the_whole_map() {
     }
     assert!(b.fuse_observation_at(&seen, &[0.5]).is_err());
 }
+
+/// A grid with a wall and random frames of observations over it, each followed by
+/// `check(map, frame)`. Frames both add and remove obstacles (free observations and
+/// decay), in patches and single cells; returns the number of cell flips.
+fn random_frames(frames: usize, mut check: impl FnMut(&GridMap, usize)) -> usize {
+    let mut m = GridMap::new([-1.0, 2.0], 0.05, 61, 43).expect("valid grid");
+    m.set_obstacle_rect_m([-1.0, 2.0], [2.0, 2.04]);
+    let mut state = 0x9e37_79b9_u32;
+    let mut next = move |n: usize| {
+        state ^= state << 13;
+        state ^= state >> 17;
+        state ^= state << 5;
+        state as usize % n
+    };
+    let g = *m.geometry();
+    let mut flips = 0;
+    let mut was: Vec<bool> = (0..g.len()).map(|i| m.is_occupied(g.cell(i))).collect();
+    for frame in 0..frames {
+        let mut obs = vec![0.5_f32; g.len()];
+        let (cx, cy, r) = (next(g.width), next(g.height), 1 + next(6));
+        let p = [0.9, 0.1, 0.8, 0.3][next(4)];
+        for iy in cy.saturating_sub(r)..(cy + r).min(g.height) {
+            for ix in cx.saturating_sub(r)..(cx + r).min(g.width) {
+                obs[g.index(Cell { ix, iy })] = p;
+            }
+        }
+        obs[next(g.len())] = 0.95;
+        m.fuse_observation(&obs).expect("sizes match");
+        if frame % 17 == 16 {
+            m.decay(0.6);
+        }
+        check(&m, frame);
+        for (i, w) in was.iter_mut().enumerate() {
+            let now = m.is_occupied(g.cell(i));
+            flips += usize::from(now != *w);
+            *w = now;
+        }
+    }
+    flips
+}
+
+#[test]
+fn incremental_cost_updates_equal_full_transforms_bit_for_bit() {
+    // One long-lived cost grid updated after every random frame: its distances and costs
+    // must equal, bit for bit, the full distance transform's and a fresh grid's.
+    let params = InflationParams::default();
+    let mut costs: Option<CostGrid> = None;
+    let flips = random_frames(120, |m, frame| {
+        let costs = costs.get_or_insert_with(|| CostGrid::new(*m.geometry()));
+        if frame == 60 {
+            // Same map, other inflation: every cost is recomputed.
+            let other = InflationParams {
+                inflation_radius_m: 0.3,
+                ..params.clone()
+            };
+            costs.update(m, &other);
+            assert_eq!(costs.costs(), m.inflate(&other).costs(), "frame {frame}");
+        }
+        costs.update(m, &params);
+        let full = m.distance_transform();
+        let g = m.geometry();
+        for (i, d) in full.iter().enumerate() {
+            let c = g.cell(i);
+            assert_eq!(
+                costs.distance_m(c).to_bits(),
+                d.to_bits(),
+                "frame {frame}, cell {c:?}"
+            );
+        }
+        assert_eq!(costs.costs(), m.inflate(&params).costs(), "frame {frame}");
+    });
+    assert!(flips > 200, "the frames must flip cells both ways: {flips}");
+}
+
+#[test]
+fn windowed_cost_updates_equal_full_transforms_within_the_horizon() {
+    // As above with a distance horizon: the distances within it equal the full
+    // transform's bit for bit, those beyond are infinite, the costs equal a fresh grid's.
+    // The horizon, sqrt(20.5) cells, lies between squared cell distances (integers), so
+    // the reference cut below is unambiguous.
+    let params = InflationParams {
+        robot_radius_m: 0.06,
+        inflation_radius_m: 0.15,
+        cost_scaling_per_m: 5.0,
+    };
+    let horizon_cells2 = 20.5_f64;
+    let mut costs: Option<CostGrid> = None;
+    let mut beyond = 0;
+    random_frames(120, |m, frame| {
+        let g = *m.geometry();
+        let costs = costs.get_or_insert_with(|| {
+            CostGrid::with_distance_horizon(g, horizon_cells2.sqrt() * g.resolution_m)
+        });
+        costs.update(m, &params);
+        for (i, d) in m.distance_transform().iter().enumerate() {
+            let c = g.cell(i);
+            let expected = if (d / g.resolution_m).powi(2) <= horizon_cells2 {
+                *d
+            } else {
+                beyond += 1;
+                f64::INFINITY
+            };
+            assert_eq!(
+                costs.distance_m(c).to_bits(),
+                expected.to_bits(),
+                "frame {frame}, cell {c:?}: {d}"
+            );
+        }
+        assert_eq!(costs.costs(), m.inflate(&params).costs(), "frame {frame}");
+    });
+    assert!(
+        beyond > 10_000,
+        "most cells lie beyond the horizon: {beyond}"
+    );
+}
