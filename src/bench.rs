@@ -78,6 +78,32 @@ pub struct ScenarioBench {
     pub stage_ms_per_sim_sec: Vec<(String, f64)>,
     /// Physics steps per second of wall time spent in the physics stage alone.
     pub physics_steps_per_sec: f64,
+    /// Peak resident memory of the process during the run, MB (10^6 bytes): Linux's
+    /// `VmHWM`, reset just before the run (`/proc/self/clear_refs`), so it is this run's
+    /// peak, counting what the process already held (binary, libraries, the GL driver).
+    /// `None` where the kernel does not report it.
+    pub peak_rss_mb: Option<f64>,
+}
+
+/// Resets the process's peak resident set size to its current size (Linux: writing 5 to
+/// `/proc/self/clear_refs`); false where that is not possible.
+fn reset_peak_rss() -> bool {
+    std::fs::write("/proc/self/clear_refs", "5").is_ok()
+}
+
+/// The process's peak resident set size since start or the last reset, bytes (Linux:
+/// `VmHWM` of `/proc/self/status`).
+pub fn peak_rss_bytes() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: u64 = line
+        .trim_start_matches("VmHWM:")
+        .trim()
+        .trim_end_matches("kB")
+        .trim()
+        .parse()
+        .ok()?;
+    Some(kb * 1024)
 }
 
 fn machine(adapter: String) -> Machine {
@@ -154,9 +180,11 @@ pub fn run_bench(
     drop(renderer);
     let mut runs = Vec::new();
     for path in scenarios {
+        let reset = reset_peak_rss();
         let model = crate::run::prepare(path, None)?;
         let state = RunState::initial(&model)?;
         let (report, _) = simulate_from(&model, state, backend, std::io::sink())?;
+        let peak_rss_mb = peak_rss_bytes().filter(|_| reset).map(|b| b as f64 / 1e6);
         let sim = report.sim_time_secs.max(1e-9);
         let physics = report
             .stage_wall_secs
@@ -173,6 +201,7 @@ pub fn run_bench(
                 .map(|(k, v)| (k.clone(), 1e3 * v / sim))
                 .collect(),
             physics_steps_per_sec: report.steps as f64 / physics.max(1e-9),
+            peak_rss_mb,
         });
     }
     let segmentation = segmentation_bench(models)?;
@@ -290,9 +319,12 @@ impl BenchReport {
                 .map(|(k, v)| format!("{k} {v:.1}"))
                 .collect();
             let _ = writeln!(out, "    ms per simulated second: {}", stages.join(", "));
+            let peak = s
+                .peak_rss_mb
+                .map_or_else(|| "not measured".to_string(), |mb| format!("{mb:.0} MB"));
             let _ = writeln!(
                 out,
-                "    physics alone: {:.0} steps/s",
+                "    physics alone: {:.0} steps/s; peak resident memory {peak}",
                 s.physics_steps_per_sec
             );
         }

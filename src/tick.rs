@@ -77,11 +77,26 @@ pub struct StageTimers {
 
 impl StageTimers {
     fn time<T>(&mut self, stage: Stage, f: impl FnOnce() -> T) -> T {
+        let outer = CURRENT_STAGE.replace(Some(stage));
         let start = Instant::now();
         let out = f();
         self.secs[stage as usize] += start.elapsed().as_secs_f64();
+        CURRENT_STAGE.set(outer);
         out
     }
+}
+
+thread_local! {
+    /// The stage this thread is running, set around each stage by [`StageTimers`].
+    static CURRENT_STAGE: std::cell::Cell<Option<Stage>> = const { std::cell::Cell::new(None) };
+}
+
+/// The stage of [`tick`] that the calling thread is in, or `None` outside a tick. For
+/// diagnostics that attribute costs to stages from outside the tick (the counting
+/// allocator of `tests/alloc_steady_state.rs`); it never allocates, so an allocator may
+/// call it.
+pub fn current_stage() -> Option<Stage> {
+    CURRENT_STAGE.get()
 }
 
 /// How a run ended.

@@ -1,16 +1,17 @@
 //! Planner timings on the papers' 200 x 200 grid (0.05 m cells, two boxes as in
 //! Binary-SegNet Figure 13b): A* with and without the safety cost (the uniform-cost run is
 //! the baseline the safety cost is compared with), the smoother, the cost-grid update
-//! (distance transform and inflation) and one DWA step (231 samples, 2 s horizon).
+//! (distance transform and inflation: in full, the baseline, and incremental) and one DWA
+//! step (231 samples, 2 s horizon).
 //!
 //! Run: `CARGO_TARGET_DIR=target-control cargo bench -p roboloop-control --bench planners`.
 
 use std::hint::black_box;
 
-use criterion::{Criterion, criterion_group, criterion_main};
+use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
 use roboloop_control::{
-    AStarParams, AStarPlanner, DwaInput, DwaParams, DwaPlanner, DwaState, GridMap, InflationParams,
-    PathSmoother, Pose2, VelocityCommand,
+    AStarParams, AStarPlanner, Cell, CostGrid, DwaInput, DwaParams, DwaPlanner, DwaState, GridMap,
+    InflationParams, PathSmoother, Pose2, VelocityCommand,
 };
 
 fn scene() -> GridMap {
@@ -43,9 +44,40 @@ fn planners(c: &mut Criterion) {
         b.iter(|| smoother.smooth(black_box(&costs), black_box(&raw)))
     });
 
-    c.bench_function("cost_grid_update_200x200", |b| {
+    // The cost grid: a full update (a fresh grid, the cost of every update before updates
+    // became incremental), an update after no change, and updates after one obstacle cell
+    // appeared or vanished in free space, exact and with a 0.75 m distance horizon (as the
+    // navigation pipeline runs it).
+    let mut group = c.benchmark_group("cost_grid_200x200");
+    let geometry = *map.geometry();
+    group.bench_function("full", |b| {
+        b.iter_batched_ref(
+            || CostGrid::new(geometry),
+            |grid| grid.update(black_box(&map), &params),
+            BatchSize::SmallInput,
+        )
+    });
+    group.bench_function("unchanged", |b| {
         b.iter(|| costs.update(black_box(&map), &params))
     });
+    let mut flipped = map.clone();
+    flipped.set_obstacle(Cell { ix: 150, iy: 40 });
+    for (name, mut grid) in [
+        ("one_cell_exact", CostGrid::new(geometry)),
+        (
+            "one_cell_horizon_0.75m",
+            CostGrid::with_distance_horizon(geometry, 0.75),
+        ),
+    ] {
+        let mut flip = false;
+        group.bench_function(name, |b| {
+            b.iter(|| {
+                flip = !flip;
+                grid.update(black_box(if flip { &flipped } else { &map }), &params)
+            })
+        });
+    }
+    group.finish();
 
     let path = smoother.smooth(&costs, &raw);
     let mut dwa = DwaPlanner::new(DwaParams::default());
