@@ -205,6 +205,12 @@ pub fn bev_spec(robot: &RobotModel) -> BevSpec {
         origin_m: nalgebra::Point2::new(0.0, -f64::from(cells) * tuning.map_resolution_m),
         max_range_m: tuning.view_range_m,
         obstacles: ObstacleMode::Footprint,
+        viewpoint_m: robot
+            .camera
+            .as_ref()
+            .map_or(nalgebra::Point2::origin(), |c| {
+                nalgebra::Point2::new(c.spec.mount_position_m[0], c.spec.mount_position_m[1])
+            }),
     }
 }
 

@@ -20,8 +20,19 @@
 //! obstacle's pixels therefore project to a "shadow" that starts at its true footprint, the
 //! first non-floor pixel of each image column counted from the bottom (the obstacle boundary
 //! of the papers), and stretches away from the camera. [`ObstacleMode::Footprint`] keeps that
-//! shadow; [`ObstacleMode::NearestBoundary`] marks only the boundary pixel of each column as
-//! obstacle and everything beyond it unknown (occluded).
+//! shadow; [`ObstacleMode::NearestBoundary`] marks only the nearest non-floor cell along each
+//! ground ray from the camera's foot ([`BevSpec::viewpoint_m`]) as obstacle and the ray
+//! beyond it unknown (occluded).
+//!
+//! Why rays and not image columns: the ground rays from the camera's foot are the images of
+//! the vertical planes through the camera, so the first non-floor sample along one is the
+//! base of whatever vertical obstacle stands in that plane. Image columns are not vertical
+//! planes once the camera is tilted: vertical edges converge towards a vanishing point
+//! below the image, so an obstacle's top overhangs its base in the image, and a column just
+//! outside the base meets the overhanging top first. Its "boundary" then projects far
+//! behind the obstacle. With a 90-degree lens tilted down 30 degrees, the top of a 0.3 m box
+//! at the image's side overhangs its base by about 25 columns, and those phantom obstacles
+//! closed the free gaps of `mr_scenario2.ron` in 4 runs of 50.
 
 use nalgebra::Point2;
 use serde::{Deserialize, Serialize};
@@ -49,8 +60,8 @@ pub enum ObstacleMode {
     /// Every non-floor pixel marks its floor-plane cell an obstacle.
     #[default]
     Footprint,
-    /// Only the nearest non-floor pixel of each image column is an obstacle; the column
-    /// beyond it is unknown.
+    /// Only the nearest non-floor cell along each ground ray from the viewpoint is an
+    /// obstacle; the ray beyond it is unknown.
     NearestBoundary,
 }
 
@@ -70,6 +81,9 @@ pub struct BevSpec {
     pub max_range_m: f64,
     /// How obstacles are marked.
     pub obstacles: ObstacleMode,
+    /// The camera's foot (the ground point below its centre) in grid coordinates, metres:
+    /// where the rays of [`ObstacleMode::NearestBoundary`] start.
+    pub viewpoint_m: Point2<f64>,
 }
 
 impl Default for BevSpec {
@@ -82,6 +96,7 @@ impl Default for BevSpec {
             origin_m: Point2::new(0.0, -2.0),
             max_range_m: 4.0,
             obstacles: ObstacleMode::Footprint,
+            viewpoint_m: Point2::origin(),
         }
     }
 }
@@ -103,6 +118,9 @@ impl BevSpec {
         }
         if !(self.origin_m.x.is_finite() && self.origin_m.y.is_finite()) {
             return Err(PerceptionError::NonFinite("BEV origin_m".into()));
+        }
+        if !(self.viewpoint_m.x.is_finite() && self.viewpoint_m.y.is_finite()) {
+            return Err(PerceptionError::NonFinite("BEV viewpoint_m".into()));
         }
         if self.max_range_m.is_nan() || self.max_range_m <= 0.0 {
             return Err(PerceptionError::InvalidParameter(format!(
@@ -166,6 +184,8 @@ impl BevGrid {
 
 /// Marks a cell that maps to no pixel.
 const NO_PIXEL: u32 = u32::MAX;
+/// Marks a cell on no ray.
+const NO_RAY: u32 = u32::MAX;
 
 /// Projects masks from one fixed camera into a bird's-eye grid.
 #[derive(Clone, Debug)]
@@ -175,8 +195,8 @@ pub struct BevProjector {
     image_height: u32,
     /// Per cell, the index of the pixel its centre maps to, or [`NO_PIXEL`].
     lookup: Vec<u32>,
-    /// Per image column, the row of the nearest non-floor pixel, or [`NO_PIXEL`].
-    boundary_row: Vec<u32>,
+    /// The rays of [`ObstacleMode::NearestBoundary`].
+    rays: Rays,
 }
 
 impl BevProjector {
@@ -207,12 +227,13 @@ impl BevProjector {
                 lookup.push(pixel.unwrap_or(NO_PIXEL));
             }
         }
+        let rays = Rays::new(&spec, &lookup, image_width, image_height, ground_to_pixel);
         Ok(Self {
             spec,
             image_width,
             image_height,
             lookup,
-            boundary_row: vec![NO_PIXEL; image_width as usize],
+            rays,
         })
     }
 
@@ -261,18 +282,76 @@ impl BevProjector {
                 }
             }
             ObstacleMode::NearestBoundary => {
-                self.find_boundaries(floor);
                 let w = self.image_width;
-                for (cell, &p) in out.cells.iter_mut().zip(&self.lookup) {
-                    *cell = if p == NO_PIXEL {
+                let rays = &mut self.rays;
+                for ((r, hit), row) in rays
+                    .spans
+                    .iter()
+                    .zip(&mut rays.first_hit_m)
+                    .zip(&mut rays.hit_row)
+                {
+                    let samples = &rays.samples[r.first as usize..(r.first + r.len) as usize];
+                    let k = samples.iter().position(|&p| floor.data[p as usize] == 0);
+                    // The first sample in the first obstacle pixel: the near edge of that
+                    // pixel's floor footprint, so the obstacle is placed at most that
+                    // footprint short of its base (never beyond it).
+                    *hit = k.map_or(f64::INFINITY, |k| {
+                        f64::from(r.start + k as u32) * rays.step_m
+                    });
+                    *row = k.map_or(NO_PIXEL, |k| samples[k] / w);
+                }
+                // A ray samples the pixel nearest its image, up to half a pixel off, so one
+                // that grazes an obstacle's silhouette edge (itself the image of a vertical
+                // line, so along the ray) can miss the obstacle's base and meet its upper
+                // part, which projects far behind it. A hit is solid when every ray within a
+                // pixel of it hits within two image rows of it (inside an obstacle's
+                // silhouette, away from its edges); a ray that hits takes the nearest of its
+                // own hit and those of the nearest solid rays on either side within two
+                // pixels (the nearest, so a face seen at a slant, whose range changes fast
+                // from ray to ray, is not pulled towards the camera by more than that). A ray
+                // that meets no obstacle keeps its clear view.
+                let (m, n) = (rays.rays_per_pixel, 2 * rays.rays_per_pixel);
+                let count = rays.spans.len();
+                let around =
+                    |k: usize, reach: usize| k.saturating_sub(reach)..(k + reach + 1).min(count);
+                for k in 0..count {
+                    let row = rays.hit_row[k];
+                    rays.solid[k] = row != NO_PIXEL
+                        && around(k, m).all(|j| {
+                            rays.hit_row[j] != NO_PIXEL && rays.hit_row[j].abs_diff(row) <= 2
+                        });
+                }
+                for k in 0..count {
+                    let own = rays.first_hit_m[k];
+                    rays.boundary_m[k] = if own.is_finite() {
+                        let below = (k.saturating_sub(n)..k).rev().find(|&j| rays.solid[j]);
+                        let above = (k + 1..(k + n + 1).min(count)).find(|&j| rays.solid[j]);
+                        [below, above]
+                            .into_iter()
+                            .flatten()
+                            .map(|j| rays.first_hit_m[j])
+                            .fold(own, f64::min)
+                    } else {
+                        f64::INFINITY
+                    };
+                }
+                let half = 0.5 * self.spec.cell_m;
+                for ((cell, &ray), (&p, &range)) in out
+                    .cells
+                    .iter_mut()
+                    .zip(&rays.cell_ray)
+                    .zip(self.lookup.iter().zip(&rays.cell_range_m))
+                {
+                    *cell = if p == NO_PIXEL || ray == NO_RAY {
                         CellObservation::Unknown
                     } else {
-                        let (u, v) = (p % w, p / w);
-                        let b = self.boundary_row[u as usize];
-                        match (b == NO_PIXEL || v > b, v == b) {
-                            (true, _) => CellObservation::Free,
-                            (false, true) => CellObservation::Obstacle,
-                            (false, false) => CellObservation::Unknown,
+                        let boundary = rays.boundary_m[ray as usize];
+                        if range + half < boundary {
+                            CellObservation::Free
+                        } else if range - half <= boundary {
+                            CellObservation::Obstacle
+                        } else {
+                            CellObservation::Unknown
                         }
                     };
                 }
@@ -280,19 +359,146 @@ impl BevProjector {
         }
         Ok(())
     }
+}
 
-    /// Per column, the first non-floor row scanning up from the bottom of the image.
-    fn find_boundaries(&mut self, floor: &Mask) {
-        let w = self.image_width as usize;
-        self.boundary_row.clear();
-        self.boundary_row.resize(w, NO_PIXEL);
-        for v in (0..self.image_height as usize).rev() {
-            let row = &floor.data[v * w..(v + 1) * w];
-            for (b, &m) in self.boundary_row.iter_mut().zip(row) {
-                if *b == NO_PIXEL && m == 0 {
-                    *b = v as u32;
+/// The ground rays of [`ObstacleMode::NearestBoundary`]: straight lines from the viewpoint,
+/// at azimuths close enough that neighbours are at most half a cell apart at the view
+/// range, each sampled every half cell at the pixel its ground point maps to, as far as it
+/// stays in the image. A frame's obstacle boundary on a ray is the range of its first
+/// non-floor sample; a cell takes the boundary of the ray nearest its centre's azimuth and
+/// compares it with its centre's range. A ray that grazes an obstacle's edge takes the
+/// hits of the rays beside it into account (see [`BevProjector::project`]).
+///
+/// The rays are explicit (not chains of cells, each a cell nearer the viewpoint): a chain
+/// snaps to cell centres at every step, so its azimuth drifts (by up to 0.7 cells over the
+/// range per step, which adds up near the viewpoint), and a chain that drifts past an
+/// obstacle's corner sees the floor beside it and then the obstacle's top far behind it.
+#[derive(Clone, Debug, Default)]
+struct Rays {
+    /// Sample spacing along a ray, metres.
+    step_m: f64,
+    /// Per ray, where its visible samples lie in `samples`.
+    spans: Vec<RaySpan>,
+    /// Pixel indices of the visible samples, ray after ray.
+    samples: Vec<u32>,
+    /// Per cell, the ray nearest its centre's azimuth, or [`NO_RAY`].
+    cell_ray: Vec<u32>,
+    /// Per cell, its centre's distance from the viewpoint, metres.
+    cell_range_m: Vec<f64>,
+    /// Per ray, the range of the last frame's first non-floor sample (infinite if none).
+    first_hit_m: Vec<f64>,
+    /// Per ray, the image row of that sample ([`NO_PIXEL`] if none).
+    hit_row: Vec<u32>,
+    /// Per ray, whether its hit is solid (see [`BevProjector::project`]).
+    solid: Vec<bool>,
+    /// Per ray that hits, its boundary (see [`BevProjector::project`]); infinite if none.
+    boundary_m: Vec<f64>,
+    /// Rays in a pixel's width (the median over the rays at their nearest sample).
+    rays_per_pixel: usize,
+}
+
+/// One ray's visible samples: sample `start + k` (at range `(start + k) * step_m`) is
+/// `samples[first + k]` for `k < len`.
+#[derive(Clone, Copy, Debug, Default)]
+struct RaySpan {
+    start: u32,
+    first: u32,
+    len: u32,
+}
+
+impl Rays {
+    fn new(
+        spec: &BevSpec,
+        lookup: &[u32],
+        image_width: u32,
+        image_height: u32,
+        ground_to_pixel: &Homography,
+    ) -> Self {
+        let v = spec.viewpoint_m;
+        let cells = (0..lookup.len()).map(|i| {
+            let (ix, iy) = (i % spec.cells_x as usize, i / spec.cells_x as usize);
+            spec.cell_center(ix as u32, iy as u32) - v
+        });
+        let cell_range_m: Vec<f64> = cells.clone().map(|d| d.norm()).collect();
+        let azimuths: Vec<f64> = cells.map(|d| d.y.atan2(d.x)).collect();
+        // The rays span the azimuths of the seen cells.
+        let seen = || (0..lookup.len()).filter(|&i| lookup[i] != NO_PIXEL);
+        let lo = seen().map(|i| azimuths[i]).fold(f64::INFINITY, f64::min);
+        let hi = seen()
+            .map(|i| azimuths[i])
+            .fold(f64::NEG_INFINITY, f64::max);
+        let max_range = seen().map(|i| cell_range_m[i]).fold(0.0, f64::max) + spec.cell_m;
+        if seen().next().is_none() {
+            return Self::default();
+        }
+        let spacing = (0.5 * spec.cell_m / max_range).min(0.01);
+        let count = ((hi - lo) / spacing).ceil() as usize + 1;
+        let step_m = 0.5 * spec.cell_m;
+        let steps = (max_range / step_m).ceil() as u32;
+        let (mut spans, mut samples) = (Vec::with_capacity(count), Vec::new());
+        for k in 0..count {
+            let azimuth = lo + k as f64 * spacing;
+            let dir = nalgebra::Vector2::new(azimuth.cos(), azimuth.sin());
+            let pixel = |j: u32| {
+                let p = v + dir * (f64::from(j) * step_m);
+                ground_to_pixel
+                    .apply_in_front(&p)
+                    .and_then(|q| pixel_index(&q, image_width, image_height))
+            };
+            // The visible stretch: from the first sample in the image to the last one
+            // before it leaves the image again.
+            let first = samples.len() as u32;
+            let start = (0..steps).find(|&j| pixel(j).is_some()).unwrap_or(steps);
+            samples.extend((start..steps).map_while(pixel));
+            spans.push(RaySpan {
+                start,
+                first,
+                len: samples.len() as u32 - first,
+            });
+        }
+        // Pixels per ray: the image distance between neighbouring rays at their first
+        // visible sample, the median over the rays.
+        let image_point = |k: usize, j: u32| {
+            let azimuth = lo + k as f64 * spacing;
+            let p =
+                v + nalgebra::Vector2::new(azimuth.cos(), azimuth.sin()) * (f64::from(j) * step_m);
+            ground_to_pixel.apply_in_front(&p)
+        };
+        let mut gaps: Vec<f64> = (1..count)
+            .filter(|&k| spans[k].len > 0)
+            .filter_map(|k| {
+                let j = spans[k].start;
+                Some((image_point(k, j)? - image_point(k - 1, j)?).norm())
+            })
+            .collect();
+        gaps.sort_by(f64::total_cmp);
+        let pixels_per_ray = gaps.get(gaps.len() / 2).copied().unwrap_or(0.0);
+        let rays_per_pixel = if pixels_per_ray.is_finite() && pixels_per_ray > 0.0 {
+            (1.0 / pixels_per_ray).ceil().min(count as f64) as usize
+        } else {
+            0
+        };
+        let cell_ray = (0..lookup.len())
+            .map(|i| {
+                let k = ((azimuths[i] - lo) / spacing).round();
+                if lookup[i] == NO_PIXEL || !(0.0..count as f64).contains(&k) {
+                    NO_RAY
+                } else {
+                    k as u32
                 }
-            }
+            })
+            .collect();
+        Self {
+            step_m,
+            first_hit_m: vec![f64::INFINITY; spans.len()],
+            hit_row: vec![NO_PIXEL; spans.len()],
+            solid: vec![false; spans.len()],
+            boundary_m: vec![f64::INFINITY; spans.len()],
+            rays_per_pixel,
+            spans,
+            samples,
+            cell_ray,
+            cell_range_m,
         }
     }
 }
@@ -400,6 +606,118 @@ mod tests {
             obstacle_x.iter().all(|&x| (1.15..1.3).contains(&x)),
             "{obstacle_x:?}"
         );
+    }
+
+    /// The mask of a `160 x 120`, 90-degree camera 0.2 m above the floor at `(0.12, 0)`,
+    /// tilted down 30 degrees (the rover's), looking at the floor and at `boxes`
+    /// (`[x0, y0, x1, y1, height]`, vertical boxes on the floor): 1 where a pixel centre's
+    /// ray meets the floor before any box.
+    fn rover_view(boxes: &[[f64; 5]]) -> (Mask, Homography) {
+        use crate::test_support::floor_camera;
+        let k = crate::Intrinsics::from_fov(160, 120, 90_f64.to_radians()).expect("valid");
+        let world_from_camera = floor_camera(
+            nalgebra::Vector3::new(0.12, 0.0, 0.2),
+            0.0,
+            30_f64.to_radians(),
+        );
+        let h = crate::analytic_ground_homography(&k.k_matrix(), &world_from_camera.inverse())
+            .expect("above the floor");
+        let k_inv = k.k_matrix().try_inverse().expect("invertible");
+        let origin = world_from_camera.translation.vector;
+        let mask = Mask::from_fn(160, 120, |i, j| {
+            let pixel = nalgebra::Vector3::new(f64::from(i) + 0.5, f64::from(j) + 0.5, 1.0);
+            let d = world_from_camera.rotation * (k_inv * pixel);
+            if d.z >= 0.0 {
+                return false;
+            }
+            let t_floor = -origin.z / d.z;
+            !boxes.iter().any(|b| {
+                // Slabs: the ray's parameter interval inside the box.
+                let (mut lo, mut hi) = (0.0_f64, t_floor);
+                for (axis, (min, max)) in [(0, (b[0], b[2])), (1, (b[1], b[3])), (2, (0.0, b[4]))] {
+                    if d[axis].abs() < 1e-12 {
+                        if origin[axis] < min || origin[axis] > max {
+                            return false;
+                        }
+                        continue;
+                    }
+                    let (t0, t1) = (
+                        (min - origin[axis]) / d[axis],
+                        (max - origin[axis]) / d[axis],
+                    );
+                    lo = lo.max(t0.min(t1));
+                    hi = hi.min(t0.max(t1));
+                }
+                lo <= hi
+            })
+        });
+        (mask, h)
+    }
+
+    #[test]
+    fn nearest_boundary_marks_the_base_of_a_tall_box_not_its_overhanging_top() {
+        // Boxes taller than the camera, ahead and off to the sides of the view, where a
+        // camera tilted down sees vertical edges lean outwards by many columns: every
+        // obstacle cell must lie on a box's footprint (within two cells), none behind it.
+        let layouts: [&[[f64; 5]]; 4] = [
+            &[[0.6, 0.2, 0.8, 0.4, 0.3], [0.9, -0.5, 1.1, -0.25, 0.3]],
+            &[[0.5, -0.1, 0.7, 0.1, 0.3], [1.2, 0.3, 1.4, 0.6, 0.3]],
+            &[[0.7, -0.35, 0.8, -0.15, 0.4], [0.7, 0.15, 0.8, 0.35, 0.4]],
+            &[[0.45, 0.3, 0.6, 0.45, 0.3], [1.3, -0.2, 1.45, 0.0, 0.3]],
+        ];
+        let mut phantoms = 0;
+        for boxes in layouts {
+            let (mask, h) = rover_view(boxes);
+            let spec = BevSpec {
+                cells_x: 100,
+                cells_y: 200,
+                origin_m: Point2::new(0.0, -2.0),
+                max_range_m: 2.0,
+                obstacles: ObstacleMode::NearestBoundary,
+                viewpoint_m: Point2::new(0.12, 0.0),
+                ..BevSpec::default()
+            };
+            let mut projector = BevProjector::new(spec, 160, 120, &h).expect("valid");
+            let mut grid = projector.new_grid();
+            projector.project(&mask, &mut grid).expect("sizes agree");
+            let near_box = |c: &Point2<f64>, margin: f64| {
+                boxes.iter().any(|b| {
+                    (b[0] - margin..=b[2] + margin).contains(&c.x)
+                        && (b[1] - margin..=b[3] + margin).contains(&c.y)
+                })
+            };
+            let mut on_boxes = 0;
+            for iy in 0..spec.cells_y {
+                for ix in 0..spec.cells_x {
+                    let c = spec.cell_center(ix, iy);
+                    match grid.get(ix, iy).expect("inside") {
+                        CellObservation::Obstacle => {
+                            assert!(near_box(&c, 0.04), "phantom obstacle at {c}");
+                            on_boxes += 1;
+                        }
+                        CellObservation::Free => {
+                            assert!(!near_box(&c, -0.02), "free inside a box at {c}")
+                        }
+                        CellObservation::Unknown => {}
+                    }
+                }
+            }
+            assert!(
+                on_boxes > 10,
+                "the boxes' near faces are seen: {on_boxes} cells"
+            );
+            // The old rule, the first non-floor pixel of each image column, puts the tops'
+            // overhang far behind the boxes: the scene does exercise the difference.
+            let inv = h.inverse().expect("invertible");
+            phantoms += (0..160u32)
+                .filter_map(|u| (0..120u32).rev().find(|&v| !mask.get(u, v)).map(|v| (u, v)))
+                .filter_map(|(u, v)| {
+                    inv.apply_in_front(&Point2::new(f64::from(u) + 0.5, f64::from(v) + 0.5))
+                })
+                .filter(|g| g.coords.norm() < 2.0 && !near_box(g, 0.1))
+                .count();
+        }
+        assert!(phantoms > 20, "column boundaries off the boxes: {phantoms}");
     }
 
     #[test]

@@ -154,12 +154,14 @@ fn closed_floor_mask_projects_free_floor_and_the_box_face() {
         .filter(|(_, o)| *o == CellObservation::Obstacle)
         .map(|(c, _)| c.x)
         .collect();
+    // Found along ground rays, the boundary is the near edge of the first obstacle pixel's
+    // floor footprint: up to that footprint (a few centimetres here) short of the face.
     assert!(
-        obstacle_x.iter().all(|&x| (1.47..1.6).contains(&x)),
+        obstacle_x.iter().all(|&x| (1.43..1.6).contains(&x)),
         "{obstacle_x:?}"
     );
     // Cell centres sit at odd hundredths of a metre: 18 lateral cells have |y| < 0.18 m.
-    let face_rows = |c: Point2<f64>| c.y.abs() < 0.18 && (1.47..1.6).contains(&c.x);
+    let face_rows = |c: Point2<f64>| c.y.abs() < 0.18 && (1.43..1.6).contains(&c.x);
     let lateral_hits = cells_where(&clean, face_rows)
         .iter()
         .filter(|(_, o)| *o == CellObservation::Obstacle)
