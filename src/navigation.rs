@@ -134,6 +134,10 @@ impl NavScratch {
             origin_m: Point2::new(0.0, -(cells as f64) * nav.tuning.map_resolution_m),
             max_range_m: nav.tuning.view_range_m,
             obstacles: ObstacleMode::NearestBoundary,
+            viewpoint_m: Point2::new(
+                camera.spec.mount_position_m[0],
+                camera.spec.mount_position_m[1],
+            ),
         };
         let h = ground_homography(robot)?;
         let projector = BevProjector::new(spec, camera.spec.width_px, camera.spec.height_px, &h)?;
@@ -191,12 +195,16 @@ pub fn map_frame(
     let spec = *s.projector.spec();
     for iy in 0..spec.cells_y {
         for ix in 0..spec.cells_x {
+            let c = spec.cell_center(ix, iy);
             let p = match s.bev.get(ix, iy) {
                 Some(CellObservation::Free) => nav.tuning.free_probability,
-                Some(CellObservation::Obstacle) => nav.tuning.occupied_probability,
+                Some(CellObservation::Obstacle)
+                    if (c - spec.viewpoint_m).norm() <= nav.tuning.obstacle_range_m =>
+                {
+                    nav.tuning.occupied_probability
+                }
                 _ => continue,
             };
-            let c = spec.cell_center(ix, iy);
             let world = [
                 pose.x + cos * c.x - sin * c.y,
                 pose.y + sin * c.x + cos * c.y,

@@ -400,6 +400,14 @@ pub struct NavigationSpec {
     pub map_resolution_m: f64,
     /// Bird's-eye view depth ahead of the robot (and half-width), metres.
     pub view_range_m: f64,
+    /// Obstacle boundaries farther than this from the camera are not marked, metres (as
+    /// nav2's `obstacle_max_range`); the floor before them still is, out to
+    /// `view_range_m`. One image row spans ever more floor with range (14 cm at 1.5 m for
+    /// the rover's 160 x 120 camera), so far boundaries are coarse, and there a learned
+    /// mask's one-pixel errors put obstacles on open floor: measured on `mr_scenario2.ron`
+    /// with the floor model, 14 % of the boundary cells at 1.0-1.25 m and 30-65 % beyond
+    /// 1.25 m lay off every obstacle (under 1 % with ground-truth labels).
+    pub obstacle_range_m: f64,
     /// Radius of the disc that closes the floor mask, pixels (0: no closing).
     pub mask_closing_px: u32,
     /// Occupancy probability given to a cell seen as floor.
@@ -423,6 +431,7 @@ impl Default for NavigationSpec {
             planner_rate_hz: 2.0,
             map_resolution_m: 0.02,
             view_range_m: 2.0,
+            obstacle_range_m: 1.25,
             mask_closing_px: 2,
             free_probability: 0.35,
             occupied_probability: 0.85,
@@ -435,7 +444,7 @@ impl Default for NavigationSpec {
 }
 
 /// What a robot must do, and what ends its attempt.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TaskSpec {
     /// The region to reach (the wheeled robot's task).
@@ -451,10 +460,27 @@ pub struct TaskSpec {
     /// Failure when not reached by then, seconds (default: the run's duration).
     #[serde(default)]
     pub time_limit_secs: Option<f64>,
-    /// Any contact with an obstacle or wall fails the task (default false: collisions are
-    /// counted, not fatal).
-    #[serde(default)]
+    /// Any contact with an obstacle or wall fails the task, the reason naming what was hit
+    /// and when (default true: a run succeeds when the robot reaches the goal with no
+    /// collision, as the navigation experiments count it). False only counts collisions.
+    #[serde(default = "default_true")]
     pub fail_on_collision: bool,
+}
+
+fn default_true() -> bool {
+    true
+}
+
+impl Default for TaskSpec {
+    fn default() -> Self {
+        Self {
+            goal: None,
+            follow_road_m: None,
+            max_cross_track_m: None,
+            time_limit_secs: None,
+            fail_on_collision: true,
+        }
+    }
 }
 
 /// A disc on the floor.

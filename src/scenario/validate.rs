@@ -437,6 +437,7 @@ fn check_robot(c: &mut Checker, p: &str, r: &RobotSpec, base: &Path) {
             c.rate(&format!("{q}.planner_rate_hz"), n.planner_rate_hz);
             c.positive(&format!("{q}.map_resolution_m"), n.map_resolution_m);
             c.positive(&format!("{q}.view_range_m"), n.view_range_m);
+            c.positive(&format!("{q}.obstacle_range_m"), n.obstacle_range_m);
             if n.mask_closing_px > 32 {
                 c.fail(
                     &format!("{q}.mask_closing_px"),
