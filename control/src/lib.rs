@@ -34,7 +34,10 @@ pub mod steering;
 
 pub use astar::{AStarParams, AStarPlanner, Path};
 pub use diff_drive::{DiffDriveGeometry, Odometry, WheelRamp};
-pub use dwa::{AdaptiveParams, DwaInput, DwaOutput, DwaParams, DwaPlanner, DwaState, DwaWeights};
+pub use dwa::{
+    AdaptiveParams, DwaInput, DwaOutput, DwaParams, DwaPlanner, DwaState, DwaWeights,
+    RotationParams,
+};
 pub use go_to_goal::{GoToGoal, GoToGoalParams, GoToGoalState};
 pub use grid::{
     Cell, CostGrid, GridError, GridGeometry, GridMap, INSCRIBED_COST, InflationParams, LETHAL_COST,

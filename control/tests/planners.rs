@@ -8,7 +8,7 @@
 
 use roboloop_control::{
     AStarParams, AStarPlanner, CostGrid, DwaInput, DwaParams, DwaPlanner, DwaState, GridMap,
-    InflationParams, Path, PathSmoother, Pose2, SteeringMeter, VelocityCommand,
+    InflationParams, Path, PathSmoother, Pose2, RotationParams, SteeringMeter, VelocityCommand,
 };
 
 const RES_M: f64 = 0.05;
@@ -268,7 +268,15 @@ fn dwa_avoids_boxes_on_the_path() {
         let mut map = empty_map();
         map.set_obstacle_rect_m(lo, hi);
         let costs = cost_grid(&map);
-        let params = DwaParams::default();
+        // The window search alone: the path runs through the box, and the rotation shim
+        // would turn the robot back towards it (in the loop, A* replans around the box).
+        let params = DwaParams {
+            rotation: RotationParams {
+                enabled: false,
+                ..RotationParams::default()
+            },
+            ..DwaParams::default()
+        };
         let run = drive(
             &costs,
             &straight_path(),

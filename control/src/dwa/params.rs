@@ -115,6 +115,8 @@ pub struct DwaParams {
     pub goal_reached_m: f64,
     /// The objective's weights before adaptation.
     pub weights: DwaWeights,
+    /// Turning in place towards a path that lies far off the heading.
+    pub rotation: RotationParams,
     /// The adaptation rule.
     pub adaptive: AdaptiveParams,
 }
@@ -156,7 +158,38 @@ impl Default for DwaParams {
             goal_slowdown_m: 0.5,
             goal_reached_m: 0.05,
             weights: DwaWeights::default(),
+            rotation: RotationParams::default(),
             adaptive: AdaptiveParams::default(),
+        }
+    }
+}
+
+/// The rotation shim, as nav2's `RotationShimController`: when the path ahead (the point
+/// `lookahead_m` along it from the robot) lies more than `start_rad` off the heading, the
+/// robot brakes and turns in place towards it until it lies within `stop_rad`; only then
+/// does the window search take over again. A path through an obstacle is A*'s to replace:
+/// the shim would turn the robot back towards it.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RotationParams {
+    /// Use the shim (default true).
+    pub enabled: bool,
+    /// Heading error that starts a turn in place, radians (default 0.8; nav2's is 0.785).
+    pub start_rad: f64,
+    /// Heading error that ends it, radians (default 0.3).
+    pub stop_rad: f64,
+    /// Turn rate in place, rad/s (default 0.8: 0.08 rad of heading per 0.1 s step, inside
+    /// the papers' 0.2 rad bound on the steering-angle change).
+    pub turn_rate_radps: f64,
+}
+
+impl Default for RotationParams {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            start_rad: 0.8,
+            stop_rad: 0.3,
+            turn_rate_radps: 0.8,
         }
     }
 }
@@ -168,6 +201,8 @@ pub struct DwaState {
     /// Index of the path segment closest to the robot at the last step; the next step
     /// searches from here to the path's end, so it never decreases.
     pub segment: usize,
+    /// The rotation shim is turning the robot towards the path.
+    pub rotating: bool,
 }
 
 /// One step's inputs.
@@ -204,4 +239,7 @@ pub struct DwaOutput {
     pub path_deviation_m: f64,
     /// The chosen trajectory's heading target on the path, world metres.
     pub target_m: [f64; 2],
+    /// The rotation shim turned the robot in place instead of searching the window (see
+    /// [`RotationParams`]).
+    pub rotating: bool,
 }

@@ -1,7 +1,7 @@
 //! The planner: the dynamic window, sampling, and the choice of the best admissible command.
 
 use crate::grid::CostGrid;
-use crate::messages::{Pose2, VelocityCommand};
+use crate::messages::{Pose2, VelocityCommand, wrap_angle};
 
 use super::*;
 
@@ -81,6 +81,12 @@ impl DwaPlanner {
         };
         let dt = p.control_period_secs;
         let (v, w) = (input.velocity.linear_mps, input.velocity.angular_radps);
+        if let Some(command) = rotate_to_path(p, state, pose, input, &scoring, v, w) {
+            out.command = command;
+            out.blocked = false;
+            out.rotating = true;
+            return out;
+        }
         let v_lo = (v - p.max_accel_mps2 * dt)
             .max(0.0)
             .min(v + p.max_accel_mps2 * dt);
@@ -119,4 +125,63 @@ impl DwaPlanner {
         out.blocked = !progress;
         out
     }
+}
+
+/// The rotation shim (nav2's `RotationShimController`): while the path ahead lies more than
+/// [`RotationParams::start_rad`] off the robot's heading, brake and turn in place towards it
+/// (as fast as [`RotationParams::turn_rate_radps`] and the acceleration limits allow) until
+/// it lies within [`RotationParams::stop_rad`]; `None` hands over to the window search.
+///
+/// Why: the window search scores free travel, so a robot that faces open floor with the
+/// path behind it or off to the side (after a replan, when a wall it had not seen closes the
+/// way it was taking) keeps turning towards the open floor, at the crawl its crowding
+/// allows, rather than through the narrower way the path takes. A disc turns in place
+/// without sweeping anything new, so the turn needs no check.
+fn rotate_to_path(
+    p: &DwaParams,
+    state: &mut DwaState,
+    pose: Pose2,
+    input: &DwaInput,
+    scoring: &Scoring,
+    v: f64,
+    w: f64,
+) -> Option<VelocityCommand> {
+    let r = &p.rotation;
+    if !r.enabled {
+        state.rotating = false;
+        return None;
+    }
+    let points = &input.path.points_m[..];
+    let (_, seg, t) = project(points, [pose.x, pose.y], scoring.tracking.segments);
+    let target = point_ahead(input.costs, points, seg, t, p.lookahead_m);
+    let (tx, ty) = (target[0] - pose.x, target[1] - pose.y);
+    // At the goal there is nothing to face.
+    if tx.hypot(ty) < p.goal_reached_m.max(1e-6) {
+        state.rotating = false;
+        return None;
+    }
+    let error = wrap_angle(ty.atan2(tx) - pose.yaw);
+    let limit = if state.rotating {
+        r.stop_rad
+    } else {
+        r.start_rad
+    };
+    state.rotating = error.abs() > limit;
+    if !state.rotating {
+        return None;
+    }
+    let dt = p.control_period_secs;
+    let linear = (v - p.max_accel_mps2 * dt).max(0.0);
+    // Turn towards the path, slowing so as to stop at it.
+    let rate = r
+        .turn_rate_radps
+        .min(p.max_turn_rate_radps)
+        .min((2.0 * p.max_angular_accel_radps2 * error.abs()).sqrt());
+    let desired = rate.copysign(error);
+    let step = p.max_angular_accel_radps2 * dt;
+    let angular = desired.clamp(w - step, w + step);
+    Some(VelocityCommand {
+        linear_mps: linear,
+        angular_radps: angular,
+    })
 }

@@ -175,3 +175,84 @@ fn a_cost_grid_with_the_clearance_horizon_gives_the_same_commands() {
         "most samples must find a way: {blocked} blocked"
     );
 }
+
+#[test]
+fn the_rotation_shim_turns_in_place_towards_a_path_far_off_the_heading() {
+    // Driving north at 0.2 m/s with the path running east: the shim brakes and turns right
+    // in place; the window search would keep driving (it only bends the arc).
+    let (costs, path) = (free_costs(), line());
+    let input = |yaw: f64, v: f64, w: f64| DwaInput {
+        pose: Pose2::new(1.0, 2.5, yaw),
+        velocity: VelocityCommand {
+            linear_mps: v,
+            angular_radps: w,
+        },
+        path: &path,
+        costs: &costs,
+    };
+    let params = DwaParams::default();
+    let mut dwa = DwaPlanner::new(params.clone());
+    let mut state = DwaState::default();
+    let out = dwa.step(&mut state, &input(std::f64::consts::FRAC_PI_2, 0.2, 0.0));
+    assert!(out.rotating && state.rotating, "{out:?}");
+    let braked = 0.2 - params.max_accel_mps2 * params.control_period_secs;
+    assert!((out.command.linear_mps - braked).abs() < 1e-12, "{out:?}");
+    let step = params.max_angular_accel_radps2 * params.control_period_secs;
+    assert!((out.command.angular_radps + step).abs() < 1e-12, "{out:?}");
+    // Hysteresis: 0.5 rad off keeps a turn going but does not start one.
+    let out = dwa.step(&mut state, &input(0.5, 0.0, -0.8));
+    assert!(out.rotating && out.command.linear_mps == 0.0, "{out:?}");
+    assert!((out.command.angular_radps + 0.8).abs() < 1e-12, "{out:?}");
+    let out = dwa.step(&mut DwaState::default(), &input(0.5, 0.0, 0.0));
+    assert!(!out.rotating, "{out:?}");
+    // Within the stop angle the window search takes over again.
+    let out = dwa.step(&mut state, &input(0.2, 0.0, -0.8));
+    assert!(!out.rotating && !state.rotating, "{out:?}");
+    // Closed loop from driving north: the shim turns to face the path having moved a few
+    // centimetres; the window search drives a wide arc instead.
+    let drive = |params: DwaParams| {
+        let mut dwa = DwaPlanner::new(params);
+        let mut state = DwaState::default();
+        let (mut pose, mut v) = (Pose2::new(1.0, 2.5, std::f64::consts::FRAC_PI_2), 0.2);
+        let (mut w, mut travelled) = (0.0, 0.0);
+        for _ in 0..50 {
+            if pose.yaw.abs() < 0.3 {
+                break;
+            }
+            let out = dwa.step(
+                &mut state,
+                &DwaInput {
+                    pose,
+                    velocity: VelocityCommand {
+                        linear_mps: v,
+                        angular_radps: w,
+                    },
+                    path: &path,
+                    costs: &costs,
+                },
+            );
+            (v, w) = (out.command.linear_mps, out.command.angular_radps);
+            let dt = 0.1;
+            pose = Pose2::new(
+                pose.x + v * dt * pose.yaw.cos(),
+                pose.y + v * dt * pose.yaw.sin(),
+                pose.yaw + w * dt,
+            );
+            travelled += v * dt;
+        }
+        (pose.yaw.abs() < 0.3, travelled)
+    };
+    let (faced, shim) = drive(params.clone());
+    let (plain_faced, plain) = drive(DwaParams {
+        rotation: RotationParams {
+            enabled: false,
+            ..RotationParams::default()
+        },
+        ..params
+    });
+    assert!(faced && plain_faced, "both turn eventually");
+    assert!(
+        shim < 0.1 && plain > 2.0 * shim,
+        "shim {shim} m, window search {plain} m"
+    );
+}
