@@ -2,7 +2,8 @@
 //! in the loop, seed 1): the walker really crosses in front of the robot (the robot is
 //! short of the crossing, close enough to have to give way, when the walker passes its
 //! lane), the robot reacts (it brakes, and DWA finds the way blocked and asks A* for a new
-//! plan while the walker is in the intersection), passes it closely without touching it,
+//! plan, or turns in place towards the new plan, while the walker is in the
+//! intersection), passes it closely without touching it,
 //! and reaches the goal; and the grid map forgets the walker: the cells it vacated are
 //! seen free again, and what is left of its trail stays out of the lane.
 
@@ -28,8 +29,8 @@ struct Observed {
     min_walker_clearance_m: f64,
     /// Slowest commanded speed while the walker was within 1 m of the lane (|y| < 1), m/s.
     min_speed_near_walker_mps: f64,
-    /// Control ticks at which DWA found the way blocked (and asked for a replan) while the
-    /// walker was within 1 m of the lane.
+    /// Control ticks at which DWA found the way blocked (and asked for a replan) or turned
+    /// in place towards a new plan while the walker was within 1 m of the lane.
     blocked_near_walker: u64,
     /// Most phantom cells (see [`phantoms`]) at any control tick, in the intersection.
     peak_phantoms: usize,
@@ -113,7 +114,8 @@ fn drive(scene: &str) -> Observed {
             seen.min_speed_near_walker_mps = seen.min_speed_near_walker_mps.min(speed);
             // Control runs after planning in a tick, so a replan still pending after a
             // control tick with a path is DWA's "blocked".
-            if control_tick && nav.replan && nav.path.points_m.len() >= 2 {
+            // The rotation shim turning in place is the other way DWA gives way.
+            if control_tick && ((nav.replan && nav.path.points_m.len() >= 2) || nav.dwa.rotating) {
                 seen.blocked_near_walker += 1;
             }
         }

@@ -38,10 +38,7 @@ fn driving_into_a_box_counts_a_collision_and_can_fail_the_task() {
             "waypoints_m: [(-0.5, -0.12), (0.0, -0.35), (0.5, -0.15)],",
             "",
         )
-        .replace(
-            "time_limit_secs: 30.0,",
-            "time_limit_secs: 30.0, fail_on_collision: true,",
-        );
+        .replace("fail_on_collision: false,", "fail_on_collision: true,");
     let path = Path::new("scenes/mr_go_to_goal.ron");
     let scenario = roboloop::scenario::parse_str(&src, path).expect("valid variant");
     let m = roboloop::model::compile(scenario, path).expect("compiles");
