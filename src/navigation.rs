@@ -195,16 +195,15 @@ pub fn map_frame(
     let spec = *s.projector.spec();
     for iy in 0..spec.cells_y {
         for ix in 0..spec.cells_x {
-            let c = spec.cell_center(ix, iy);
-            let p = match s.bev.get(ix, iy) {
-                Some(CellObservation::Free) => nav.tuning.free_probability,
-                Some(CellObservation::Obstacle)
-                    if (c - spec.viewpoint_m).norm() <= nav.tuning.obstacle_range_m =>
-                {
-                    nav.tuning.occupied_probability
-                }
+            let (p, obstacle) = match s.bev.get(ix, iy) {
+                Some(CellObservation::Free) => (nav.tuning.free_probability, false),
+                Some(CellObservation::Obstacle) => (nav.tuning.occupied_probability, true),
                 _ => continue,
             };
+            let c = spec.cell_center(ix, iy);
+            if obstacle && (c - spec.viewpoint_m).norm() > nav.tuning.obstacle_range_m {
+                continue;
+            }
             let world = [
                 pose.x + cos * c.x - sin * c.y,
                 pose.y + sin * c.x + cos * c.y,
