@@ -362,16 +362,7 @@ impl<'a> StudyCamera<'a> {
         camera: &'a CameraModel,
         backend: BackendChoice,
     ) -> Result<Self, Error> {
-        let lights = model
-            .lights
-            .directional
-            .iter()
-            .map(|l| LightSpec {
-                travel_direction: l.direction,
-                color: l.color,
-                intensity: l.intensity,
-            })
-            .collect();
+        let lights = crate::rig::light_specs(model);
         Ok(Self {
             renderer: Renderer::new(backend)?,
             camera,

@@ -115,16 +115,7 @@ impl SensorRig {
                 .unwrap_or_else(std::sync::PoisonError::into_inner);
             Renderer::new(backend)?
         };
-        let lights: Vec<LightSpec> = model
-            .lights
-            .directional
-            .iter()
-            .map(|l| LightSpec {
-                travel_direction: l.direction,
-                color: l.color,
-                intensity: l.intensity,
-            })
-            .collect();
+        let lights = light_specs(model);
         let view = SceneView::new(&mut renderer, &state.world, model.lights.ambient, &lights)?;
         let outputs = model
             .robots
@@ -327,4 +318,18 @@ impl Drop for SensorRig {
             .unwrap_or_else(std::sync::PoisonError::into_inner);
         drop(self.renderer.take());
     }
+}
+
+/// The scenario's directional lights as the renderer takes them.
+pub fn light_specs(model: &Model) -> Vec<LightSpec> {
+    model
+        .lights
+        .directional
+        .iter()
+        .map(|l| LightSpec {
+            travel_direction: l.direction,
+            color: l.color,
+            intensity: l.intensity,
+        })
+        .collect()
 }
