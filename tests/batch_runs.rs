@@ -20,14 +20,23 @@ fn temp(name: &str) -> PathBuf {
 }
 
 fn batch(args: &[&str], out: &Path) -> std::process::Output {
-    Command::new(BIN)
+    let output = Command::new(BIN)
         .arg("batch")
         .arg(SCENE)
         .args(args)
         .args(["--backend", "gl", "--out"])
         .arg(out)
         .output()
-        .expect("roboloop batch")
+        .expect("roboloop batch");
+    if !output.status.success() {
+        eprintln!(
+            "roboloop batch {args:?}: {}\n{}\n{}",
+            output.status,
+            String::from_utf8_lossy(&output.stdout),
+            String::from_utf8_lossy(&output.stderr)
+        );
+    }
+    output
 }
 
 fn records(dir: &Path) -> Vec<RunRecord> {

@@ -63,10 +63,6 @@ pub fn run_batch(
         .filter(|(_, _, k)| !done.contains(k))
         .collect();
     let skipped = total - todo.len();
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(options.jobs.max(1))
-        .build()
-        .map_err(|e| Error::Unsupported(format!("thread pool: {e}")))?;
     let bar = ProgressBar::new(todo.len() as u64);
     bar.set_style(
         ProgressStyle::with_template("{bar:40} {pos}/{len} runs, ETA {eta} {msg}")
@@ -75,31 +71,40 @@ pub fn run_batch(
     let (sender, receiver) = mpsc::channel::<RunRecord>();
     let ran = todo.len();
     let mut write_error = None;
-    std::thread::scope(|scope| {
-        scope.spawn(|| {
-            pool.install(|| {
-                todo.par_iter().for_each_with(sender, |tx, (si, ci, key)| {
-                    let _ = tx.send(one_run(plan, *si, *ci, key, options, out_dir));
+    // A scoped pool: its threads are joined (thread-locals destroyed) before this returns.
+    // With a plain pool they could still be exiting when the process does, and Mesa's GL
+    // driver then crashed in its exit handlers (measured: SIGABRT "double free" or
+    // SIGSEGV after the summary, in 1 of ~8 test runs of three concurrent batches).
+    let pooled = rayon::ThreadPoolBuilder::new()
+        .num_threads(options.jobs.max(1))
+        .build_scoped(rayon::ThreadBuilder::run, |pool| {
+            std::thread::scope(|scope| {
+                scope.spawn(|| {
+                    pool.install(|| {
+                        todo.par_iter().for_each_with(sender, |tx, (si, ci, key)| {
+                            let _ = tx.send(one_run(plan, *si, *ci, key, options, out_dir));
+                        });
+                    });
                 });
+                let (mut finished, mut successes) = (0u64, 0u64);
+                for record in receiver {
+                    finished += 1;
+                    successes += u64::from(record.outcome == Outcome::Success);
+                    if write_error.is_none()
+                        && let Err(e) = results.append(&record)
+                    {
+                        write_error = Some(e);
+                    }
+                    results.records.push(record);
+                    bar.set_message(format!(
+                        "{:.0} % success",
+                        100.0 * successes as f64 / finished as f64
+                    ));
+                    bar.inc(1);
+                }
             });
         });
-        let (mut finished, mut successes) = (0u64, 0u64);
-        for record in receiver {
-            finished += 1;
-            successes += u64::from(record.outcome == Outcome::Success);
-            if write_error.is_none()
-                && let Err(e) = results.append(&record)
-            {
-                write_error = Some(e);
-            }
-            results.records.push(record);
-            bar.set_message(format!(
-                "{:.0} % success",
-                100.0 * successes as f64 / finished as f64
-            ));
-            bar.inc(1);
-        }
-    });
+    pooled.map_err(|e| Error::Unsupported(format!("thread pool: {e}")))?;
     bar.finish_and_clear();
     if let Some(e) = write_error {
         return Err(e);
