@@ -47,7 +47,10 @@ pub use checkerboard::{
 pub use components::{Components, Connectivity};
 pub use error::{PerceptionError, Result};
 pub use homography::{Homography, ReprojectionError, analytic_ground_homography};
-pub use icp::global::{Registration, RegistrationParams, planar_hypotheses, register_to_model};
+pub use icp::global::{
+    Registration, RegistrationParams, RunnerUp, planar_hypotheses, points_in_holes,
+    register_to_model,
+};
 pub use icp::{
     IcpError, IcpMethod, IcpParams, IcpResult, IcpTarget, RimFit, RimParams,
     hole_frames_from_registration, icp, refine_hole_centre,

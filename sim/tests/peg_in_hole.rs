@@ -577,3 +577,41 @@ fn a_peg_two_millimetres_off_stops_on_the_surface() {
         "the peg must be pressing on the rim: {force}"
     );
 }
+
+/// Probe (diagnostic): the peg 10 mm deep in hole 0, the flange commanded `push` mm off
+/// the hole axis in several directions; prints where the peg settles and the wrist force.
+#[test]
+#[ignore = "diagnostic probe of the bore's effective radius"]
+fn probe_bore_radius() {
+    let spec = WorkpieceSpec {
+        sectors: env_f64("PEG_SECT", WorkpieceSpec::default().sectors as f64) as usize,
+        ..WorkpieceSpec::default()
+    };
+    let truth = spec.hole_frames_world();
+    for push_mm in [0.3, 0.6, 1.0, 2.0] {
+        for dir_deg in [0.0, 11.25, 22.5, 45.0, 100.0] {
+            let mut cell = Cell::new(&spec);
+            let base_from_world = cell.panda.world_from_base.inverse();
+            let hole = base_from_world * truth[0];
+            cell.teleport_tip(&above(&hole, Vector3::new(0.0, 0.0, -0.010)));
+            let a = dir_deg.to_radians();
+            let off = Vector3::new(a.cos(), a.sin(), 0.0) * push_mm * 1e-3;
+            let mut force = Vector3::zeros();
+            for k in 0..800 {
+                let s = (k as f64 / 300.0).min(1.0);
+                let d =
+                    cell.flange_for_tip(&above(&hole, Vector3::new(0.0, 0.0, -0.010) + off * s));
+                cell.step_to(&d);
+                force = cell.panda.wrist_wrench(&cell.world).force_n;
+            }
+            let (depth, lateral) = cell.peg_vs_hole(&truth[0]);
+            println!(
+                "push {push_mm} mm at {dir_deg} deg: depth {:.2} mm lateral {:.3} mm force {:.1} N pen {:.3} mm",
+                depth * 1e3,
+                lateral * 1e3,
+                force.norm(),
+                cell.penetration() * 1e3
+            );
+        }
+    }
+}

@@ -22,7 +22,14 @@
 //! Success is judged against the true hole, never the controller's claim
 //! ([`InsertionCriterion`]): the tip `required_depth_m` below the entry plane AND the peg
 //! axis within the radial clearance plus `penetration_tolerance_m` of the hole axis, at the
-//! tip and at the entry plane, checked when the controller ends the insertion.
+//! tip and at the entry plane, checked when the controller ends the insertion. The axis
+//! offset judged is its median over the insertion's last `judge_window_secs` (0.2 s, 200
+//! steps): rapier's walls let a peg in the bore overlap them by up to 0.5 mm, with no
+//! contact force, for ~0.1 s before pushing it back (measured in `sim/tests/peg_in_hole.rs`,
+//! `probe_bore_radius`, and at 1 kHz in `peg_in_hole` runs), so a single step would judge
+//! a solver transient. A peg squeezed past a rim it is misaligned with stays off-axis over
+//! the whole window and still fails. `hole<i>_axis_offset_peak_mm` reports the window's
+//! largest value.
 //!
 //! Metrics: `holes_inserted`, `holes_attempted`, `success_rate`, `search_time_mean_secs`,
 //! `insertion_time_mean_secs`, `contact_force_peak_n` (20 Hz filtered wrist force, search
@@ -80,6 +87,9 @@ pub struct ArmTaskSpec {
     pub required_depth_m: f64,
     /// Lateral slop allowed beyond the radial clearance, metres.
     pub penetration_tolerance_m: f64,
+    /// The peg's lateral offset is judged as its median over the insertion's last this
+    /// long, seconds (module docs).
+    pub judge_window_secs: f64,
     /// rapier's `length_unit` for this world, metres (see the module docs).
     pub contact_length_unit_m: f64,
     /// Cutoff of the force filter behind the force metrics, Hz.
@@ -109,6 +119,7 @@ impl Default for ArmTaskSpec {
             placement_yaw_rad: 0.0,
             required_depth_m: 0.019,
             penetration_tolerance_m: 0.0002,
+            judge_window_secs: 0.2,
             contact_length_unit_m: 0.01,
             force_filter_hz: 20.0,
             time_limit_secs: None,
@@ -136,6 +147,8 @@ pub struct ArmModel {
     pub criterion: InsertionCriterion,
     /// The URDF text.
     pub urdf: String,
+    /// Steps in the window over which a peg's axis offset is judged.
+    pub judge_window_steps: usize,
     /// Failure when the task is not done by this step.
     pub time_limit_steps: u64,
     /// The eye-in-hand camera.
@@ -188,6 +201,9 @@ pub fn compile(
     if !(spec.contact_length_unit_m > 0.0 && spec.contact_length_unit_m <= 1.0) {
         return unsupported("contact_length_unit_m must be in (0, 1]".into());
     }
+    if !(spec.judge_window_secs.is_finite() && spec.judge_window_secs >= 0.0) {
+        return unsupported("judge_window_secs must be finite and >= 0".into());
+    }
     spec.workpiece.validate()?;
     if (spec.workpiece.peg_radius_m - spec.arm.peg_radius_m).abs() > 1e-9 {
         return unsupported(format!(
@@ -231,6 +247,7 @@ pub fn compile(
             penetration_tolerance_m: spec.penetration_tolerance_m,
         },
         urdf: PANDA_URDF.to_string(),
+        judge_window_steps: ((spec.judge_window_secs / dt).round() as usize).max(1),
         time_limit_steps: ((time_limit / dt).round() as u64)
             .min((duration_secs / dt).round() as u64),
         camera,
@@ -251,8 +268,11 @@ pub struct HoleResult {
     pub inserted: bool,
     /// Tip depth below the true entry plane at the end of the insertion, metres.
     pub depth_m: f64,
-    /// Largest distance of the peg axis from the true hole axis (tip, entry plane), metres.
+    /// Distance of the peg axis from the true hole axis (the larger of tip and entry
+    /// plane), median over the judging window, metres: what the criterion judges.
     pub axis_offset_m: f64,
+    /// The same distance's largest value in the judging window, metres.
+    pub axis_offset_peak_m: f64,
     /// Search time, seconds.
     pub search_secs: f64,
     /// Insertion time, seconds.
@@ -276,6 +296,9 @@ pub struct ArmMetrics {
     pub insertion_start_secs: f64,
     /// Current insertion: peak, sum and count of the filtered force.
     pub insertion_force: (f64, f64, u64),
+    /// Current insertion: the peg's axis offset from the true hole axis over the last
+    /// `judge_window_secs`, metres, oldest first.
+    pub insertion_offsets_m: std::collections::VecDeque<f64>,
     /// Time the controller finished, seconds.
     pub done_secs: Option<f64>,
 }
@@ -439,6 +462,17 @@ pub fn peg_vs_hole(panda: &Panda, world: &SimWorld, base_from_hole: &Isometry3<f
     (-p.z, lateral_tip.max(lateral_entry))
 }
 
+/// The median of `values` (the mean of the middle two for an even count); NaN-free input.
+fn median(values: &mut [f64]) -> f64 {
+    values.sort_by(f64::total_cmp);
+    let n = values.len();
+    match n {
+        0 => f64::INFINITY,
+        _ if n % 2 == 1 => values[n / 2],
+        _ => 0.5 * (values[n / 2 - 1] + values[n / 2]),
+    }
+}
+
 /// Control at step `n`: the state machine from the measured flange pose and wrist force,
 /// the IK to its desired flange pose. At the end of each insertion the peg is judged
 /// against the true hole.
@@ -487,12 +521,19 @@ pub fn control(m: &ArmModel, st: &mut ArmState, world: &SimWorld, n: u64, dt_sec
     if st.phase != PegPhase::Insert && phase == PegPhase::Insert {
         st.metrics.insertion_start_secs = t;
         st.metrics.insertion_force = (0.0, 0.0, 0);
+        st.metrics.insertion_offsets_m.clear();
     }
     if st.phase == PegPhase::Insert && phase == PegPhase::Retract {
-        let (depth, lateral) = st
+        let (depth, now) = st
             .truth
             .get(hole)
             .map_or((0.0, f64::INFINITY), |h| peg_vs_hole(&st.panda, world, h));
+        let window = &mut st.metrics.insertion_offsets_m;
+        if window.is_empty() {
+            window.push_back(now);
+        }
+        let peak_offset = window.iter().copied().fold(0.0, f64::max);
+        let lateral = median(window.make_contiguous());
         let (peak, sum, count) = st.metrics.insertion_force;
         st.metrics.holes.push(HoleResult {
             hole,
@@ -501,6 +542,7 @@ pub fn control(m: &ArmModel, st: &mut ArmState, world: &SimWorld, n: u64, dt_sec
             inserted: m.criterion.inserted(depth, lateral),
             depth_m: depth,
             axis_offset_m: lateral,
+            axis_offset_peak_m: peak_offset,
             search_secs: 0.0,
             insertion_secs: t - st.metrics.insertion_start_secs,
             insertion_force_peak_n: peak,
@@ -521,6 +563,7 @@ pub fn control(m: &ArmModel, st: &mut ArmState, world: &SimWorld, n: u64, dt_sec
                 inserted: false,
                 depth_m: 0.0,
                 axis_offset_m: f64::INFINITY,
+                axis_offset_peak_m: f64::INFINITY,
                 search_secs: report.search_time_secs,
                 insertion_secs: 0.0,
                 insertion_force_peak_n: 0.0,
@@ -576,6 +619,14 @@ pub fn evaluate(m: &ArmModel, st: &mut ArmState, world: &SimWorld, step: u64, dt
     if st.phase == PegPhase::Insert {
         let (peak, sum, count) = metrics.insertion_force;
         metrics.insertion_force = (peak.max(f), sum + f, count + 1);
+        if let Some(h) = st.truth.get(st.controller.current_hole()) {
+            let (_, offset) = peg_vs_hole(&st.panda, world, h);
+            let window = &mut metrics.insertion_offsets_m;
+            window.push_back(offset);
+            while window.len() > m.judge_window_steps.max(1) {
+                window.pop_front();
+            }
+        }
     }
     if st.status != TaskStatus::Running {
         return;

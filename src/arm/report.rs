@@ -55,6 +55,12 @@ pub fn metrics(st: &ArmState) -> std::collections::BTreeMap<String, f64> {
                 r.axis_offset_m * 1e3,
             );
         }
+        if r.axis_offset_peak_m.is_finite() {
+            out.insert(
+                format!("hole{}_axis_offset_peak_mm", r.hole),
+                r.axis_offset_peak_m * 1e3,
+            );
+        }
     }
     if let Some(scan) = &st.scan {
         scan_metrics(&scan.result, &mut out);
@@ -83,12 +89,28 @@ fn scan_metrics(r: &scan::ScanResult, out: &mut std::collections::BTreeMap<Strin
     };
     errors("coarse", &r.coarse_errors_m);
     errors("refined", &r.refined_errors_m);
+    for (name, values) in [
+        ("coarse", &r.coarse_height_errors_m),
+        ("refined", &r.refined_height_errors_m),
+    ] {
+        if let Some(v) = values.iter().copied().reduce(f64::max) {
+            out.insert(format!("{name}_height_error_mm_max"), v * 1e3);
+        }
+    }
     if !r.coarse_errors_m.is_empty() {
         out.insert("registration_score".into(), r.score);
         out.insert("registration_runner_up_score".into(), r.runner_up_score);
         out.insert("registration_rmse_mm".into(), r.rmse_m * 1e3);
         out.insert("scan_cloud_points".into(), r.cloud_points as f64);
         out.insert("rims_found".into(), r.rims_found as f64);
+        out.insert(
+            "registration_points_in_holes".into(),
+            r.points_in_holes as f64,
+        );
+        out.insert(
+            "registration_runner_up_points_in_holes".into(),
+            r.runner_up_points_in_holes as f64,
+        );
         if let Some(v) = r.axis_errors_rad.iter().copied().reduce(f64::max) {
             out.insert("hole_axis_error_deg_max".into(), v.to_degrees());
         }

@@ -33,7 +33,7 @@ use nalgebra::{Isometry3, Point3, Vector3};
 use roboloop_control::arm::{CartesianLimits, HoleEstimate, MinJerkSegment};
 use roboloop_perception::{
     IcpTarget, Mask, Morphology, RegistrationParams, RimParams, StructuringElement,
-    backproject_depth, refine_hole_centre, register_to_model, voxel_downsample,
+    backproject_depth, points_in_holes, refine_hole_centre, register_to_model, voxel_downsample,
 };
 use roboloop_sim::WorkpieceSpec;
 use serde::{Deserialize, Serialize};
@@ -271,10 +271,18 @@ pub struct ScanResult {
     pub coarse_errors_m: Vec<f64>,
     /// Lateral error after refinement (the coarse error where the detector found no rim).
     pub refined_errors_m: Vec<f64>,
+    /// Height error of each coarse estimate (along the true axis), metres.
+    pub coarse_height_errors_m: Vec<f64>,
+    /// Height error after refinement, metres.
+    pub refined_height_errors_m: Vec<f64>,
     /// Angle between each estimated and true hole axis, radians.
     pub axis_errors_rad: Vec<f64>,
     /// Holes whose close-up found a rim.
     pub rims_found: usize,
+    /// Scan points inside the kept registration's holes (near 0 when right).
+    pub points_in_holes: usize,
+    /// Scan points inside the other refined hypothesis' holes.
+    pub runner_up_points_in_holes: usize,
     /// Sum and count of the mask IoU over the frames (with a model).
     pub mask_iou_sum: f64,
     /// See `mask_iou_sum`.
@@ -390,6 +398,14 @@ pub fn lateral_error(estimate: &HoleEstimate, base_from_hole: &Isometry3<f64>) -
     local.x.hypot(local.y)
 }
 
+/// Distance of an estimate's entry centre from the true entry plane, along the true
+/// axis, metres (what shifts the insertion depth).
+pub fn height_error(estimate: &HoleEstimate, base_from_hole: &Isometry3<f64>) -> f64 {
+    (base_from_hole.inverse() * Point3::from(estimate.position_m))
+        .z
+        .abs()
+}
+
 /// Perceive: the frame the rig just took: the mask, the depth with the sensor's noise
 /// (drawn from `rng`), the back-projected points at the believed camera pose; a view's
 /// points join the cloud, a close-up refines its hole. Advances to the next task.
@@ -474,6 +490,7 @@ pub fn take_frame(
             }
             if let (Some(e), Some(t)) = (st.estimates.get(h), truth.get(h)) {
                 st.result.refined_errors_m.push(lateral_error(e, t));
+                st.result.refined_height_errors_m.push(height_error(e, t));
             }
             st.task = if h + 1 < st.estimates.len() {
                 ScanTask::Closeup(h + 1)
@@ -487,6 +504,10 @@ pub fn take_frame(
     Ok(())
 }
 
+/// The holes are checked for scan points within this fraction of their opening's radius
+/// (inside the chamfer, clear of the rim the mask may blur).
+const HOLE_CHECK_RADIUS_FRACTION: f64 = 0.6;
+
 /// Plan: registers the fused cloud to the CAD model; the coarse hole estimates follow.
 /// `truth` (`base_from_hole`) only scores them.
 pub fn register(
@@ -499,15 +520,56 @@ pub fn register(
     st.result.cloud_points = scene.len();
     let reg = register_to_model(&scene, &plan.model, &plan.spec.registration)
         .map_err(|e| Error::Unsupported(format!("registration of the scan failed: {e}")))?;
+    // The holes tell the right turn from a mirrored one where the scores cannot: the
+    // hypothesis whose holes hold fewer surface points wins (ties: the better score).
+    let in_holes = |scene_from_model: &Isometry3<f64>| {
+        points_in_holes(
+            &scene,
+            scene_from_model,
+            &plan.model_holes,
+            HOLE_CHECK_RADIUS_FRACTION * plan.rim.hole_radius_m,
+            plan.rim.plane_tolerance_m,
+        )
+    };
+    let best_in_holes = in_holes(&reg.scene_from_model);
+    let (scene_from_model, score, runner_up_score, rmse_m, in_holes_kept, in_holes_other) =
+        match &reg.runner_up {
+            Some(r) if in_holes(&r.scene_from_model) < best_in_holes => (
+                r.scene_from_model,
+                r.score,
+                reg.score,
+                r.rmse_m,
+                in_holes(&r.scene_from_model),
+                best_in_holes,
+            ),
+            Some(r) => (
+                reg.scene_from_model,
+                reg.score,
+                r.score,
+                reg.rmse_m,
+                best_in_holes,
+                in_holes(&r.scene_from_model),
+            ),
+            None => (
+                reg.scene_from_model,
+                reg.score,
+                0.0,
+                reg.rmse_m,
+                best_in_holes,
+                0,
+            ),
+        };
     st.result.registration_wall_secs = start.elapsed().as_secs_f64();
-    st.result.score = reg.score;
-    st.result.runner_up_score = reg.runner_up_score;
-    st.result.rmse_m = reg.rmse_m;
+    st.result.score = score;
+    st.result.runner_up_score = runner_up_score;
+    st.result.rmse_m = rmse_m;
+    st.result.points_in_holes = in_holes_kept;
+    st.result.runner_up_points_in_holes = in_holes_other;
     st.estimates = plan
         .model_holes
         .iter()
         .map(|h| {
-            let f = reg.scene_from_model * h;
+            let f = scene_from_model * h;
             HoleEstimate {
                 position_m: f.translation.vector,
                 normal: nalgebra::Unit::new_normalize(f.rotation * Vector3::z()),
@@ -525,6 +587,12 @@ pub fn register(
         .iter()
         .zip(truth)
         .map(|(e, t)| lateral_error(e, t))
+        .collect();
+    st.result.coarse_height_errors_m = st
+        .estimates
+        .iter()
+        .zip(truth)
+        .map(|(e, t)| height_error(e, t))
         .collect();
     st.task = if plan.spec.refine && !st.estimates.is_empty() {
         ScanTask::Closeup(0)

@@ -102,6 +102,20 @@ impl AdmittanceParams {
             max_offset_m: 0.005,
         }
     }
+
+    /// Across the hole axis with the peg in the bore: 20x stiffer than [`Self::lateral`].
+    /// The walls and the arm in series push back at ~5e3 N/m (measured in
+    /// `sim/tests/peg_in_hole.rs`, `probe_bore_radius`); against the 1000 N/m of
+    /// `lateral` the loop's static gain was ~5, and the peg rattled from wall to wall at
+    /// 5-15 N, squeezing 0.2-0.4 mm into them (rapier's walls give ~0.25 mm at 7 N). At
+    /// 2e4 N/m the gain is ~0.25 and the damping ratio ~1.
+    pub fn in_bore() -> Self {
+        Self {
+            damping_nspm: 300.0,
+            stiffness_npm: 20000.0,
+            ..Self::lateral()
+        }
+    }
 }
 
 /// State of one admittance axis.

@@ -18,7 +18,11 @@
 //! 4. Fine: point-to-plane ICP (the model's normals) from the two best coarse results, on
 //!    the full scene, with a narrow gate; the one with the better score at
 //!    `score_distance_m` wins (the coarse scores of the right and the mirrored turn can
-//!    lie within a percent of each other: the holes are a small part of the surface).
+//!    lie within a percent of each other: the holes are a small part of the surface). The
+//!    other is returned as [`Registration::runner_up`]: a caller that knows where the
+//!    part's holes are can ask which of the two leaves them empty ([`points_in_holes`]).
+//!    Measured: with a learned mask that drops most hole bottoms, the score alone picked
+//!    the mirrored plate in 3 of 51 scans.
 //!
 //! This replaces feature-based global registration (FPFH + RANSAC) for the one case the
 //! simulator needs: the part's up direction is known (it lies on the table) and its
@@ -89,6 +93,9 @@ pub struct Registration {
     /// The score of the other refined hypothesis (0 when only one was refined): close
     /// to `score` means the registration is ambiguous.
     pub runner_up_score: f64,
+    /// The other refined hypothesis, for a caller that can tell the two apart by
+    /// something the score cannot see (a part's holes).
+    pub runner_up: Option<RunnerUp>,
     /// RMSE of the fine stage's kept pairs, metres.
     pub rmse_m: f64,
     /// Index of the winning hypothesis.
@@ -97,6 +104,21 @@ pub struct Registration {
     pub hypotheses: usize,
     /// Scene points used by the fine stage.
     pub scene_points: usize,
+}
+
+/// The second refined hypothesis of a [`Registration`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunnerUp {
+    /// The model's pose in the scene under this hypothesis.
+    pub scene_from_model: Isometry3<f64>,
+    /// Its score (see [`Registration::score`]).
+    pub score: f64,
+    /// Its coarse-stage score.
+    pub coarse_score: f64,
+    /// RMSE of its fine stage, metres.
+    pub rmse_m: f64,
+    /// Index of its hypothesis.
+    pub hypothesis: usize,
 }
 
 /// Angle of the major horizontal principal axis of `points`, radians.
@@ -151,6 +173,33 @@ fn score(
     near as f64 / scene.len() as f64
 }
 
+/// Scene points that lie where the registered model has a hole: within `radius_m` of a
+/// hole's axis and within `tolerance_m` of its entry plane (`model_holes`: `model_from_hole`,
+/// z out of the part). The right registration sees the holes empty; a mirrored or turned
+/// one, whose score can differ from the right one's by under a percent (the holes are a
+/// small part of the surface), puts its holes on solid surface.
+pub fn points_in_holes(
+    scene: &[Point3<f64>],
+    scene_from_model: &Isometry3<f64>,
+    model_holes: &[Isometry3<f64>],
+    radius_m: f64,
+    tolerance_m: f64,
+) -> usize {
+    let hole_from_scene: Vec<Isometry3<f64>> = model_holes
+        .iter()
+        .map(|h| (scene_from_model * h).inverse())
+        .collect();
+    scene
+        .iter()
+        .filter(|p| {
+            hole_from_scene.iter().any(|f| {
+                let q = f * *p;
+                q.z.abs() <= tolerance_m && q.x.hypot(q.y) <= radius_m
+            })
+        })
+        .count()
+}
+
 /// Registers the model to the scene (module docs). `model` needs normals for the fine
 /// stage. Errors when the scene is empty, no hypothesis converges to enough
 /// correspondences, or the fine stage fails.
@@ -192,41 +241,41 @@ pub fn register_to_model(
     if order.is_empty() {
         return Err(last_error.unwrap_or(IcpError::Empty("scene")));
     }
-    let mut best: Option<(f64, usize, super::IcpResult)> = None;
-    let mut runner_up = 0.0_f64;
+    let mut refined: Vec<(f64, usize, super::IcpResult)> = Vec::new();
     let mut fine_error = None;
     for &i in order.iter().take(2) {
-        let fine = match icp(scene, model, &results[i].1, &params.fine) {
-            Ok(f) => f,
-            Err(e) => {
-                fine_error = Some(e);
-                continue;
+        match icp(scene, model, &results[i].1, &params.fine) {
+            Ok(fine) => {
+                let s = score(
+                    scene,
+                    model,
+                    &fine.target_from_source,
+                    params.score_distance_m,
+                );
+                refined.push((s, i, fine));
             }
-        };
-        let s = score(
-            scene,
-            model,
-            &fine.target_from_source,
-            params.score_distance_m,
-        );
-        match &best {
-            Some((b, _, _)) if *b >= s => runner_up = runner_up.max(s),
-            _ => {
-                if let Some((b, _, _)) = &best {
-                    runner_up = runner_up.max(*b);
-                }
-                best = Some((s, i, fine));
-            }
+            Err(e) => fine_error = Some(e),
         }
     }
-    let Some((s, i, fine)) = best else {
+    // Best score first; ties keep the better coarse rank.
+    refined.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let mut refined = refined.into_iter();
+    let Some((s, i, fine)) = refined.next() else {
         return Err(fine_error.unwrap_or(IcpError::Empty("scene")));
     };
+    let runner_up = refined.next();
     Ok(Registration {
         scene_from_model: fine.target_from_source.inverse(),
         score: s,
         coarse_score: results[i].0,
-        runner_up_score: runner_up,
+        runner_up_score: runner_up.as_ref().map_or(0.0, |r| r.0),
+        runner_up: runner_up.map(|(score, hypothesis, r)| RunnerUp {
+            scene_from_model: r.target_from_source.inverse(),
+            score,
+            coarse_score: results[hypothesis].0,
+            rmse_m: r.rmse_m,
+            hypothesis,
+        }),
         rmse_m: fine.rmse_m,
         hypothesis: i,
         hypotheses: hypotheses.len(),
@@ -304,6 +353,37 @@ mod tests {
             assert!(r.score > 0.9, "{r:?}");
             assert!(r.runner_up_score < r.score, "{r:?}");
         }
+    }
+
+    #[test]
+    fn the_holes_tell_the_right_turn_from_the_runner_up() {
+        let holes: Vec<Isometry3<f64>> =
+            [[-0.10, 0.05], [-0.04, -0.05], [0.02, 0.04], [0.08, -0.03]]
+                .iter()
+                .map(|h| Isometry3::translation(h[0], h[1], 0.0))
+                .collect();
+        // A scene without the hole bottoms (a mask that drops them): the score's one cue.
+        let (sp, _) = plate(0.0023, true);
+        let truth = Isometry3::new(Vector3::new(0.52, -0.07, 0.03), Vector3::z() * 0.3);
+        let scene: Vec<Point3<f64>> = sp
+            .iter()
+            .filter(|p| p.z == 0.0)
+            .map(|p| truth * p)
+            .collect();
+        assert_eq!(points_in_holes(&scene, &truth, &holes, 0.0035, 0.0015), 0);
+        // The outline's other turn puts every hole on solid surface.
+        let turned =
+            truth * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::PI);
+        let n = points_in_holes(&scene, &turned, &holes, 0.0035, 0.0015);
+        // ~7 scene points per 3.5 mm disc on the 2.3 mm grid.
+        assert!(n >= 4 * 5, "{n} points in the turned plate's holes");
+        // And the registration reports that other turn as its runner-up.
+        let (r, _) = registered(0.3);
+        let other = r.runner_up.expect("two hypotheses refined");
+        assert!(
+            other.score <= r.score && other.hypothesis != r.hypothesis,
+            "{other:?}"
+        );
     }
 
     #[test]

@@ -496,7 +496,8 @@ impl Default for RimParams {
 /// A refined hole centre.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RimFit {
-    /// The refined `scene_from_hole` (the estimate's orientation, a new origin).
+    /// The refined `scene_from_hole` (the estimate's orientation, a new origin: the fitted
+    /// centre, at the surface's measured height along the estimated axis).
     pub scene_from_hole: Isometry3<f64>,
     /// Fitted rim radius, metres.
     pub radius_m: f64,
@@ -510,7 +511,8 @@ pub struct RimFit {
 /// frame, the surface points near the plane z = 0 leave an empty disc where the hole is;
 /// the centre of the largest empty circle near the estimate (a grid search) locates it,
 /// then an algebraic circle fit (Kasa) to the rim points (those within `hole_radius_m +
-/// 3 grid steps` of that centre, plus the point spacing) refines it. Returns `None` when
+/// 3 grid steps` of that centre, plus the point spacing) refines it. The surface points clear
+/// of the rim give the entry's height along the axis (their median). Returns `None` when
 /// there are too few points (no hole seen).
 pub fn refine_hole_centre(
     scene: &[Point3<f64>],
@@ -519,12 +521,12 @@ pub fn refine_hole_centre(
 ) -> Option<RimFit> {
     let hole_from_scene = scene_from_hole.inverse();
     let reach = params.search_radius_m + 2.0 * params.hole_radius_m;
-    let local: Vec<Point2<f64>> = scene
+    let surface: Vec<Point3<f64>> = scene
         .iter()
         .map(|p| hole_from_scene * p)
         .filter(|p| p.z.abs() <= params.plane_tolerance_m && p.xy().coords.norm() <= reach)
-        .map(|p| Point2::new(p.x, p.y))
         .collect();
+    let local: Vec<Point2<f64>> = surface.iter().map(|p| Point2::new(p.x, p.y)).collect();
     if local.len() < params.min_rim_points {
         return None;
     }
@@ -582,7 +584,23 @@ pub fn refine_hole_centre(
         .sum::<f64>()
         / rim.len() as f64)
         .sqrt();
-    let offset = Vector3::new(fitted.x, fitted.y, 0.0);
+    // The surface's height: the median along the estimated normal of the surface points
+    // clear of the rim (past the fitted radius by a quarter of the hole radius, off the
+    // chamfer), so an error of the estimate along its axis does not carry into the
+    // insertion depth.
+    let clear = radius_m + 0.25 * params.hole_radius_m;
+    let mut heights: Vec<f64> = surface
+        .iter()
+        .filter(|p| (Point2::new(p.x, p.y) - fitted).norm() > clear)
+        .map(|p| p.z)
+        .collect();
+    let height_m = if heights.len() >= params.min_rim_points {
+        heights.sort_by(f64::total_cmp);
+        heights[heights.len() / 2]
+    } else {
+        0.0
+    };
+    let offset = Vector3::new(fitted.x, fitted.y, height_m);
     Some(RimFit {
         scene_from_hole: scene_from_hole * Translation3::from(offset),
         radius_m,

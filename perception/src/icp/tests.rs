@@ -272,11 +272,15 @@ fn hole_frames_follow_the_registration_and_the_rim_refines_them() {
         hole_radius_m: HOLE_R,
         ..RimParams::default()
     };
+    // 2 mm off across the axis and 0.8 mm along it: the rim fixes the first, the surface
+    // around it the second.
     for (f, h) in frames.iter().zip(HOLES) {
-        let guess = f * Translation3::new(0.0015, -0.0013, 0.0);
+        let guess = f * Translation3::new(0.0015, -0.0013, 0.0008);
         let fit = refine_hole_centre(&cloud, &guess, &params).expect("rim fit");
         let expect = truth * Point3::new(h[0], h[1], 0.0);
-        let err = (fit.scene_from_hole.translation.vector - expect.coords).norm();
-        assert!(err < 0.0005, "hole {h:?}: {err} m {fit:?}");
+        let err = fit.scene_from_hole.translation.vector - expect.coords;
+        assert!(err.norm() < 0.0005, "hole {h:?}: {err} m {fit:?}");
+        let along = err.dot(&(f.rotation * Vector3::z()));
+        assert!(along.abs() < 0.0002, "hole {h:?}: {along} m along the axis");
     }
 }

@@ -31,7 +31,9 @@
 //!      against 5 of 5 touching), so it is kept for comparison only.
 //!
 //!    The surface height is the tip's height at the first contact, capped at the estimate's
-//!    (an early force spike must not lift the reference the drop is measured from).
+//!    (an early force spike must not lift the reference the drop is measured from); each
+//!    touch's contact can raise it, up to `surface_above_estimate_m` above the estimate (a
+//!    first contact in the chamfer lies below the surface).
 //! 4. `Insert`: the axial admittance pushes with `insertion_force_n` until the tip is
 //!    `insertion_depth_m` below the surface; the lateral reference follows the measured tip
 //!    (within `in_hole_depth_m` of where the hole was found), so the walls centre the peg
@@ -108,6 +110,12 @@ pub struct PegInHoleParams {
     pub insertion_force_n: f64,
     /// Drop below the contact height that ends the search, metres (paper: about 1 mm).
     pub hole_found_drop_m: f64,
+    /// [`SearchMode::Touch`]: the surface height the search measures drops from is the
+    /// highest contact of its touches, but never more than this above the estimate's, metres
+    /// (the estimate's height error bound). The first contact alone can lie in the
+    /// chamfer: measured with a learned mask, a surface taken 0.9 mm too deep made every
+    /// later touch drag across the rim below the surface and need a 1.9 mm drop.
+    pub surface_above_estimate_m: f64,
     /// A smaller drop that pauses the pattern, metres: at the pattern's ~0.1 m/s the tip
     /// crosses a 1 mm capture zone in ~10 ms, too fast to sink 1 mm, so the search dwells
     /// on a dip and lets the pressing force and the chamfer pull the peg in (our addition).
@@ -140,10 +148,23 @@ pub struct PegInHoleParams {
     pub search_timeout_secs: f64,
     /// Insertion gives up after this long, seconds.
     pub insertion_timeout_secs: f64,
+    /// An insertion whose tip is still less than `in_hole_depth_m` below the surface after
+    /// this long is caught on the rim, not in the bore (a contact in the mouth can be the
+    /// rim of a hole missed by more than the clearance): the search takes over, seconds.
+    pub mouth_stall_secs: f64,
+    /// An insertion in the bore that has not gone `JAM_PROGRESS_M` deeper for this long is
+    /// jammed (measured: after a contact spike rapier's wall can hold the peg 0.3-0.5 mm
+    /// inside it, sliding at ~0.1 mm/s): back off `jam_backoff_m` along the axis and push
+    /// again, seconds.
+    pub jam_secs: f64,
+    /// How far a jammed peg backs off, metres.
+    pub jam_backoff_m: f64,
     /// Admittance along the hole axis.
     pub axial: AdmittanceParams,
-    /// Admittance across the hole axis.
+    /// Admittance across the hole axis (descent and search).
     pub lateral: AdmittanceParams,
+    /// Admittance across the hole axis during the insertion, once the peg is in the bore.
+    pub insert_lateral: AdmittanceParams,
     /// Speed limits of the approach and retract moves.
     pub limits: CartesianLimits,
 }
@@ -161,6 +182,7 @@ impl Default for PegInHoleParams {
             press_force_n: 5.0,
             insertion_force_n: 10.0,
             hole_found_drop_m: 0.001,
+            surface_above_estimate_m: 0.001,
             dip_m: 0.0003,
             dwell_secs: 0.5,
             insert_follow_secs: 0.05,
@@ -174,8 +196,12 @@ impl Default for PegInHoleParams {
             touch_move_speed_mps: 0.02,
             search_timeout_secs: 60.0,
             insertion_timeout_secs: 15.0,
+            mouth_stall_secs: 1.0,
+            jam_secs: 0.3,
+            jam_backoff_m: 0.0015,
             axial: AdmittanceParams::axial(),
             lateral: AdmittanceParams::lateral(),
+            insert_lateral: AdmittanceParams::in_bore(),
             limits: CartesianLimits::default(),
         }
     }
@@ -184,6 +210,15 @@ impl Default for PegInHoleParams {
 /// A touch's lift gives up waiting for the tip to clear the surface after this long,
 /// seconds, and moves on.
 const TOUCH_LIFT_TIMEOUT_SECS: f64 = 0.5;
+
+/// How often one hole's insertion may fall back to the search (`mouth_stall_secs`).
+const MAX_SEARCH_RESTARTS: usize = 2;
+
+/// How often one hole's insertion may back off a jam (`jam_secs`).
+const MAX_UNJAMS: usize = 4;
+
+/// The depth an insertion must gain within `jam_secs` not to count as jammed, metres.
+const JAM_PROGRESS_M: f64 = 0.0005;
 
 /// How [`PegPhase::Search`] looks for the hole.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -295,6 +330,19 @@ pub struct PegInHoleController {
     touch_stage_start_secs: f64,
     pending: Option<HoleOutcome>,
     reports: Vec<HoleReport>,
+    /// Insertions of the current hole that fell back to the search.
+    #[serde(default)]
+    search_restarts: usize,
+    /// Insertion: the deepest depth so far and when it was reached (NaN: not yet), for the
+    /// jam detection.
+    #[serde(default)]
+    progress: (f64, f64),
+    /// Insertion: how much of a jam's back-off is left, metres.
+    #[serde(default)]
+    backoff_left_m: f64,
+    /// Jams the current hole's insertion backed off.
+    #[serde(default)]
+    unjams: usize,
 }
 
 impl PegInHoleController {
@@ -333,6 +381,10 @@ impl PegInHoleController {
             touch_stage_start_secs: 0.0,
             pending: None,
             reports: Vec::new(),
+            search_restarts: 0,
+            progress: (0.0, f64::NAN),
+            backoff_left_m: 0.0,
+            unjams: 0,
         }
     }
 
@@ -360,6 +412,8 @@ impl PegInHoleController {
         self.phase = phase;
         self.phase_start_secs = now;
         self.segment = None;
+        self.progress = (0.0, f64::NAN);
+        self.backoff_left_m = 0.0;
     }
 
     /// Advances by `dt_secs`; returns the desired `base_from_flange`.
@@ -400,7 +454,7 @@ impl PegInHoleController {
                     self.lateral_ref = tip.xy();
                     self.found_xy = tip.xy();
                     self.axial.reset();
-                    self.lateral.iter_mut().for_each(AdmittanceAxis::reset);
+                    self.reset_lateral(PegPhase::Insert);
                     self.max_force_n = force.z.max(0.0);
                     self.search_time_secs = 0.0;
                     self.enter(PegPhase::Insert, now);
@@ -412,7 +466,7 @@ impl PegInHoleController {
                     self.axial_base_m = self.tip_cmd.z;
                     self.lateral_ref = self.tip_cmd.xy();
                     self.axial.reset();
-                    self.lateral.iter_mut().for_each(AdmittanceAxis::reset);
+                    self.reset_lateral(PegPhase::Search);
                     self.max_force_n = force.z;
                     self.pattern_secs = 0.0;
                     self.dwell_left_secs = 0.0;
@@ -439,7 +493,7 @@ impl PegInHoleController {
                     self.tip_cmd.y = tip.y;
                     self.axial_base_m = self.tip_cmd.z;
                     self.axial.reset();
-                    self.lateral.iter_mut().for_each(AdmittanceAxis::reset);
+                    self.reset_lateral(PegPhase::Insert);
                     self.enter(PegPhase::Insert, now);
                 } else if elapsed > self.params.search_timeout_secs {
                     self.search_time_secs = elapsed;
@@ -449,6 +503,15 @@ impl PegInHoleController {
             }
             PegPhase::Insert => {
                 self.max_force_n = self.max_force_n.max(force.z);
+                let depth = self.contact_height_m - tip.z;
+                if self.progress.1.is_nan() || depth > self.progress.0 + JAM_PROGRESS_M {
+                    self.progress = (depth, now);
+                }
+                if self.backoff_left_m > 0.0 {
+                    return base_from_hole
+                        * self.back_off(tip, dt_secs, depth, now)
+                        * self.params.flange_from_tip.inverse();
+                }
                 // In the hole the walls position the peg: the lateral reference follows the
                 // measured tip (first order, `insert_follow_secs`), so the lateral axes do
                 // not preload the peg against a wall once it has centred itself.
@@ -466,8 +529,29 @@ impl PegInHoleController {
                     dt_secs,
                     Vector2::zeros(),
                 );
-                if self.contact_height_m - tip.z >= self.params.insertion_depth_m {
+                if depth >= self.params.insertion_depth_m {
                     self.finish(HoleOutcome::Inserted, now);
+                } else if depth >= self.params.in_hole_depth_m
+                    && now - self.progress.1 > self.params.jam_secs
+                    && self.unjams < MAX_UNJAMS
+                {
+                    self.unjams += 1;
+                    self.backoff_left_m = self.params.jam_backoff_m;
+                } else if elapsed > self.params.mouth_stall_secs
+                    && depth < self.params.in_hole_depth_m
+                    && self.search_restarts < MAX_SEARCH_RESTARTS
+                {
+                    // Caught on the rim: search from the estimate, the surface at its height
+                    // (the tip rests below it, on the rim or chamfer).
+                    self.search_restarts += 1;
+                    self.contact_height_m = 0.0;
+                    self.axial_base_m = self.tip_cmd.z;
+                    self.lateral_ref = tip.xy();
+                    self.axial.reset();
+                    self.reset_lateral(PegPhase::Search);
+                    self.touch_index = 0;
+                    self.set_touch_stage(TouchStage::Lift, now);
+                    self.enter(PegPhase::Search, now);
                 } else if elapsed > self.params.insertion_timeout_secs {
                     self.finish(HoleOutcome::InsertionTimedOut, now);
                 }
@@ -594,10 +678,11 @@ impl PegInHoleController {
             TouchStage::Descend => {
                 self.tip_cmd.z -= p.descend_speed_mps * dt_secs;
                 if force.z > p.contact_force_n {
+                    self.contact_height_m = surface.max(tip.z.min(p.surface_above_estimate_m));
                     self.axial_base_m = self.tip_cmd.z;
                     self.lateral_ref = target;
                     self.axial.reset();
-                    self.lateral.iter_mut().for_each(AdmittanceAxis::reset);
+                    self.reset_lateral(PegPhase::Search);
                     self.set_touch_stage(TouchStage::Press, now);
                 }
                 sunk
@@ -623,6 +708,48 @@ impl PegInHoleController {
                 false
             }
         }
+    }
+
+    /// The lateral axes at rest, tuned for `phase`: [`PegInHoleParams::insert_lateral`] in
+    /// the insertion, [`PegInHoleParams::lateral`] otherwise.
+    fn reset_lateral(&mut self, phase: PegPhase) {
+        let params = if phase == PegPhase::Insert {
+            &self.params.insert_lateral
+        } else {
+            &self.params.lateral
+        };
+        self.lateral = [
+            AdmittanceAxis::new(params.clone()),
+            AdmittanceAxis::new(params.clone()),
+        ];
+    }
+
+    /// One tick of a jam's back-off: straight up along the axis at `descend_speed_mps`,
+    /// laterally following the tip (nothing pushes it into the wall); at the end the
+    /// admittance pushes again from there.
+    fn back_off(
+        &mut self,
+        tip: Vector3<f64>,
+        dt_secs: f64,
+        depth: f64,
+        now: f64,
+    ) -> Isometry3<f64> {
+        let p = &self.params;
+        let step = (p.descend_speed_mps * dt_secs).min(self.backoff_left_m);
+        self.backoff_left_m -= step;
+        self.tip_cmd.z += step;
+        let follow = (dt_secs / p.insert_follow_secs.max(dt_secs)).min(1.0);
+        let xy = self.tip_cmd.xy() + (tip.xy() - self.tip_cmd.xy()) * follow;
+        self.tip_cmd.x = xy.x;
+        self.tip_cmd.y = xy.y;
+        if self.backoff_left_m <= 0.0 {
+            self.axial_base_m = self.tip_cmd.z;
+            self.lateral_ref = self.tip_cmd.xy();
+            self.axial.reset();
+            self.reset_lateral(PegPhase::Insert);
+            self.progress = (depth, now);
+        }
+        self.tip_pose()
     }
 
     fn set_touch_stage(&mut self, stage: TouchStage, now: f64) {
@@ -664,6 +791,8 @@ impl PegInHoleController {
             max_axial_force_n: self.max_force_n,
         });
         self.hole += 1;
+        self.search_restarts = 0;
+        self.unjams = 0;
         self.search_time_secs = 0.0;
         self.max_force_n = 0.0;
         let next = if self.hole < self.holes.len() {
