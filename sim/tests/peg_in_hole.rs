@@ -589,7 +589,7 @@ fn probe_bore_radius() {
     };
     let truth = spec.hole_frames_world();
     for push_mm in [0.3, 0.6, 1.0, 2.0] {
-        for dir_deg in [0.0, 11.25, 22.5, 45.0, 100.0] {
+        for dir_deg in [0.0_f64, 11.25, 22.5, 45.0, 100.0] {
             let mut cell = Cell::new(&spec);
             let base_from_world = cell.panda.world_from_base.inverse();
             let hole = base_from_world * truth[0];

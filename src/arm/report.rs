@@ -103,6 +103,7 @@ fn scan_metrics(r: &scan::ScanResult, out: &mut std::collections::BTreeMap<Strin
         out.insert("registration_rmse_mm".into(), r.rmse_m * 1e3);
         out.insert("scan_cloud_points".into(), r.cloud_points as f64);
         out.insert("rims_found".into(), r.rims_found as f64);
+        out.insert("consensus_replaced".into(), r.consensus_replaced as f64);
         out.insert(
             "registration_points_in_holes".into(),
             r.points_in_holes as f64,

@@ -21,10 +21,14 @@
 //!   moves the estimate to the rim's centre. Each refinement is measured against the truth
 //!   next to the coarse estimate it refines.
 //!
+//!   The refined rims are then checked against each other ([`consensus`]): the
+//!   registration's error is one rigid motion of the part, so a rim that disagrees with the
+//!   correction the others agree on (or a hole without a rim) takes that correction.
+//!
 //! The consecutive views are not ICP-aligned to each other: their poses come from the
 //! arm's kinematics, which are exact in the simulator (the Panda's FK matches rapier's link
-//! poses to ~1e-7 m), so view-to-view ICP has nothing to correct here. It matters on a
-//! real arm with hand-eye calibration error; that error is not simulated.
+//! poses to ~1e-7 m), and the simulated hand-eye error is one fixed mount offset shared by
+//! every view, which view-to-view ICP cannot see either.
 //!
 //! The ablation of the paper (no networks): `segmentation: false` back-projects every pixel
 //! in the work-cell crop, table included; `refine: false` inserts at the coarse estimates.
@@ -81,6 +85,9 @@ pub struct ScanSpec {
     pub registration: RegistrationParams,
     /// How far from its coarse estimate a hole is looked for in the close-up, metres.
     pub refine_search_radius_m: f64,
+    /// A refined rim further than this from the rigid correction the other rims agree on
+    /// is replaced by it ([`consensus`]), metres.
+    pub consensus_tolerance_m: f64,
     /// Depth noise of the RGB-D camera: standard deviation at 1 m, growing with the
     /// square of the depth (stereo and structured-light sensors), metres. 0.004 gives
     /// 0.6 mm at the scan height and 0.06 mm at the close-ups.
@@ -115,6 +122,7 @@ impl Default for ScanSpec {
             model_spacing_m: 0.002,
             registration: RegistrationParams::default(),
             refine_search_radius_m: 0.008,
+            consensus_tolerance_m: 0.0025,
             depth_noise_at_1m_m: 0.004,
             hand_eye_error_m: 0.0005,
             hand_eye_error_rad: 0.00175,
@@ -136,6 +144,7 @@ impl ScanSpec {
             ("voxel_m", self.voxel_m),
             ("model_spacing_m", self.model_spacing_m),
             ("refine_search_radius_m", self.refine_search_radius_m),
+            ("consensus_tolerance_m", self.consensus_tolerance_m),
         ];
         let non_negative = [
             ("depth_noise_at_1m_m", self.depth_noise_at_1m_m),
@@ -279,6 +288,9 @@ pub struct ScanResult {
     pub axis_errors_rad: Vec<f64>,
     /// Holes whose close-up found a rim.
     pub rims_found: usize,
+    /// Holes whose refined estimate the consensus replaced (no rim, or a rim that
+    /// disagreed with the others).
+    pub consensus_replaced: usize,
     /// Scan points inside the kept registration's holes (near 0 when right).
     pub points_in_holes: usize,
     /// Scan points inside the other refined hypothesis' holes.
@@ -314,6 +326,12 @@ pub struct ScanState {
     pub cloud: Vec<Point3<f64>>,
     /// The hole estimates (coarse, then refined).
     pub estimates: Vec<HoleEstimate>,
+    /// The coarse estimates, as the registration gave them.
+    #[serde(default)]
+    pub coarse: Vec<HoleEstimate>,
+    /// Per hole: whether its close-up found a rim.
+    #[serde(default)]
+    pub rim_found: Vec<bool>,
     /// The outcome so far.
     pub result: ScanResult,
     /// Scratch for back-projection.
@@ -347,6 +365,8 @@ impl ScanState {
             frame_ready: false,
             cloud: Vec::new(),
             estimates: Vec::new(),
+            coarse: Vec::new(),
+            rim_found: Vec::new(),
             result: ScanResult::default(),
             points: Vec::new(),
             depth: Vec::new(),
@@ -482,19 +502,44 @@ pub fn take_frame(
         }
         ScanTask::Closeup(h) => {
             let scene: Vec<Point3<f64>> = st.points.iter().map(|p| base_from_camera * p).collect();
+            let mut found = false;
             if let Some(e) = st.estimates.get_mut(h)
                 && let Some(fit) = refine_hole_centre(&scene, &e.frame(), &plan.rim)
             {
                 e.position_m = fit.scene_from_hole.translation.vector;
                 st.result.rims_found += 1;
+                found = true;
             }
-            if let (Some(e), Some(t)) = (st.estimates.get(h), truth.get(h)) {
-                st.result.refined_errors_m.push(lateral_error(e, t));
-                st.result.refined_height_errors_m.push(height_error(e, t));
-            }
+            st.rim_found.push(found);
             st.task = if h + 1 < st.estimates.len() {
                 ScanTask::Closeup(h + 1)
             } else {
+                // Every hole seen: the rims that agree on one rigid correction of the
+                // registration replace the others.
+                let refined: Vec<Option<Vector3<f64>>> = st
+                    .estimates
+                    .iter()
+                    .zip(&st.rim_found)
+                    .map(|(e, &f)| f.then_some(e.position_m))
+                    .collect();
+                let (positions, replaced) =
+                    consensus(&st.coarse, &refined, plan.spec.consensus_tolerance_m);
+                for (e, p) in st.estimates.iter_mut().zip(positions) {
+                    e.position_m = p;
+                }
+                st.result.consensus_replaced = replaced;
+                st.result.refined_errors_m = st
+                    .estimates
+                    .iter()
+                    .zip(truth)
+                    .map(|(e, t)| lateral_error(e, t))
+                    .collect();
+                st.result.refined_height_errors_m = st
+                    .estimates
+                    .iter()
+                    .zip(truth)
+                    .map(|(e, t)| height_error(e, t))
+                    .collect();
                 ScanTask::Done
             };
         }
@@ -502,6 +547,124 @@ pub fn take_frame(
     }
     st.segment = None;
     Ok(())
+}
+
+/// The refined hole positions, checked against each other: the registration's error is
+/// one rigid motion of the part, so the refined rims must agree on a single in-plane
+/// correction (rotation about the part's normal plus a shift) of the coarse estimates.
+/// Each triple of refined holes proposes one (2-D Procrustes in the plane of the coarse
+/// estimates); the one that the most rims agree with within `tolerance_m` (ties: the
+/// smaller total miss) is refitted to them. Holes without a rim or outside that set get
+/// the corrected coarse estimate (height: the kept holes' mean correction along the
+/// normal); the others keep their rims. With fewer than three agreeing rims nothing
+/// changes.
+/// Returns the positions and how many were replaced.
+///
+/// Measured with the learned workpiece mask (51 scans): a coarse registration 10-16 mm
+/// off put one hole beyond the close-up's search radius, and a mask hole next to a rim
+/// drew the circle fit 8 mm away, in 5 of 255 holes; the consensus fixed 4 of them and
+/// moved one good rim (in a scan whose two astray rims happened to agree with two good
+/// ones on a wrong correction). With labels it replaced none.
+pub fn consensus(
+    coarse: &[HoleEstimate],
+    refined: &[Option<Vector3<f64>>],
+    tolerance_m: f64,
+) -> (Vec<Vector3<f64>>, usize) {
+    let unchanged = || -> (Vec<Vector3<f64>>, usize) {
+        let p = coarse
+            .iter()
+            .zip(refined)
+            .map(|(c, r)| r.unwrap_or(c.position_m))
+            .collect();
+        (p, 0)
+    };
+    let Some(first) = coarse.first() else {
+        return (Vec::new(), 0);
+    };
+    // The plane frame: the first coarse hole's (all share the registration's normal).
+    let plane_from_base = first.frame().inverse();
+    let local = |p: &Vector3<f64>| plane_from_base * Point3::from(*p);
+    let mut inliers: Vec<usize> = (0..coarse.len().min(refined.len()))
+        .filter(|&i| refined[i].is_some())
+        .collect();
+    let fit = |idx: &[usize]| {
+        let n = idx.len() as f64;
+        let (mut ca, mut cb) = (nalgebra::Vector2::zeros(), nalgebra::Vector2::zeros());
+        let mut dz = 0.0;
+        for &i in idx {
+            let (a, b) = (
+                local(&coarse[i].position_m),
+                local(&refined[i].unwrap_or_default()),
+            );
+            ca += a.coords.xy() / n;
+            cb += b.coords.xy() / n;
+            dz += (b.z - a.z) / n;
+        }
+        let (mut dot, mut cross) = (0.0, 0.0);
+        for &i in idx {
+            let a = local(&coarse[i].position_m).coords.xy() - ca;
+            let b = local(&refined[i].unwrap_or_default()).coords.xy() - cb;
+            dot += a.dot(&b);
+            cross += a.x * b.y - a.y * b.x;
+        }
+        let rot = nalgebra::Rotation2::new(cross.atan2(dot));
+        let shift = cb - rot * ca;
+        move |p: Point3<f64>| -> Point3<f64> {
+            let xy = rot * p.coords.xy() + shift;
+            Point3::new(xy.x, xy.y, p.z + dz)
+        }
+    };
+    // The largest set of rims one correction explains: every triple proposes one (a
+    // least-squares fit to two bad rims out of five still pulls away from the good ones).
+    let residual = |f: &dyn Fn(Point3<f64>) -> Point3<f64>, i: usize| {
+        let predicted = f(local(&coarse[i].position_m));
+        (predicted - local(&refined[i].unwrap_or_default()))
+            .xy()
+            .norm()
+    };
+    let mut best: Option<(Vec<usize>, f64)> = None;
+    let n = inliers.len();
+    for a in 0..n {
+        for b in a + 1..n {
+            for c in b + 1..n {
+                let f = fit(&[inliers[a], inliers[b], inliers[c]]);
+                let agree: Vec<usize> = inliers
+                    .iter()
+                    .copied()
+                    .filter(|&i| residual(&f, i) <= tolerance_m)
+                    .collect();
+                let spread: f64 = agree.iter().map(|&i| residual(&f, i)).sum();
+                let better = match &best {
+                    None => agree.len() >= 3,
+                    Some((set, s)) => {
+                        agree.len() > set.len() || (agree.len() == set.len() && spread < *s)
+                    }
+                };
+                if better {
+                    best = Some((agree, spread));
+                }
+            }
+        }
+    }
+    let Some((set, _)) = best else {
+        return unchanged();
+    };
+    inliers = set;
+    let f = fit(&inliers);
+    let base_from_plane = plane_from_base.inverse();
+    let mut replaced = 0;
+    let positions = coarse
+        .iter()
+        .enumerate()
+        .map(|(i, c)| match refined.get(i).copied().flatten() {
+            Some(r) if inliers.contains(&i) => r,
+            _ => {
+                replaced += 1;
+                (base_from_plane * f(local(&c.position_m))).coords
+            }
+        })
+        .collect();
+    (positions, replaced)
 }
 
 /// The holes are checked for scan points within this fraction of their opening's radius
@@ -594,6 +757,8 @@ pub fn register(
         .zip(truth)
         .map(|(e, t)| height_error(e, t))
         .collect();
+    st.coarse.clone_from(&st.estimates);
+    st.rim_found.clear();
     st.task = if plan.spec.refine && !st.estimates.is_empty() {
         ScanTask::Closeup(0)
     } else {

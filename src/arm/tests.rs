@@ -125,3 +125,78 @@ fn the_loop_over_five_holes() {
     }
     eprintln!("{inserted} of {} inserted", 5 * seeds);
 }
+
+#[test]
+fn consensus_replaces_the_rim_that_disagrees_and_the_missing_one() {
+    use nalgebra::{Point3, Rotation3, Unit};
+    // Five coarse holes on a tilted plate; the truth is the coarse set turned 0.03 rad
+    // about the plate normal and shifted 6 mm.
+    let normal = Unit::new_normalize(Vector3::new(0.05, -0.02, 1.0));
+    let holes = [
+        [-0.10, 0.05],
+        [-0.04, -0.05],
+        [0.02, 0.04],
+        [0.08, -0.03],
+        [0.11, 0.06],
+    ];
+    let plate = Isometry3::from_parts(
+        Translation3::new(0.5, 0.1, 0.03),
+        nalgebra::UnitQuaternion::rotation_between(&Vector3::z(), &normal).expect("tilt"),
+    );
+    let coarse: Vec<HoleEstimate> = holes
+        .iter()
+        .map(|h| HoleEstimate {
+            position_m: (plate * Point3::new(h[0], h[1], 0.0)).coords,
+            normal,
+        })
+        .collect();
+    let correction = plate
+        * Isometry3::from_parts(
+            Translation3::new(0.004, -0.0045, 0.0003),
+            nalgebra::UnitQuaternion::from_rotation_matrix(&Rotation3::from_axis_angle(
+                &Vector3::z_axis(),
+                0.03,
+            )),
+        )
+        * plate.inverse();
+    let truth: Vec<Vector3<f64>> = coarse
+        .iter()
+        .map(|c| (correction * Point3::from(c.position_m)).coords)
+        .collect();
+    // Rims: 0.3 mm of noise on three, one 8 mm astray, one not found.
+    let mut refined: Vec<Option<Vector3<f64>>> = truth.iter().copied().map(Some).collect();
+    refined[0] = refined[0].map(|p| p + Vector3::new(0.0003, 0.0, 0.0));
+    refined[1] = refined[1].map(|p| p + Vector3::new(0.0, -0.0003, 0.0));
+    refined[2] = refined[2].map(|p| p + Vector3::new(0.008, 0.0, 0.0));
+    refined[4] = None;
+    let (positions, replaced) = scan::consensus(&coarse, &refined, 0.0025);
+    assert_eq!(replaced, 2);
+    for (i, (p, t)) in positions.iter().zip(&truth).enumerate() {
+        assert!(
+            (p - t).norm() < 0.0006,
+            "hole {i}: {} mm off",
+            (p - t).norm() * 1e3
+        );
+    }
+    // Kept rims stay as measured.
+    assert_eq!(positions[0], refined[0].expect("rim"));
+    // Two rims astray out of five (a least-squares fit to all five follows them).
+    let mut two_bad: Vec<Option<Vector3<f64>>> = truth.iter().copied().map(Some).collect();
+    two_bad[0] = two_bad[0].map(|p| p + Vector3::new(-0.007, 0.002, 0.0));
+    two_bad[4] = two_bad[4].map(|p| p + Vector3::new(0.0, 0.005, 0.0));
+    let (positions, replaced) = scan::consensus(&coarse, &two_bad, 0.0025);
+    assert_eq!(replaced, 2);
+    for (i, (p, t)) in positions.iter().zip(&truth).enumerate() {
+        assert!(
+            (p - t).norm() < 0.0006,
+            "hole {i}: {} mm off",
+            (p - t).norm() * 1e3
+        );
+    }
+    // Two rims cannot outvote anything: nothing changes.
+    let few = [refined[0], None, refined[2], None, None];
+    let (positions, replaced) = scan::consensus(&coarse, &few, 0.0025);
+    assert_eq!(replaced, 0);
+    assert_eq!(positions[2], refined[2].expect("rim"));
+    assert_eq!(positions[4], coarse[4].position_m);
+}

@@ -32,8 +32,9 @@
 //!
 //!    The surface height is the tip's height at the first contact, capped at the estimate's
 //!    (an early force spike must not lift the reference the drop is measured from); each
-//!    touch's contact can raise it, up to `surface_above_estimate_m` above the estimate (a
-//!    first contact in the chamfer lies below the surface).
+//!    touch whose press the surface held can raise it to where the tip rests, up to
+//!    `surface_above_estimate_m` above the estimate (a first contact in the chamfer lies
+//!    below the surface).
 //! 4. `Insert`: the axial admittance pushes with `insertion_force_n` until the tip is
 //!    `insertion_depth_m` below the surface; the lateral reference follows the measured tip
 //!    (within `in_hole_depth_m` of where the hole was found), so the walls centre the peg
@@ -111,7 +112,8 @@ pub struct PegInHoleParams {
     /// Drop below the contact height that ends the search, metres (paper: about 1 mm).
     pub hole_found_drop_m: f64,
     /// [`SearchMode::Touch`]: the surface height the search measures drops from is the
-    /// highest contact of its touches, but never more than this above the estimate's, metres
+    /// highest tip height of its touches' held presses, but never more than this above
+    /// the estimate's, metres
     /// (the estimate's height error bound). The first contact alone can lie in the
     /// chamfer: measured with a learned mask, a surface taken 0.9 mm too deep made every
     /// later touch drag across the rim below the surface and need a 1.9 mm drop.
@@ -678,7 +680,6 @@ impl PegInHoleController {
             TouchStage::Descend => {
                 self.tip_cmd.z -= p.descend_speed_mps * dt_secs;
                 if force.z > p.contact_force_n {
-                    self.contact_height_m = surface.max(tip.z.min(p.surface_above_estimate_m));
                     self.axial_base_m = self.tip_cmd.z;
                     self.lateral_ref = target;
                     self.axial.reset();
@@ -702,6 +703,13 @@ impl PegInHoleController {
                     return true;
                 }
                 if done {
+                    if resisted {
+                        // The surface held the press: where the tip rests is a sample of
+                        // its height (not the contact instant, which an impact spike can
+                        // report early).
+                        let cap = self.params.surface_above_estimate_m;
+                        self.contact_height_m = surface.max(tip.z.min(cap));
+                    }
                     self.touch_index += 1;
                     self.set_touch_stage(TouchStage::Lift, now);
                 }
