@@ -126,6 +126,14 @@ fn the_loop_over_five_holes() {
     eprintln!("{inserted} of {} inserted", 5 * seeds);
 }
 
+/// Every position within 0.6 mm of its true hole.
+fn assert_near(positions: &[Vector3<f64>], truth: &[Vector3<f64>]) {
+    for (i, (p, t)) in positions.iter().zip(truth).enumerate() {
+        let off = (p - t).norm();
+        assert!(off < 0.0006, "hole {i}: {} mm off", off * 1e3);
+    }
+}
+
 #[test]
 fn consensus_replaces_the_rim_that_disagrees_and_the_missing_one() {
     use nalgebra::{Point3, Rotation3, Unit};
@@ -171,13 +179,7 @@ fn consensus_replaces_the_rim_that_disagrees_and_the_missing_one() {
     refined[4] = None;
     let (positions, replaced) = scan::consensus(&coarse, &refined, 0.0025);
     assert_eq!(replaced, 2);
-    for (i, (p, t)) in positions.iter().zip(&truth).enumerate() {
-        assert!(
-            (p - t).norm() < 0.0006,
-            "hole {i}: {} mm off",
-            (p - t).norm() * 1e3
-        );
-    }
+    assert_near(&positions, &truth);
     // Kept rims stay as measured.
     assert_eq!(positions[0], refined[0].expect("rim"));
     // Two rims astray out of five (a least-squares fit to all five follows them).
@@ -186,13 +188,7 @@ fn consensus_replaces_the_rim_that_disagrees_and_the_missing_one() {
     two_bad[4] = two_bad[4].map(|p| p + Vector3::new(0.0, 0.005, 0.0));
     let (positions, replaced) = scan::consensus(&coarse, &two_bad, 0.0025);
     assert_eq!(replaced, 2);
-    for (i, (p, t)) in positions.iter().zip(&truth).enumerate() {
-        assert!(
-            (p - t).norm() < 0.0006,
-            "hole {i}: {} mm off",
-            (p - t).norm() * 1e3
-        );
-    }
+    assert_near(&positions, &truth);
     // Two rims cannot outvote anything: nothing changes.
     let few = [refined[0], None, refined[2], None, None];
     let (positions, replaced) = scan::consensus(&coarse, &few, 0.0025);
