@@ -43,6 +43,8 @@ fn engine_matches_the_reference_bit_for_bit_on_every_path() {
     let cases = [
         (ModelConfig::binary_segnet(8), 48, 36),
         (ModelConfig::binary_segnet(16), 67, 51),
+        // 12, 24 and 48 channels: 24 spill a kernel row's third pixel across two words.
+        (ModelConfig::binary_segnet(12), 45, 35),
         (
             ModelConfig {
                 binary_encoder: false,

@@ -157,6 +157,69 @@ impl Threshold {
     }
 }
 
+/// The input of a narrow binary convolution (one word per pixel, `k * cin` bits fit in
+/// fewer words than `k`), rearranged so that a kernel row is one run of bits: word group
+/// `(r, c)` holds the `k` pixels `(r - pad, c - pad + kx)` of the input, pixel `kx` at bits
+/// `kx * cin..(kx + 1) * cin` (zero outside the image). A 3x3 layer of 16 channels then
+/// reads 3 words per output pixel instead of 9, 32 channels 6 instead of 9. The popcounts
+/// are the same integers: the same bit pairs are compared, only grouped into other words.
+#[derive(Clone, Debug)]
+struct Hcat {
+    /// Words per group: `ceil(k * cin / 64)`.
+    words: usize,
+    cin: usize,
+    h: usize,
+    w: usize,
+    /// `(h + 2 pad) x w` groups.
+    data: Vec<u64>,
+}
+
+impl Hcat {
+    /// Whether the layer gains from it and has its shape: single-word pixels, fewer words
+    /// per kernel row, "same" padding (`k = 2 pad + 1`), so that every output pixel's
+    /// field starts inside the image's columns.
+    fn fits(f: &FoldedConv, w: usize, wo: usize) -> bool {
+        let words = (f.k * f.cin).div_ceil(64);
+        let same = 2 * f.pad + 1 == f.k;
+        f.k > 1 && f.cin <= 64 && words < f.k && same && wo > 0 && (wo - 1) * f.stride < w
+    }
+
+    fn new(f: &FoldedConv, h: usize, w: usize) -> Self {
+        let words = (f.k * f.cin).div_ceil(64);
+        Self {
+            words,
+            cin: f.cin,
+            h,
+            w,
+            data: vec![0; (h + 2 * f.pad) * w * words],
+        }
+    }
+
+    /// Rearranges `x` (one word per pixel, a border of at least `pad`).
+    fn fill(&mut self, x: &Packed, k: usize, pad: usize) {
+        debug_assert_eq!(x.words, 1, "hcat needs single-word pixels");
+        let xw = x.w + 2 * x.pad;
+        let d = x.pad - pad;
+        let (words, cin) = (self.words, self.cin);
+        for (r, out) in self.data.chunks_exact_mut(self.w * words).enumerate() {
+            // Input row r - pad, column c - pad + kx: bordered row r + d, column c + d + kx.
+            let src = &x.data[(r + d) * xw + d..(r + d + 1) * xw];
+            out.fill(0);
+            for kx in 0..k {
+                let (word, shift) = ((kx * cin) / 64, (kx * cin) % 64);
+                let spill = shift + cin > 64;
+                for (group, &v) in out.chunks_exact_mut(words).zip(&src[kx..]) {
+                    group[word] |= v << shift;
+                    if spill {
+                        group[word + 1] |= v >> (64 - shift);
+                    }
+                }
+            }
+        }
+        debug_assert_eq!(self.data.len(), (self.h + 2 * pad) * self.w * words);
+    }
+}
+
 /// A binary convolution for one input size, with preallocated scratch (see the module
 /// docs). Border handling is precomputed: each output pixel has a pattern (which taps fall
 /// outside the image), and each pattern an integer offset per channel such that
@@ -180,8 +243,11 @@ pub struct BinConv {
     wo: usize,
     words: usize,
     cout_pad: usize,
-    /// `[tap * words + j][cout_pad]` weight words.
+    /// `[tap * words + j][cout_pad]` weight words, or with `hcat`
+    /// `[ky * hcat.words + j][cout_pad]`.
     weights: Vec<u64>,
+    /// The row-concatenated input of a narrow layer (see [`Hcat`]).
+    hcat: Option<Hcat>,
     /// Pattern index of each output pixel, `ho * wo`.
     pattern: Vec<u16>,
     /// `[pattern][cout_pad]`: `acc = offset - 2 pop`.
@@ -217,19 +283,29 @@ impl BinConv {
         let words = f.cin.div_ceil(64);
         let cout_pad = f.cout.div_ceil(8) * 8;
         let taps = f.k * f.k;
-        let mut weights = vec![0u64; taps * words * cout_pad];
+        let (ho, wo) = f.out_hw(h, w);
+        let hcat = Hcat::fits(f, w, wo).then(|| Hcat::new(f, h, w));
+        let row_words = hcat.as_ref().map_or(f.k * words, |hc| hc.words);
+        let mut weights = vec![0u64; f.k * row_words * cout_pad];
         let mut tap_pop = vec![0i32; taps * cout_pad];
         for co in 0..f.cout {
             for ci in 0..f.cin {
                 for t in 0..taps {
                     if signs[(co * f.cin + ci) * taps + t] > 0 {
-                        weights[(t * words + ci / 64) * cout_pad + co] |= 1 << (ci % 64);
+                        // Bit `kx * cin + ci` of kernel row ky (hcat), or word `ci / 64`
+                        // of tap t.
+                        let (ky, kx) = (t / f.k, t % f.k);
+                        let bit = match hcat {
+                            Some(_) => kx * f.cin + ci,
+                            None => kx * words * 64 + ci,
+                        };
+                        let row = ky * row_words + bit / 64;
+                        weights[row * cout_pad + co] |= 1 << (bit % 64);
                         tap_pop[t * cout_pad + co] += 1;
                     }
                 }
             }
         }
-        let (ho, wo) = f.out_hw(h, w);
         // Valid-tap mask of every output pixel, deduplicated into patterns.
         let mut masks: Vec<u32> = Vec::new();
         let mut pattern = Vec::with_capacity(ho * wo);
@@ -290,6 +366,7 @@ impl BinConv {
             words,
             cout_pad,
             weights,
+            hcat,
             pattern,
             offsets,
             limits,
@@ -309,6 +386,19 @@ impl BinConv {
     /// Runs the kernel over output row `oy`, reading the receptive fields straight from
     /// the bordered input, leaving the popcounts in `pops`.
     fn row(&mut self, path: KernelPath, x: &Packed, oy: usize) {
+        if let Some(hc) = &self.hcat {
+            let fields = Fields {
+                n: self.wo,
+                px_stride: self.stride * hc.words,
+                segs: self.k,
+                seg_stride: self.w * hc.words,
+                seg_len: hc.words,
+            };
+            let start = oy * self.stride * self.w * hc.words;
+            let (w, cp) = (&self.weights, self.cout_pad);
+            xor_popcount_fields(path, &hc.data[start..], fields, w, cp, &mut self.pops);
+            return;
+        }
         let d = x.pad - self.pad;
         let row_words = (x.w + 2 * x.pad) * self.words;
         let start = ((oy * self.stride + d) * (x.w + 2 * x.pad) + d) * self.words;
@@ -329,15 +419,19 @@ impl BinConv {
         );
     }
 
-    fn check_input(&self, x: &Packed) {
+    /// Checks `x` against the layer and, for a narrow layer, concatenates its rows.
+    fn prepare(&mut self, x: &Packed) {
         assert_eq!(x.c, self.cin, "binary conv channels");
         assert_eq!((x.h, x.w), (self.h, self.w), "binary conv input size");
         assert!(x.pad >= self.pad, "binary conv input border too narrow");
+        if let Some(hc) = &mut self.hcat {
+            hc.fill(x, self.k, self.pad);
+        }
     }
 
     /// Convolves `x` into bits: `out` gets sign(scale acc + bias) per channel.
     pub fn run_bits(&mut self, path: KernelPath, x: &Packed, out: &mut Packed) {
-        self.check_input(x);
+        self.prepare(x);
         assert_eq!(
             (out.c, out.h, out.w),
             (self.cout, self.ho, self.wo),
@@ -359,7 +453,24 @@ impl BinConv {
 
     /// Convolves `x` into pixel-major f32 values `[ho, wo, cout]`: `scale acc + bias`.
     pub fn run_f32_hwc(&mut self, path: KernelPath, x: &Packed, out: &mut [f32]) {
-        self.check_input(x);
+        self.hwc(path, x, None, out);
+    }
+
+    /// [`BinConv::run_f32_hwc`] plus a residual: `out = (scale acc + bias) + residual`, in
+    /// one pass (the sum a residual block's separate addition gives, bit for bit).
+    pub fn run_f32_hwc_add(
+        &mut self,
+        path: KernelPath,
+        x: &Packed,
+        residual: &[f32],
+        out: &mut [f32],
+    ) {
+        assert_eq!(residual.len(), out.len(), "binary conv residual size");
+        self.hwc(path, x, Some(residual), out);
+    }
+
+    fn hwc(&mut self, path: KernelPath, x: &Packed, residual: Option<&[f32]>, out: &mut [f32]) {
+        self.prepare(x);
         let (wo, cout, cp) = (self.wo, self.cout, self.cout_pad);
         assert_eq!(out.len(), cout * self.ho * wo, "binary conv output size");
         for oy in 0..self.ho {
@@ -374,13 +485,18 @@ impl BinConv {
                 for i in 0..cout {
                     dst[i] = affine(off[i] - 2 * pop[i] as i32, scale[i], bias[i]);
                 }
+                if let Some(r) = residual {
+                    for (d, &r) in dst.iter_mut().zip(&r[p * cout..(p + 1) * cout]) {
+                        *d += r;
+                    }
+                }
             }
         }
     }
 
     /// Convolves `x` into f32 values `[cout, ho, wo]`: `scale acc + bias`.
     pub fn run_f32(&mut self, path: KernelPath, x: &Packed, out: &mut [f32]) {
-        self.check_input(x);
+        self.prepare(x);
         let (wo, plane) = (self.wo, self.ho * self.wo);
         assert_eq!(out.len(), self.cout * plane, "binary conv output size");
         let cp = self.cout_pad;

@@ -123,11 +123,16 @@ impl RealConv {
         let half = g.w.div_ceil(2);
         let mut phases = std::mem::take(&mut self.phases);
         phases.resize(3 * 2 * g.h * half, 0.0);
-        for y in 0..g.h {
-            for x in 0..g.w {
-                for ci in 0..3 {
-                    let v = lut[usize::from(rgb[(y * g.w + x) * 3 + ci])];
-                    phases[((ci * 2 + x % 2) * g.h + y) * half + x / 2] = v;
+        for (y, src) in rgb.chunks_exact(3 * g.w).enumerate() {
+            // Plane (ci, parity), row y: contiguous runs of `half` values.
+            for ci in 0..3 {
+                for parity in 0..2 {
+                    let start = ((ci * 2 + parity) * g.h + y) * half;
+                    let dst = &mut phases[start..start + half];
+                    let px = src.get(3 * parity + ci..).unwrap_or(&[]).iter().step_by(6);
+                    for (d, &v) in dst.iter_mut().zip(px) {
+                        *d = lut[usize::from(v)];
+                    }
                 }
             }
         }

@@ -3,7 +3,6 @@
 
 use super::super::error::{Result, SegnetError};
 use super::super::layers::Bilinear;
-use super::super::layers::act::tanh_in_place;
 use super::super::layers::resample::{
     adaptive_avg_pool_hwc, adaptive_avg_pool_image, maxpool2_image,
 };
@@ -11,7 +10,7 @@ use super::super::models::{Model, normalize_value};
 use super::bits::{BinConv, Packed};
 use super::fold::{self, FoldedConv, FoldedKind, FoldedNet};
 use super::real::{Backend, RealConv};
-use super::simd::KernelPath;
+use super::simd::{KernelPath, add_in_place as add, max_pool_pairs, tanh_in_place};
 use crate::mask::Mask;
 
 /// Fails unless `rgb` holds `width * height * 3` bytes.
@@ -60,6 +59,17 @@ impl Stage {
                 conv.run_f32(path, input, out);
             }
             Stage::Real(r) => r.run(x, out),
+        }
+    }
+
+    /// [`Stage::run`] on a pixel-major `[h, w, c]` input; binary stages only.
+    fn run_hwc(&mut self, path: KernelPath, x: &[f32], out: &mut [f32]) {
+        match self {
+            Stage::Binary { conv, input, .. } => {
+                input.pack_from_hwc(x);
+                conv.run_f32(path, input, out);
+            }
+            Stage::Real(_) => unreachable!("pixel-major streams feed binary stages only"),
         }
     }
 }
@@ -136,14 +146,14 @@ impl Block {
             } => {
                 x_bits.pack_from_hwc(x);
                 conv1.run_bits(path, x_bits, h_bits);
-                conv2.run_f32_hwc(path, h_bits, out);
-                match down {
+                let residual = match down {
                     Some(d) => {
                         d.run_f32_hwc(path, x_bits, shortcut);
-                        add(out, shortcut);
+                        &shortcut[..]
                     }
-                    None => add(out, x),
-                }
+                    None => x,
+                };
+                conv2.run_f32_hwc_add(path, h_bits, residual, out);
             }
             Block::Real {
                 conv1,
@@ -173,16 +183,29 @@ fn mixed_block() -> SegnetError {
 
 /// `dst[j * rows + i] = src[i * cols + j]` for a `rows x cols` row-major `src`.
 fn transpose(src: &[f32], rows: usize, cols: usize, dst: &mut [f32]) {
-    for (i, row) in src.chunks_exact(cols).take(rows).enumerate() {
-        for (j, &v) in row.iter().enumerate() {
-            dst[j * rows + i] = v;
+    let src = &src[..rows * cols];
+    for (j, d) in dst.chunks_exact_mut(rows).take(cols).enumerate() {
+        for (v, &s) in d.iter_mut().zip(src[j..].iter().step_by(cols)) {
+            *v = s;
         }
     }
 }
 
-fn add(a: &mut [f32], b: &[f32]) {
-    for (x, y) in a.iter_mut().zip(b) {
-        *x += y;
+/// 2x2 max pooling, tanh and the transpose to pixel-major `[h / 2, w / 2, c]` of a
+/// `[c, h, w]` map, one output row at a time through `row` (`c * w / 2`): the values of
+/// [`maxpool2_image`], [`tanh_in_place`] and [`transpose`] in turn (the same maxima in
+/// the same order), with contiguous reads.
+fn maxpool2_tanh_hwc(x: &[f32], c: usize, h: usize, w: usize, row: &mut [f32], out: &mut [f32]) {
+    let (ho, wo) = (h / 2, w / 2);
+    let row = &mut row[..c * wo];
+    for (oy, dst) in out.chunks_exact_mut(wo * c).take(ho).enumerate() {
+        for (ch, r) in row.chunks_exact_mut(wo).enumerate() {
+            let top = &x[ch * h * w + 2 * oy * w..][..2 * wo];
+            let bot = &x[ch * h * w + (2 * oy + 1) * w..][..2 * wo];
+            max_pool_pairs(top, bot, r);
+        }
+        tanh_in_place(row);
+        transpose(row, c, wo, dst);
     }
 }
 
@@ -193,6 +216,8 @@ struct PspLevel {
     stage: Stage,
     pooled: Vec<f32>,
     out: Vec<f32>,
+    /// `out` pixel-major (pixel-major encoders).
+    out_hwc: Vec<f32>,
     up: Bilinear,
 }
 
@@ -207,16 +232,14 @@ pub struct Engine {
     stem: RealConv,
     stem_out: Vec<f32>,
     stem_c: usize,
-    /// The pooled stem output `[c, h, w]`.
-    pooled: Vec<f32>,
-    /// Whether the encoder's blocks are binary: they then pass pixel-major `[h, w, c]`
-    /// streams (contiguous packing and stores), transposed from and back to `[c, h, w]`
-    /// at the encoder's ends.
+    /// One row of the pooled stem output, `[c, w]` (pixel-major encoders).
+    pool_row: Vec<f32>,
+    /// Whether the encoder's blocks and the decoder's fuse are binary: the blocks then
+    /// pass pixel-major `[h, w, c]` streams (contiguous packing and stores), from the
+    /// stem's pooling to the fuse's concat.
     pixel_major: bool,
     /// `streams[0]` is the encoder input, `streams[i + 1]` block i's output.
     streams: Vec<Vec<f32>>,
-    /// The encoder output `[c, h, w]` when `pixel_major`.
-    feat_chw: Vec<f32>,
     /// Per-channel sums of one PSP bin.
     pool_acc: Vec<f32>,
     blocks: Vec<Block>,
@@ -229,6 +252,8 @@ pub struct Engine {
     logits: Vec<f32>,
     diff: Vec<f32>,
     up: Bilinear,
+    /// Scratch of every [`Bilinear::plane_with`] (the largest of them).
+    up_rows: Vec<f32>,
     out: Vec<f32>,
 }
 
@@ -251,7 +276,8 @@ impl Engine {
                 "frame {width}x{height} is too small"
             )));
         }
-        let pixel_major = net.blocks.first().is_some_and(|b| b.conv1.is_binary());
+        let pixel_major =
+            net.blocks.first().is_some_and(|b| b.conv1.is_binary()) && net.fuse.is_binary();
         let mut streams = vec![vec![0.0; net.stem.cout * ph * pw]];
         let mut blocks = Vec::new();
         let (mut c, mut fh, mut fw) = (net.stem.cout, ph, pw);
@@ -269,9 +295,16 @@ impl Engine {
                 stage: Stage::new(f, *bins, *bins),
                 pooled: vec![0.0; c * bins * bins],
                 out: vec![0.0; f.cout * bins * bins],
+                out_hwc: vec![0.0; f.cout * bins * bins],
                 up: Bilinear::new(*bins, *bins, fh, fw),
             })
             .collect();
+        let up_rows = psp
+            .iter()
+            .map(|l| l.up.scratch_len())
+            .chain([fh * w])
+            .max()
+            .unwrap_or(0);
         let cat_c = c + net.psp.iter().map(|(_, f)| f.cout).sum::<usize>();
         let head = RealConv::new(&net.head, fh, fw, Backend::Direct)
             .ok_or_else(|| SegnetError::Engine("the head must be real-valued".into()))?;
@@ -283,14 +316,9 @@ impl Engine {
             stem_out: vec![0.0; stem.out_len()],
             stem,
             stem_c: net.stem.cout,
-            pooled: vec![0.0; net.stem.cout * ph * pw],
+            pool_row: vec![0.0; net.stem.cout * pw],
             pixel_major,
             pool_acc: vec![0.0; c],
-            feat_chw: if pixel_major {
-                vec![0.0; c * plane]
-            } else {
-                Vec::new()
-            },
             streams,
             blocks,
             feat: (c, fh, fw),
@@ -301,6 +329,7 @@ impl Engine {
             logits: vec![0.0; 2 * plane],
             head,
             diff: vec![0.0; plane],
+            up_rows: vec![0.0; up_rows],
             up: Bilinear::new(fh, fw, h, w),
             out: vec![0.0; w * h],
         })
@@ -351,17 +380,12 @@ impl Engine {
         self.stem.run_rgb(rgb, &self.lut, &mut self.stem_out);
         let (sh, sw) = self.stem.out_hw();
         // Pooling first: max pooling commutes with the monotone tanh (4x fewer tanh).
-        maxpool2_image(&self.stem_out, self.stem_c, sh, sw, &mut self.pooled);
-        tanh_in_place(&mut self.pooled);
+        let (x, c) = (&self.stem_out, self.stem_c);
         if self.pixel_major {
-            transpose(
-                &self.pooled,
-                self.stem_c,
-                sh / 2 * (sw / 2),
-                &mut self.streams[0],
-            );
+            maxpool2_tanh_hwc(x, c, sh, sw, &mut self.pool_row, &mut self.streams[0]);
         } else {
-            self.streams[0].copy_from_slice(&self.pooled);
+            maxpool2_image(x, c, sh, sw, &mut self.streams[0]);
+            tanh_in_place(&mut self.streams[0]);
         }
         for (i, b) in self.blocks.iter_mut().enumerate() {
             let (prev, next) = self.streams.split_at_mut(i + 1);
@@ -370,36 +394,53 @@ impl Engine {
         let (c, fh, fw) = self.feat;
         let plane = fh * fw;
         let last = &self.streams[self.blocks.len()];
-        let feat = if self.pixel_major {
-            transpose(last, plane, c, &mut self.feat_chw);
-            &self.feat_chw
-        } else {
-            last
-        };
-        let pixel_major = self.pixel_major;
-        self.concat[..c * plane].copy_from_slice(feat);
-        let mut off = c * plane;
-        for level in &mut self.psp {
-            if pixel_major {
+        if self.pixel_major {
+            // A pixel-major concat `[h, w, cat_c]`: the features are copied pixel by
+            // pixel, the PSP levels are upsampled pixel-major into place, and the binary
+            // fuse packs it with contiguous reads.
+            let cat_c = self.concat.len() / plane;
+            for (dst, src) in self
+                .concat
+                .chunks_exact_mut(cat_c)
+                .zip(last.chunks_exact(c))
+            {
+                dst[..c].copy_from_slice(src);
+            }
+            let mut ch = c;
+            for level in &mut self.psp {
                 let (b, acc) = (level.bins, &mut self.pool_acc);
                 adaptive_avg_pool_hwc(last, c, fh, fw, b, &mut level.pooled, acc);
-            } else {
-                adaptive_avg_pool_image(feat, c, fh, fw, level.bins, &mut level.pooled);
+                level.stage.run(path, &level.pooled, &mut level.out);
+                tanh_in_place(&mut level.out);
+                let lc = level.out.len() / (b * b);
+                transpose(&level.out, lc, b * b, &mut level.out_hwc);
+                level
+                    .up
+                    .pixels_hwc(&level.out_hwc, lc, &mut self.concat, cat_c, ch);
+                ch += lc;
             }
-            level.stage.run(path, &level.pooled, &mut level.out);
-            tanh_in_place(&mut level.out);
-            let bb = level.bins * level.bins;
-            for src in level.out.chunks(bb) {
-                level.up.plane(src, &mut self.concat[off..off + plane]);
-                off += plane;
+            self.fuse.run_hwc(path, &self.concat, &mut self.fused);
+        } else {
+            self.concat[..c * plane].copy_from_slice(last);
+            let mut off = c * plane;
+            for level in &mut self.psp {
+                adaptive_avg_pool_image(last, c, fh, fw, level.bins, &mut level.pooled);
+                level.stage.run(path, &level.pooled, &mut level.out);
+                tanh_in_place(&mut level.out);
+                for src in level.out.chunks(level.bins * level.bins) {
+                    let dst = &mut self.concat[off..off + plane];
+                    level.up.plane_with(src, &mut self.up_rows, dst);
+                    off += plane;
+                }
             }
+            self.fuse.run(path, &self.concat, &mut self.fused);
         }
-        self.fuse.run(path, &self.concat, &mut self.fused);
         tanh_in_place(&mut self.fused);
         self.head.run(&self.fused, &mut self.logits);
         for (i, d) in self.diff.iter_mut().enumerate() {
             *d = self.logits[plane + i] - self.logits[i];
         }
-        self.up.plane(&self.diff, &mut self.out);
+        self.up
+            .plane_with(&self.diff, &mut self.up_rows, &mut self.out);
     }
 }

@@ -167,6 +167,55 @@ pub fn threshold_bits(pop: &[u32], lim: &[i32], flips: &[u64], out: &mut [u64]) 
     }
 }
 
+/// [`tanh_fast`] of every element in place, compiled for AVX-512F where the CPU has it
+/// (16 lanes instead of the baseline's 4). Each lane evaluates the same expression as
+/// [`layers::act::tanh_in_place`](super::super::layers::act::tanh_in_place) (no FMA
+/// contraction), so the bits are the same.
+pub fn tanh_in_place(v: &mut [f32]) {
+    if x86::has_avx512f() {
+        x86::tanh_avx512(v);
+    } else {
+        super::super::layers::act::tanh_in_place(v);
+    }
+}
+
+/// `a[i] += b[i]`, compiled for AVX-512F where the CPU has it (same bits either way).
+pub fn add_in_place(a: &mut [f32], b: &[f32]) {
+    if x86::has_avx512f() {
+        x86::add_avx512(a, b);
+    } else {
+        add_portable(a, b);
+    }
+}
+
+/// One output row of 2x2 max pooling: `out[i] = max(max(top[2i], top[2i+1]),
+/// max(bot[2i], bot[2i+1]))` with `f32::max`, in that order (the bits of
+/// [`maxpool2_image`](super::super::layers::resample::maxpool2_image)), compiled for
+/// AVX-512F where the CPU has it.
+pub fn max_pool_pairs(top: &[f32], bot: &[f32], out: &mut [f32]) {
+    if x86::has_avx512f() {
+        x86::max_pool_pairs_avx512(top, bot, out);
+    } else {
+        max_pool_pairs_portable(top, bot, out);
+    }
+}
+
+fn max_pool_pairs_portable(top: &[f32], bot: &[f32], out: &mut [f32]) {
+    for ((o, t), b) in out
+        .iter_mut()
+        .zip(top.chunks_exact(2))
+        .zip(bot.chunks_exact(2))
+    {
+        *o = t[0].max(t[1]).max(b[0].max(b[1]));
+    }
+}
+
+fn add_portable(a: &mut [f32], b: &[f32]) {
+    for (x, y) in a.iter_mut().zip(b) {
+        *x += y;
+    }
+}
+
 fn threshold_scalar(pop: &[u32], lim: &[i32], flips: &[u64], out: &mut [u64]) {
     for (((p, l), &f), word) in pop.chunks(64).zip(lim.chunks(64)).zip(flips).zip(out) {
         let mut bits = 0u64;
@@ -221,6 +270,41 @@ mod x86 {
 
     pub fn has_avx512f() -> bool {
         is_x86_feature_detected!("avx512f")
+    }
+
+    pub fn tanh_avx512(v: &mut [f32]) {
+        assert!(has_avx512f(), "AVX-512F not available");
+        // SAFETY: feature checked just above.
+        unsafe { tanh_avx512_impl(v) }
+    }
+
+    #[target_feature(enable = "avx512f")]
+    unsafe fn tanh_avx512_impl(v: &mut [f32]) {
+        for x in v {
+            *x = super::super::super::layers::act::tanh_fast(*x);
+        }
+    }
+
+    pub fn max_pool_pairs_avx512(top: &[f32], bot: &[f32], out: &mut [f32]) {
+        assert!(has_avx512f(), "AVX-512F not available");
+        // SAFETY: feature checked just above.
+        unsafe { max_pool_pairs_avx512_impl(top, bot, out) }
+    }
+
+    #[target_feature(enable = "avx512f")]
+    unsafe fn max_pool_pairs_avx512_impl(top: &[f32], bot: &[f32], out: &mut [f32]) {
+        super::max_pool_pairs_portable(top, bot, out);
+    }
+
+    pub fn add_avx512(a: &mut [f32], b: &[f32]) {
+        assert!(has_avx512f(), "AVX-512F not available");
+        // SAFETY: feature checked just above.
+        unsafe { add_avx512_impl(a, b) }
+    }
+
+    #[target_feature(enable = "avx512f")]
+    unsafe fn add_avx512_impl(a: &mut [f32], b: &[f32]) {
+        super::add_portable(a, b);
     }
 
     pub fn threshold_avx512(pop: &[u32], lim: &[i32], flips: &[u64], out: &mut [u64]) {
@@ -399,6 +483,15 @@ mod x86 {
 mod x86 {
     pub fn has_avx512f() -> bool {
         false
+    }
+    pub fn tanh_avx512(v: &mut [f32]) {
+        super::super::super::layers::act::tanh_in_place(v)
+    }
+    pub fn add_avx512(a: &mut [f32], b: &[f32]) {
+        super::add_portable(a, b)
+    }
+    pub fn max_pool_pairs_avx512(top: &[f32], bot: &[f32], out: &mut [f32]) {
+        super::max_pool_pairs_portable(top, bot, out)
     }
     pub fn pack_avx512(x: &[f32], c: usize, words: usize, out: &mut [u64]) {
         super::pack_scalar(x, c, words, out)

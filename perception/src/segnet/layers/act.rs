@@ -9,6 +9,7 @@
 use super::super::tensor::Tensor;
 
 /// tanh(x) by a rational approximation (see the module docs); odd, monotone, |y| <= 1.
+#[inline]
 pub fn tanh_fast(x: f32) -> f32 {
     const CLAMP: f32 = 7.905_311;
     const A1: f32 = 4.893_524_6e-3;

@@ -238,13 +238,51 @@ impl Bilinear {
 
     /// Resizes one plane `src` (`h x w`) into `dst` (`ho x wo`).
     pub fn plane(&self, src: &[f32], dst: &mut [f32]) {
+        let mut rows = vec![0.0; self.scratch_len()];
+        self.plane_with(src, &mut rows, dst);
+    }
+
+    /// The length of the scratch buffer [`Bilinear::plane_with`] needs: `h * wo`.
+    pub fn scratch_len(&self) -> usize {
+        self.h * self.wo
+    }
+
+    /// [`Bilinear::plane`] without allocating: every source row is first resized across
+    /// (into `rows`, `h x wo`), then each output row is one blend of two of them,
+    /// contiguous and vectorisable. Each value is the same expression as the direct
+    /// form's (`top = r0[x0] + fx (r0[x1] - r0[x0])`, likewise `bot`, then
+    /// `top + fy (bot - top)`), so the bits are the same.
+    pub fn plane_with(&self, src: &[f32], rows: &mut [f32], dst: &mut [f32]) {
+        let (w, wo) = (self.w, self.wo);
+        let rows = &mut rows[..self.h * wo];
+        for (r, across) in src.chunks_exact(w).zip(rows.chunks_exact_mut(wo)) {
+            for (o, &(x0, x1, fx)) in across.iter_mut().zip(&self.cols) {
+                *o = r[x0] + fx * (r[x1] - r[x0]);
+            }
+        }
+        for (out, &(y0, y1, fy)) in dst.chunks_exact_mut(wo).zip(&self.rows) {
+            let (top, bot) = (&rows[y0 * wo..(y0 + 1) * wo], &rows[y1 * wo..(y1 + 1) * wo]);
+            for ((o, &t), &b) in out.iter_mut().zip(top).zip(bot) {
+                *o = t + fy * (b - t);
+            }
+        }
+    }
+
+    /// Resizes a pixel-major `[h, w, c]` map `src` into pixel-major `dst`, whose pixels
+    /// are `stride` values apart, at offset `at` within each pixel. Every value is the
+    /// expression [`Bilinear::plane`] evaluates, so the bits are the same; the inner loop
+    /// runs over contiguous channels.
+    pub fn pixels_hwc(&self, src: &[f32], c: usize, dst: &mut [f32], stride: usize, at: usize) {
+        let px = |y: usize, x: usize| &src[(y * self.w + x) * c..(y * self.w + x + 1) * c];
         for (oy, &(y0, y1, fy)) in self.rows.iter().enumerate() {
-            let (r0, r1) = (&src[y0 * self.w..], &src[y1 * self.w..]);
-            let out = &mut dst[oy * self.wo..(oy + 1) * self.wo];
-            for (o, &(x0, x1, fx)) in out.iter_mut().zip(&self.cols) {
-                let top = r0[x0] + fx * (r0[x1] - r0[x0]);
-                let bot = r1[x0] + fx * (r1[x1] - r1[x0]);
-                *o = top + fy * (bot - top);
+            for (ox, &(x0, x1, fx)) in self.cols.iter().enumerate() {
+                let (a0, a1, b0, b1) = (px(y0, x0), px(y0, x1), px(y1, x0), px(y1, x1));
+                let o = (oy * self.wo + ox) * stride + at;
+                for (i, o) in dst[o..o + c].iter_mut().enumerate() {
+                    let top = a0[i] + fx * (a1[i] - a0[i]);
+                    let bot = b0[i] + fx * (b1[i] - b0[i]);
+                    *o = top + fy * (bot - top);
+                }
             }
         }
     }
@@ -252,12 +290,13 @@ impl Bilinear {
     /// Resizes every plane of a tensor.
     pub fn forward(&self, x: &Tensor) -> Tensor {
         let mut out = Tensor::zeros(x.n, x.c, self.ho, self.wo);
+        let mut rows = vec![0.0; self.scratch_len()];
         for (s, d) in x
             .data
             .chunks(self.h * self.w)
             .zip(out.data.chunks_mut(self.ho * self.wo))
         {
-            self.plane(s, d);
+            self.plane_with(s, &mut rows, d);
         }
         out
     }
