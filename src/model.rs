@@ -111,6 +111,9 @@ pub struct NavigationModel {
     pub map_cells: [usize; 2],
     /// The scenario's tuning, with `dwa.control_period_secs` set from the controller rate.
     pub tuning: crate::scenario::NavigationSpec,
+    /// Per camera frame, the factor on the log-odds of obstacle cells out of view
+    /// (`exp(-frame period / obstacle_memory_secs)`); `None` keeps them.
+    pub unseen_retain: Option<f32>,
 }
 
 /// A compiled camera.
@@ -395,12 +398,21 @@ fn compile_robot(
             let cells = |size: f64| (size / n.map_resolution_m).ceil() as usize;
             let mut tuning = n.clone();
             tuning.dwa.control_period_secs = 1.0 / n.rate_hz;
+            let frame_secs = r
+                .sensors
+                .camera
+                .as_ref()
+                .map_or(dt, |c| period_steps(dt, c.rate_hz) as f64 * dt);
+            let unseen_retain = n
+                .obstacle_memory_secs
+                .map(|tau| (-frame_secs / tau).exp() as f32);
             (
                 Controller::Navigation(Box::new(NavigationModel {
                     plan_period: period_steps(dt, n.planner_rate_hz),
                     map_origin_m: [-0.5 * g.size_m[0], -0.5 * g.size_m[1]],
                     map_cells: [cells(g.size_m[0]), cells(g.size_m[1])],
                     tuning,
+                    unseen_retain,
                 })),
                 n.rate_hz,
             )

@@ -225,6 +225,11 @@ pub fn map_frame(
         .map
         .fuse_observation_at(&s.touched, &s.observation)
         .map_err(|e| Error::Unsupported(format!("map fusion: {e}")))?;
+    if let Some(retain) = nav.unseen_retain {
+        // A cell is in view when this frame observed it (its observation is not 0.5).
+        let observation = &s.observation;
+        state.map.decay_unseen(retain, |i| observation[i] != 0.5);
+    }
     state.map_version += 1;
     Ok(())
 }

@@ -5,7 +5,8 @@
 //! plan, or turns in place towards the new plan, while the walker is in the
 //! intersection), passes it closely without touching it,
 //! and reaches the goal; and the grid map forgets the walker: the cells it vacated are
-//! seen free again, and what is left of its trail stays out of the lane.
+//! seen free again, and those that left the camera's view first fade out
+//! (`obstacle_memory_secs`).
 
 use std::path::Path;
 
@@ -36,8 +37,6 @@ struct Observed {
     peak_phantoms: usize,
     /// Phantom cells in the intersection at the end.
     phantoms_at_end: usize,
-    /// Phantom cells in the lane's middle (|y| < 0.25) of the intersection at the end.
-    phantoms_in_lane_at_end: usize,
     outcome: Option<Outcome>,
     collisions: u64,
     reason: String,
@@ -125,7 +124,6 @@ fn drive(scene: &str) -> Observed {
         }
         if let Some(ending) = ending {
             seen.phantoms_at_end = phantoms(&state, [walker.x, walker.y], 0.65);
-            seen.phantoms_in_lane_at_end = phantoms(&state, [walker.x, walker.y], 0.25);
             break ending;
         }
     };
@@ -155,8 +153,8 @@ fn the_robot_gives_way_to_a_person_crossing_its_lane_and_the_map_forgets_the_tra
     );
     assert!(seen.min_speed_near_walker_mps < 0.2, "{seen:?}");
     assert!(seen.blocked_near_walker >= 1, "{seen:?}");
-    // The map saw the walker's cells and forgot them again, except a few beside the lane.
+    // The map saw the walker's cells and forgot them all again: those the camera saw
+    // free once more, and those it lost from view (`obstacle_memory_secs`).
     assert!(seen.peak_phantoms >= 5, "{seen:?}");
-    assert!(seen.phantoms_at_end < seen.peak_phantoms, "{seen:?}");
-    assert!(seen.phantoms_in_lane_at_end <= 2, "{seen:?}");
+    assert_eq!(seen.phantoms_at_end, 0, "{seen:?}");
 }

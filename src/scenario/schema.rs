@@ -408,6 +408,13 @@ pub struct NavigationSpec {
     /// with the floor model, 14 % of the boundary cells at 1.0-1.25 m and 30-65 % beyond
     /// 1.25 m lay off every obstacle (under 1 % with ground-truth labels).
     pub obstacle_range_m: f64,
+    /// Time constant, seconds, with which obstacle cells out of the camera's view fade
+    /// (their log-odds multiplied by `exp(-frame period / obstacle_memory_secs)` per
+    /// frame), so that a person who walked on while out of sight does not stay in the map
+    /// (about 1.7 time constants turn a certain obstacle free). Default: none, an
+    /// obstacle stays until the camera sees the floor there again (as nav2's obstacle
+    /// layer); static obstacles out of view then fade too, and are remapped when seen.
+    pub obstacle_memory_secs: Option<f64>,
     /// Radius of the disc that closes the floor mask, pixels (0: no closing).
     pub mask_closing_px: u32,
     /// Occupancy probability given to a cell seen as floor.
@@ -432,6 +439,7 @@ impl Default for NavigationSpec {
             map_resolution_m: 0.02,
             view_range_m: 2.0,
             obstacle_range_m: 1.25,
+            obstacle_memory_secs: None,
             mask_closing_px: 2,
             free_probability: 0.35,
             occupied_probability: 0.85,

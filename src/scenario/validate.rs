@@ -438,6 +438,9 @@ fn check_robot(c: &mut Checker, p: &str, r: &RobotSpec, base: &Path) {
             c.positive(&format!("{q}.map_resolution_m"), n.map_resolution_m);
             c.positive(&format!("{q}.view_range_m"), n.view_range_m);
             c.positive(&format!("{q}.obstacle_range_m"), n.obstacle_range_m);
+            if let Some(t) = n.obstacle_memory_secs {
+                c.positive(&format!("{q}.obstacle_memory_secs"), t);
+            }
             if n.mask_closing_px > 32 {
                 c.fail(
                     &format!("{q}.mask_closing_px"),

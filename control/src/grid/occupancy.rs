@@ -214,6 +214,25 @@ impl GridMap {
         self.log_odds.iter_mut().for_each(|l| *l *= retain);
     }
 
+    /// Forgets old evidence of obstacles out of sight: the positive log-odds of every cell
+    /// for which `seen(index)` is false is multiplied by `retain` in [0, 1], so that an
+    /// obstacle which moved away while nobody looked fades out (free evidence is kept;
+    /// cells in view are left to the observations). Called once per frame with
+    /// `retain = exp(-frame period / time constant)`, an occupied cell at the upper clamp
+    /// turns free after `ln(max_log_odds / occupied log-odds)` time constants unseen.
+    pub fn decay_unseen(&mut self, retain: f32, seen: impl Fn(usize) -> bool) {
+        let retain = if retain.is_finite() {
+            retain.clamp(0.0, 1.0)
+        } else {
+            1.0
+        };
+        for (i, l) in self.log_odds.iter_mut().enumerate() {
+            if *l > 0.0 && !seen(i) {
+                *l *= retain;
+            }
+        }
+    }
+
     /// Distance from each cell centre to the nearest obstacle cell centre, metres,
     /// row-major; `f64::INFINITY` everywhere when there is no obstacle. Exact Euclidean
     /// (Felzenszwalb and Huttenlocher 2012), O(cells).

@@ -49,6 +49,14 @@ fn fusion_accumulates_log_odds_and_decays() {
     // logit(0.8) * 2 = ln(16): p = 16 / 17.
     assert!((m.probability(c0) - 16.0 / 17.0).abs() < 1e-5);
     assert!(m.is_free(Cell { ix: 1, iy: 0 }), "0.5 means not observed");
+    let before = m.probability(c0);
+    m.decay_unseen(0.0, |i| i == 0);
+    assert_eq!(m.probability(c0), before, "a cell in view does not decay");
+    m.decay_unseen(0.5, |_| false);
+    assert!(
+        (m.probability(c0) - 0.8).abs() < 1e-5,
+        "half of ln(16) is logit(0.8)"
+    );
     m.decay(0.0);
     assert!((m.probability(c0) - 0.5).abs() < 1e-6);
     assert!(m.fuse_observation(&[0.1]).is_err());
@@ -59,6 +67,17 @@ fn fusion_accumulates_log_odds_and_decays() {
     assert!(
         (m.probability(c0) - l_max).abs() < 1e-5,
         "clamped at max log-odds"
+    );
+    m.fuse_observation(&[0.5, 0.2]).expect("sizes match");
+    m.decay_unseen(0.0, |_| false);
+    let c1 = Cell { ix: 1, iy: 0 };
+    assert!(
+        (m.probability(c1) - 0.2).abs() < 1e-5,
+        "free evidence is kept"
+    );
+    assert!(
+        (m.probability(c0) - 0.5).abs() < 1e-6,
+        "unseen obstacle evidence fades"
     );
 }
 
