@@ -51,6 +51,7 @@ pub use icp::global::{
     Registration, RegistrationParams, RunnerUp, planar_hypotheses, points_in_holes,
     register_to_model,
 };
+pub use icp::holes::{HoleSlide, HoleSlideParams, slide_to_empty_holes};
 pub use icp::{
     IcpError, IcpMethod, IcpParams, IcpResult, IcpTarget, RimFit, RimParams,
     hole_frames_from_registration, icp, refine_hole_centre,

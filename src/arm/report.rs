@@ -112,6 +112,11 @@ fn scan_metrics(r: &scan::ScanResult, out: &mut std::collections::BTreeMap<Strin
             "registration_runner_up_points_in_holes".into(),
             r.runner_up_points_in_holes as f64,
         );
+        out.insert("registration_slide_mm".into(), r.slide_m * 1e3);
+        out.insert(
+            "registration_points_in_holes_before_slide".into(),
+            r.points_in_holes_before_slide as f64,
+        );
         if let Some(v) = r.axis_errors_rad.iter().copied().reduce(f64::max) {
             out.insert("hole_axis_error_deg_max".into(), v.to_degrees());
         }

@@ -610,6 +610,7 @@ pub fn refine_hole_centre(
 }
 
 pub mod global;
+pub mod holes;
 
 #[cfg(test)]
 mod tests;

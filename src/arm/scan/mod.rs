@@ -36,8 +36,9 @@
 use nalgebra::{Isometry3, Point3, Vector3};
 use roboloop_control::arm::{CartesianLimits, HoleEstimate, MinJerkSegment};
 use roboloop_perception::{
-    IcpTarget, Mask, Morphology, RegistrationParams, RimParams, StructuringElement,
-    backproject_depth, points_in_holes, refine_hole_centre, register_to_model, voxel_downsample,
+    HoleSlideParams, IcpTarget, Mask, Morphology, RegistrationParams, RimParams,
+    StructuringElement, backproject_depth, points_in_holes, refine_hole_centre, register_to_model,
+    slide_to_empty_holes, voxel_downsample,
 };
 use roboloop_sim::WorkpieceSpec;
 use serde::{Deserialize, Serialize};
@@ -87,6 +88,9 @@ pub struct ScanSpec {
     pub model_spacing_m: f64,
     /// Registration tuning.
     pub registration: RegistrationParams,
+    /// After the registration, the search along the part's surface for the pose whose
+    /// holes are empty ([`slide_to_empty_holes`]); `None` skips it.
+    pub hole_slide: Option<HoleSlideParams>,
     /// How far from its coarse estimate a hole is looked for in the close-up, metres.
     pub refine_search_radius_m: f64,
     /// A refined rim further than this from the rigid correction the other rims agree on
@@ -125,6 +129,7 @@ impl Default for ScanSpec {
             voxel_m: 0.002,
             model_spacing_m: 0.002,
             registration: RegistrationParams::default(),
+            hole_slide: Some(HoleSlideParams::default()),
             refine_search_radius_m: 0.008,
             consensus_tolerance_m: 0.0025,
             depth_noise_at_1m_m: 0.004,
@@ -141,6 +146,7 @@ impl ScanSpec {
         if self.views == 0 || self.views > 64 {
             return bad("views must be in 1..=64");
         }
+        let slide = self.hole_slide.clone().unwrap_or_default();
         let positive = [
             ("height_m", self.height_m),
             ("crop_radius_m", self.crop_radius_m),
@@ -149,11 +155,16 @@ impl ScanSpec {
             ("model_spacing_m", self.model_spacing_m),
             ("refine_search_radius_m", self.refine_search_radius_m),
             ("consensus_tolerance_m", self.consensus_tolerance_m),
+            ("hole_slide.step_m", slide.step_m),
+            ("hole_slide.fine_step_m", slide.fine_step_m),
         ];
         let non_negative = [
             ("depth_noise_at_1m_m", self.depth_noise_at_1m_m),
             ("hand_eye_error_m", self.hand_eye_error_m),
             ("hand_eye_error_rad", self.hand_eye_error_rad),
+            ("hole_slide.reach_m", slide.reach_m),
+            ("hole_slide.turn_deg", slide.turn_deg),
+            ("hole_slide.turn_step_deg", slide.turn_step_deg),
         ];
         for (field, v) in non_negative {
             if !(v >= 0.0 && v.is_finite()) {
@@ -167,6 +178,13 @@ impl ScanSpec {
         }
         if !(self.ring_radius_m >= 0.0 && self.settle_secs >= 0.0) {
             return bad("ring_radius_m and settle_secs must not be negative");
+        }
+        // The search visits (2 reach / step + 1)^2 shifts per turn: keep it bounded.
+        if slide.reach_m / slide.step_m > 50.0 {
+            return bad(&format!(
+                "hole_slide.reach_m / hole_slide.step_m must be at most 50, not {}",
+                slide.reach_m / slide.step_m
+            ));
         }
         Ok(())
     }
@@ -299,6 +317,11 @@ pub struct ScanResult {
     pub points_in_holes: usize,
     /// Scan points inside the other refined hypothesis' holes.
     pub runner_up_points_in_holes: usize,
+    /// The slide to empty holes: shift along the surface, metres (0 when none), and scan
+    /// points in the holes before it (`points_in_holes` is after).
+    pub slide_m: f64,
+    /// See `slide_m`.
+    pub points_in_holes_before_slide: usize,
     /// Sum and count of the mask IoU over the frames (with a model).
     pub mask_iou_sum: f64,
     /// See `mask_iou_sum`.
@@ -612,6 +635,30 @@ pub fn register(
                 0,
             ),
         };
+    // A registration off along the surface has its holes on solid surface: slide it
+    // until they are empty.
+    let slide = plan.spec.hole_slide.as_ref().and_then(|p| {
+        slide_to_empty_holes(
+            &scene,
+            &scene_from_model,
+            &plan.model_holes,
+            HOLE_CHECK_RADIUS_FRACTION * plan.rim.hole_radius_m,
+            plan.rim.hole_radius_m,
+            plan.rim.plane_tolerance_m,
+            p,
+        )
+    });
+    st.result.points_in_holes_before_slide = in_holes_kept;
+    let (scene_from_model, in_holes_kept) = match &slide {
+        Some(sl) => {
+            st.result.slide_m = sl.shift_m;
+            (sl.scene_from_model, sl.points_in_holes.1)
+        }
+        None => {
+            st.result.slide_m = 0.0;
+            (scene_from_model, in_holes_kept)
+        }
+    };
     st.result.registration_wall_secs = start.elapsed().as_secs_f64();
     st.result.score = score;
     st.result.runner_up_score = runner_up_score;
