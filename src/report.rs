@@ -39,7 +39,8 @@ pub struct Report {
     pub wall_time_secs: f64,
     /// `sim_time_secs / wall_time_secs`.
     pub real_time_factor: f64,
-    /// Wall time per stage of the tick, seconds.
+    /// Wall time per stage of the tick, seconds; also `ARM/registration`, the wall time of
+    /// an arm scan's registration (ICP, turn choice and hole slide), within `plan`.
     pub stage_wall_secs: BTreeMap<String, f64>,
     /// SHA-256 of `trace.csv`, hex: equal digests mean bit-identical runs.
     pub trace_sha256: String,
@@ -208,6 +209,13 @@ impl Report {
             stage_wall_secs: Stage::ALL
                 .iter()
                 .map(|s| (s.name().to_string(), timers.secs[*s as usize]))
+                .chain(state.arms.iter().zip(&model.arms).filter_map(|(st, a)| {
+                    // The scan's registration (inside plan): wall time, so here and not
+                    // among the metrics, which stay bit-identical between runs.
+                    let scan = st.scan.as_ref()?;
+                    let secs = scan.result.registration_wall_secs;
+                    (secs > 0.0).then(|| (format!("{}/registration", a.name), secs))
+                }))
                 .collect(),
             trace_sha256,
         }

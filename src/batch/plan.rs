@@ -209,6 +209,10 @@ fn parse_value(raw: &str) -> serde_json::Value {
     if let Ok(b) = raw.parse::<bool>() {
         return serde_json::Value::Bool(b);
     }
+    // `null` clears an optional field, e.g. robots[0].kind.scan.hole_slide=null.
+    if raw == "null" {
+        return serde_json::Value::Null;
+    }
     if let Ok(i) = raw.parse::<i64>() {
         return serde_json::Value::from(i);
     }
@@ -247,4 +251,23 @@ fn field_mut<'a>(v: &'a mut serde_json::Value, name: &str) -> Option<&'a mut ser
         return field_mut(inner, name);
     }
     None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::parse_value;
+    use serde_json::{Value, json};
+
+    #[test]
+    fn set_values_parse_as_json_bools_numbers_null_or_strings() {
+        assert_eq!(parse_value("null"), Value::Null);
+        assert_eq!(parse_value("false"), Value::Bool(false));
+        assert_eq!(parse_value("3"), json!(3));
+        assert_eq!(parse_value("0.25"), json!(0.25));
+        assert_eq!(parse_value("GroundTruth"), json!("GroundTruth"));
+        assert_eq!(
+            parse_value(r#"{"Model":{"path":"m"}}"#),
+            json!({"Model": {"path": "m"}})
+        );
+    }
 }
