@@ -99,6 +99,7 @@ pub fn slide_to_empty_holes(
         .sum::<Vector3<f64>>()
         .try_normalize(1e-9)?;
     let (inner, outer) = (2.0 * hole_radius_m, 3.0 * hole_radius_m);
+    let (radius2, inner2, outer2) = (radius_m * radius_m, inner * inner, outer * outer);
     let reach = params.reach_m + outer;
     // Each point near a hole, in that hole's frame (the nearest hole within reach).
     let near: Vec<Near> = scene
@@ -166,12 +167,48 @@ pub fn slide_to_empty_holes(
         };
         let mut best = usize::MAX;
         let mut plateau: Vec<(f64, f64, f64)> = Vec::new();
+        let mut turned = vec![Point3::origin(); near.len()];
+        let mut support = vec![0usize; frames.len()];
         for k in -turns..=turns {
             let t = at.0 + (k as f64 * turn_step).to_radians();
+            // For one turn, a point's place in its moved hole's frame is affine in the
+            // shift: hole^-1 delta(t, a, b)^-1 hole q = moved q - a du - b dv, with
+            // `moved` the pose at no shift and du, dv the shift axes in that frame.
+            let rot = UnitQuaternion::from_axis_angle(&nalgebra::Unit::new_unchecked(normal), t);
+            let axes: Vec<(Vector3<f64>, Vector3<f64>)> = frames
+                .iter()
+                .map(|f| {
+                    let back = f.rotation.inverse() * rot.inverse();
+                    (back * u, back * v)
+                })
+                .collect();
+            let at_turn = delta_at(t, 0.0, 0.0);
+            let moved: Vec<Isometry3<f64>> = frames
+                .iter()
+                .map(|f| f.inverse() * at_turn.inverse() * f)
+                .collect();
+            for (p, n) in turned.iter_mut().zip(&near) {
+                *p = moved[n.hole] * n.p;
+            }
             for i in -shifts..=shifts {
                 for j in -shifts..=shifts {
                     let (a, b) = (at.1 + i as f64 * step, at.2 + j as f64 * step);
-                    let (n, support) = counts(&delta_at(t, a, b));
+                    let mut n_in = 0usize;
+                    support.fill(0);
+                    for (p, n) in turned.iter().zip(&near) {
+                        let (du, dv) = &axes[n.hole];
+                        let q = p.coords - a * du - b * dv;
+                        if q.z.abs() > tolerance_m {
+                            continue;
+                        }
+                        let r2 = q.x * q.x + q.y * q.y;
+                        if r2 <= radius2 {
+                            n_in += 1;
+                        } else if (inner2..=outer2).contains(&r2) {
+                            support[n.hole] += 1;
+                        }
+                    }
+                    let n = n_in;
                     let supported = support
                         .iter()
                         .zip(&start_support)
