@@ -14,6 +14,13 @@
 //!   radius 8), or, for small discs, one vectorised sweep per column offset dx checking
 //!   "vertical distance <= floor(sqrt(r^2 - dx^2))" (O(pixels * r), faster below radius 8).
 //!
+//! Elements up to [`BIT_MAX_RADIUS`] (every radius a scenario may set) run on bit-packed
+//! rows instead, 64 pixels per word: widening a row by one pixel is two shifts and two ORs
+//! per word, and the element is the OR, over its rows dy, of the source row y + dy widened
+//! by that row's half-width (r for the square, floor(sqrt(r^2 - dy^2)) for the disc).
+//! Closing and opening pack once and unpack once. The byte paths above stay for larger
+//! radii, and the tests check both against the textbook definition.
+//!
 //! Borders: dilation treats pixels outside the image as 0 and erosion treats them as 1
 //! (OpenCV's defaults), so closing never removes a pixel and opening never adds one. Erosion
 //! is computed as the dual of dilation (both elements are symmetric): a pixel survives
@@ -27,6 +34,9 @@ use crate::mask::Mask;
 /// Discs from this radius up use the O(pixels) parabola-envelope row pass; smaller ones
 /// the per-offset sweep, which is faster there (see `benches/geometry.rs`).
 const ENVELOPE_MIN_RADIUS: u32 = 8;
+
+/// Elements up to this radius take the bit-packed path (cost O(pixels / 64 * radius)).
+pub const BIT_MAX_RADIUS: u32 = 64;
 
 /// The neighbourhood a morphological operation looks at.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -61,6 +71,11 @@ pub struct Morphology {
     vertices: Vec<usize>,
     /// Lower-envelope boundaries of one row.
     bounds: Vec<f64>,
+    /// Bit-packed path: the source plane, the plane being widened, a spare, the result.
+    bits_src: Vec<u64>,
+    bits_wide: Vec<u64>,
+    bits_spare: Vec<u64>,
+    bits_out: Vec<u64>,
 }
 
 impl Morphology {
@@ -116,6 +131,19 @@ impl Morphology {
         first: u8,
         dst: &mut Mask,
     ) -> Result<()> {
+        if bit_path(element) {
+            src.check_size()?;
+            // Dilation of the positives, then of the complement (erosion's dual).
+            let invert = first == 0;
+            self.pack(src, invert);
+            self.dilate_bits(src.width, src.height, element);
+            std::mem::swap(&mut self.bits_src, &mut self.bits_out);
+            complement_rows(&mut self.bits_src, src.width as usize);
+            self.dilate_bits(src.width, src.height, element);
+            dst.resize(src.width, src.height);
+            self.unpack(!invert, dst);
+            return Ok(());
+        }
         let mut between = std::mem::take(&mut self.between);
         let result = self
             .spread(src, element, first, &mut between)
@@ -131,6 +159,13 @@ impl Morphology {
         element: StructuringElement,
         first: u8,
     ) -> Result<()> {
+        if bit_path(element) {
+            let mut between = std::mem::take(&mut self.between);
+            between.clone_from(mask);
+            let result = self.two_pass(&between, element, first, mask);
+            self.between = between;
+            return result;
+        }
         let mut between = std::mem::take(&mut self.between);
         let result = self
             .spread(mask, element, first, &mut between)
@@ -151,11 +186,130 @@ impl Morphology {
     ) -> Result<()> {
         src.check_size()?;
         dst.resize(src.width, src.height);
+        if bit_path(element) {
+            // Erosion is the dilation of the complement, complemented.
+            let invert = target == 0;
+            self.pack(src, invert);
+            self.dilate_bits(src.width, src.height, element);
+            self.unpack(invert, dst);
+            return Ok(());
+        }
         match element {
             StructuringElement::Square { radius } => self.spread_square(src, radius, target, dst),
             StructuringElement::Disc { radius } => self.spread_disc(src, radius, target, dst),
         }
         Ok(())
+    }
+
+    /// Packs `src` (any nonzero byte is positive; complemented when `invert`) into
+    /// `bits_src`, row by row, pixel x of a row at bit x % 64 of word x / 64; bits past the
+    /// row's end stay 0.
+    fn pack(&mut self, src: &Mask, invert: bool) {
+        let w = src.width as usize;
+        let words = w.div_ceil(64);
+        self.bits_src.clear();
+        if w == 0 {
+            return;
+        }
+        self.bits_src.reserve(words * src.height as usize);
+        for row in src.data.chunks_exact(w) {
+            for chunk in row.chunks(64) {
+                let mut word = 0u64;
+                for (i, eight) in chunk.chunks(8).enumerate() {
+                    let mut b = [0u8; 8];
+                    b[..eight.len()].copy_from_slice(eight);
+                    word |= pack8(u64::from_le_bytes(b)) << (8 * i);
+                }
+                if invert {
+                    word = !word & low_bits(chunk.len());
+                }
+                self.bits_src.push(word);
+            }
+        }
+    }
+
+    /// Writes `bits_out` (complemented when `invert`) to `dst` as 0 / 1 bytes.
+    fn unpack(&self, invert: bool, dst: &mut Mask) {
+        let w = dst.width as usize;
+        if w == 0 {
+            return;
+        }
+        let flip = if invert { 0x0101_0101_0101_0101 } else { 0 };
+        let words = w.div_ceil(64);
+        for (row, bits) in dst
+            .data
+            .chunks_exact_mut(w)
+            .zip(self.bits_out.chunks_exact(words))
+        {
+            for (chunk, &word) in row.chunks_mut(64).zip(bits) {
+                for (i, eight) in chunk.chunks_mut(8).enumerate() {
+                    let bytes =
+                        (BYTES_OF_BITS[((word >> (8 * i)) & 0xff) as usize] ^ flip).to_le_bytes();
+                    eight.copy_from_slice(&bytes[..eight.len()]);
+                }
+            }
+        }
+    }
+
+    /// `bits_out` = `bits_src` dilated by `element` (see the module docs); `bits_src` is
+    /// left as it was.
+    fn dilate_bits(&mut self, width: u32, height: u32, element: StructuringElement) {
+        let (w, h) = (width as usize, height as usize);
+        let words = w.div_ceil(64);
+        self.bits_out.clear();
+        if w == 0 || h == 0 {
+            return;
+        }
+        let (radius, disc) = match element {
+            StructuringElement::Square { radius } => (radius, false),
+            StructuringElement::Disc { radius } => (radius, true),
+        };
+        let half_width = |dy: u32| {
+            if disc {
+                isqrt(radius * radius - dy * dy)
+            } else {
+                radius
+            }
+        };
+        self.bits_out.resize(words * h, 0);
+        self.bits_wide.clone_from(&self.bits_src);
+        // Rows beyond the image contribute nothing.
+        let reach_y = radius.min(height.saturating_sub(1));
+        for k in 0..=radius {
+            for dy in 0..=reach_y {
+                if half_width(dy) != k {
+                    continue;
+                }
+                let d = dy as usize;
+                // Row y takes source rows y - dy and y + dy.
+                or_into(
+                    &mut self.bits_out[d * words..],
+                    &self.bits_wide[..(h - d) * words],
+                );
+                if d > 0 {
+                    or_into(
+                        &mut self.bits_out[..(h - d) * words],
+                        &self.bits_wide[d * words..],
+                    );
+                }
+            }
+            if k == radius {
+                break;
+            }
+            // Once the rows are as wide as the image, widening changes nothing.
+            if k as usize >= w {
+                continue;
+            }
+            self.bits_spare.resize(self.bits_wide.len(), 0);
+            for (src, dst) in self
+                .bits_wide
+                .chunks_exact(words)
+                .zip(self.bits_spare.chunks_exact_mut(words))
+            {
+                widen_row(src, dst, w);
+            }
+            std::mem::swap(&mut self.bits_wide, &mut self.bits_spare);
+        }
     }
 
     fn spread_square(&mut self, src: &Mask, radius: u32, target: u8, dst: &mut Mask) {
@@ -347,6 +501,81 @@ impl Morphology {
     }
 }
 
+/// Whether `element` takes the bit-packed path.
+fn bit_path(element: StructuringElement) -> bool {
+    match element {
+        StructuringElement::Square { radius } | StructuringElement::Disc { radius } => {
+            radius <= BIT_MAX_RADIUS
+        }
+    }
+}
+
+/// The low `n` bits set (n <= 64).
+fn low_bits(n: usize) -> u64 {
+    if n >= 64 { u64::MAX } else { (1u64 << n) - 1 }
+}
+
+/// Eight bytes (little-endian in `x`) to eight bits, bit i set iff byte i is nonzero.
+/// Each byte first becomes its top bit (set iff nonzero, with no carry between bytes),
+/// moved to bit 0; the multiply then gathers byte i's bit into bit 56 + i, with no two
+/// partial products overlapping.
+fn pack8(x: u64) -> u64 {
+    const LOW7: u64 = 0x7f7f_7f7f_7f7f_7f7f;
+    const TOP: u64 = 0x8080_8080_8080_8080;
+    let nonzero = (((x & LOW7) + LOW7) | x) & TOP;
+    ((nonzero >> 7).wrapping_mul(0x0102_0408_1020_4080)) >> 56
+}
+
+/// Byte `b` to eight 0 / 1 bytes (little-endian), byte i = bit i of `b`.
+const BYTES_OF_BITS: [u64; 256] = {
+    let mut table = [0u64; 256];
+    let mut b = 0;
+    while b < 256 {
+        let mut i = 0;
+        while i < 8 {
+            table[b] |= ((b as u64 >> i) & 1) << (8 * i);
+            i += 1;
+        }
+        b += 1;
+    }
+    table
+};
+
+/// `dst |= src`, word by word.
+fn or_into(dst: &mut [u64], src: &[u64]) {
+    for (d, &s) in dst.iter_mut().zip(src) {
+        *d |= s;
+    }
+}
+
+/// One packed row widened by a pixel each way, clipped to `width` pixels.
+fn widen_row(src: &[u64], dst: &mut [u64], width: usize) {
+    let n = src.len();
+    for i in 0..n {
+        let from_left = if i > 0 { src[i - 1] >> 63 } else { 0 };
+        let from_right = if i + 1 < n { src[i + 1] << 63 } else { 0 };
+        dst[i] = src[i] | (src[i] << 1) | from_left | (src[i] >> 1) | from_right;
+    }
+    if let Some(last) = dst.last_mut() {
+        *last &= low_bits(width - 64 * (n - 1));
+    }
+}
+
+/// Complements every packed row of `bits` within `width` pixels.
+fn complement_rows(bits: &mut [u64], width: usize) {
+    let words = width.div_ceil(64);
+    if words == 0 {
+        return;
+    }
+    let tail = low_bits(width - 64 * (words - 1));
+    for row in bits.chunks_exact_mut(words) {
+        for w in row.iter_mut() {
+            *w = !*w;
+        }
+        row[words - 1] &= tail;
+    }
+}
+
 /// floor(sqrt(n)), exact for all u32.
 fn isqrt(n: u32) -> u32 {
     let mut r = f64::from(n).sqrt() as u32;
@@ -443,12 +672,74 @@ mod tests {
     }
 
     #[test]
+    fn pack8_gathers_the_nonzero_bytes() {
+        let mut seed = 3;
+        for _ in 0..1000 {
+            let bytes = rng(&mut seed)
+                .to_le_bytes()
+                .map(|b| if b % 3 == 0 { 0 } else { b });
+            let want = bytes
+                .iter()
+                .enumerate()
+                .fold(0u64, |acc, (i, &b)| acc | (u64::from(b != 0) << i));
+            assert_eq!(pack8(u64::from_le_bytes(bytes)), want, "{bytes:?}");
+        }
+    }
+
+    /// The bit-packed path on rows of one to four words, against the textbook definition
+    /// and against the byte paths it replaces.
+    #[test]
+    fn bit_path_matches_brute_force_and_the_byte_paths_on_wide_masks() {
+        let mut seed = 5;
+        let mut morph = Morphology::new();
+        let (mut out, mut bytes) = (Mask::default(), Mask::default());
+        for trial in 0..24u32 {
+            let (w, h) = (
+                [63, 64, 65, 127, 160, 200][trial as usize % 6],
+                3 + trial % 11,
+            );
+            let src = random_mask(w, h, [10, 50, 90][trial as usize % 3], &mut seed);
+            for radius in [0, 1, 2, 3, 5, 9, 40] {
+                for element in [
+                    StructuringElement::Square { radius },
+                    StructuringElement::Disc { radius },
+                ] {
+                    for target in [0u8, 1] {
+                        morph
+                            .spread(&src, element, target, &mut out)
+                            .expect("sized");
+                        if radius <= 5 {
+                            let want = brute(&src, element, target == 1);
+                            assert_eq!(out, want, "{element:?} {target} {w}x{h}");
+                        }
+                        bytes.resize(w, h);
+                        match element {
+                            StructuringElement::Square { radius } => {
+                                morph.spread_square(&src, radius, target, &mut bytes)
+                            }
+                            StructuringElement::Disc { radius } => {
+                                morph.spread_disc(&src, radius, target, &mut bytes)
+                            }
+                        }
+                        assert_eq!(out, bytes, "bytes {element:?} {target} {w}x{h}");
+                    }
+                }
+            }
+        }
+        let empty = Mask::new(0, 5);
+        morph
+            .close(&empty, StructuringElement::Disc { radius: 2 }, &mut out)
+            .expect("sized");
+        assert_eq!((out.width, out.height, out.data.len()), (0, 5, 0));
+    }
+
+    #[test]
     fn close_and_open_compose_the_references() {
         let mut seed = 11;
         let mut morph = Morphology::new();
         let (mut out, mut in_place) = (Mask::default(), Mask::default());
         for _ in 0..20 {
-            let src = random_mask(31, 17, 60, &mut seed);
+            let src = random_mask(131, 17, 60, &mut seed);
             let element = StructuringElement::Disc { radius: 2 };
             morph.close(&src, element, &mut out).expect("sized");
             let want = brute(&brute(&src, element, true), element, false);
