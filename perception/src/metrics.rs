@@ -76,15 +76,31 @@ impl Confusion {
     /// Adds one frame's counts; fails (adding nothing) if the masks differ in size.
     pub fn add_masks(&mut self, predicted: &Mask, truth: &Mask) -> Result<()> {
         predicted.check_same_size(truth, "predicted vs truth mask")?;
-        // Index 2 * truth + predicted: [tn, fp, fn, tp].
-        let mut counts = [0u64; 4];
-        for (&p, &t) in predicted.data.iter().zip(&truth.data) {
-            counts[usize::from(t != 0) * 2 + usize::from(p != 0)] += 1;
+        // Three branch-free sums the compiler vectorises (a histogram indexed by the pixel
+        // pair serialises on its counters); the four cells follow from them. Chunks keep
+        // the u32 sums exact for any image size.
+        let (mut predicted_on, mut truth_on, mut both_on) = (0u64, 0u64, 0u64);
+        for (p, t) in predicted
+            .data
+            .chunks(1 << 20)
+            .zip(truth.data.chunks(1 << 20))
+        {
+            let (mut sp, mut st, mut sb) = (0u32, 0u32, 0u32);
+            for (&p, &t) in p.iter().zip(t) {
+                let (p, t) = (u32::from(p != 0), u32::from(t != 0));
+                sp += p;
+                st += t;
+                sb += p & t;
+            }
+            predicted_on += u64::from(sp);
+            truth_on += u64::from(st);
+            both_on += u64::from(sb);
         }
-        self.true_negative += counts[0];
-        self.false_positive += counts[1];
-        self.false_negative += counts[2];
-        self.true_positive += counts[3];
+        let total = predicted.data.len() as u64;
+        self.true_positive += both_on;
+        self.false_positive += predicted_on - both_on;
+        self.false_negative += truth_on - both_on;
+        self.true_negative += total + both_on - predicted_on - truth_on;
         Ok(())
     }
 
