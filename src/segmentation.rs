@@ -115,13 +115,16 @@ impl Segmenter {
         height: u32,
         mask: &mut Mask,
     ) -> Result<(), Error> {
-        self.rgb.clear();
-        for px in rgba.chunks_exact(4) {
-            self.rgb.extend_from_slice(&px[..3]);
-        }
         let result = match &mut self.runner {
-            Runner::Engine(e) => e.segment(&self.rgb, width, height, mask),
-            Runner::Graph(m) => m.predict(&self.rgb, width, height, mask),
+            // The engine reads RGBA as it is.
+            Runner::Engine(e) => e.segment_rgba(rgba, width, height, mask),
+            Runner::Graph(m) => {
+                self.rgb.clear();
+                for px in rgba.chunks_exact(4) {
+                    self.rgb.extend_from_slice(&px[..3]);
+                }
+                m.predict(&self.rgb, width, height, mask)
+            }
         };
         result.map_err(|source| Error::Model {
             path: self.path.clone(),

@@ -87,6 +87,22 @@ fn engine_matches_the_reference_bit_for_bit_on_every_path() {
             }
             let want_mask: Vec<u8> = want.iter().map(|&d| u8::from(d > 0.0)).collect();
             assert_eq!(mask.data, want_mask);
+            // The renderer's RGBA readback, alpha set to noise: the same logits.
+            let rgba: Vec<u8> = scene
+                .rgb
+                .chunks_exact(3)
+                .enumerate()
+                .flat_map(|(i, px)| [px[0], px[1], px[2], (i * 37 % 251) as u8])
+                .collect();
+            engine
+                .segment_rgba(&rgba, w, h, &mut mask)
+                .expect("segments");
+            assert_eq!(
+                bits(engine.logit_diff()),
+                bits(&want),
+                "rgba on {}",
+                path.name()
+            );
             ran.push(path);
         }
     }
@@ -108,6 +124,12 @@ fn unavailable_paths_and_wrong_frame_sizes_are_errors() {
             .is_err()
     );
     assert!(engine.segment(&[0; 10], 32, 24, &mut mask).is_err());
+    // An RGB-sized buffer is not an RGBA frame.
+    assert!(
+        engine
+            .segment_rgba(&[0; 32 * 24 * 3], 32, 24, &mut mask)
+            .is_err()
+    );
     let irdc = Model::new(ModelConfig::irdc(4), 1).expect("valid");
     assert!(FoldedNet::from_model(&irdc).is_err());
 }

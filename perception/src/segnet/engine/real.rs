@@ -107,14 +107,22 @@ impl RealConv {
         }
     }
 
-    /// [`RealConv::run`] on an interleaved RGB u8 frame (3 input channels), normalising
+    /// [`RealConv::run`] on an interleaved RGB u8 frame (3 input channels; `bytes_per_pixel`
+    /// 3 for RGB, 4 for RGBA, whose alpha is skipped), normalising
     /// while building the im2col matrix: `lut[v]` must be
     /// [`normalize_value`](super::super::models::normalize_value)`(v)`, so the
     /// values, and the result, are those of `normalize_rgb` followed by `run`.
-    pub fn run_rgb(&mut self, rgb: &[u8], lut: &[f32; 256], out: &mut [f32]) {
+    pub fn run_rgb(
+        &mut self,
+        rgb: &[u8],
+        bytes_per_pixel: usize,
+        lut: &[f32; 256],
+        out: &mut [f32],
+    ) {
         let g = self.geom;
+        let bpp = bytes_per_pixel;
         assert!(
-            g.c == 3 && rgb.len() == 3 * g.h * g.w,
+            g.c == 3 && bpp >= 3 && rgb.len() == bpp * g.h * g.w,
             "real conv rgb input size"
         );
         assert!(!g.is_pointwise(), "run_rgb needs an im2col convolution");
@@ -123,13 +131,14 @@ impl RealConv {
         let half = g.w.div_ceil(2);
         let mut phases = std::mem::take(&mut self.phases);
         phases.resize(3 * 2 * g.h * half, 0.0);
-        for (y, src) in rgb.chunks_exact(3 * g.w).enumerate() {
+        for (y, src) in rgb.chunks_exact(bpp * g.w).enumerate() {
             // Plane (ci, parity), row y: contiguous runs of `half` values.
             for ci in 0..3 {
                 for parity in 0..2 {
                     let start = ((ci * 2 + parity) * g.h + y) * half;
                     let dst = &mut phases[start..start + half];
-                    let px = src.get(3 * parity + ci..).unwrap_or(&[]).iter().step_by(6);
+                    let px = src.get(bpp * parity + ci..).unwrap_or(&[]);
+                    let px = px.iter().step_by(2 * bpp);
                     for (d, &v) in dst.iter_mut().zip(px) {
                         *d = lut[usize::from(v)];
                     }

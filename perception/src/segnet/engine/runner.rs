@@ -15,13 +15,18 @@ use crate::mask::Mask;
 
 /// Fails unless `rgb` holds `width * height * 3` bytes.
 pub(crate) fn check_frame(rgb: &[u8], width: u32, height: u32) -> Result<()> {
-    let need = width as usize * height as usize * 3;
-    if rgb.len() == need {
+    check_pixels(rgb, 3, width, height)
+}
+
+fn check_pixels(pixels: &[u8], bytes_per_pixel: usize, width: u32, height: u32) -> Result<()> {
+    let need = width as usize * height as usize * bytes_per_pixel;
+    if pixels.len() == need {
         Ok(())
     } else {
+        let what = if bytes_per_pixel == 4 { "rgba" } else { "rgb" };
         Err(SegnetError::Dataset(format!(
-            "rgb frame {width}x{height} needs {need} bytes, got {}",
-            rgb.len()
+            "{what} frame {width}x{height} needs {need} bytes, got {}",
+            pixels.len()
         )))
     }
 }
@@ -352,6 +357,29 @@ impl Engine {
 
     /// Segments one frame into `mask` (resized to the frame; no allocation once it is).
     pub fn segment(&mut self, rgb: &[u8], width: u32, height: u32, mask: &mut Mask) -> Result<()> {
+        self.segment_pixels(rgb, 3, width, height, mask)
+    }
+
+    /// [`Engine::segment`] on an RGBA frame (alpha ignored), as the renderer reads it back:
+    /// the same mask, without a copy to RGB first.
+    pub fn segment_rgba(
+        &mut self,
+        rgba: &[u8],
+        width: u32,
+        height: u32,
+        mask: &mut Mask,
+    ) -> Result<()> {
+        self.segment_pixels(rgba, 4, width, height, mask)
+    }
+
+    fn segment_pixels(
+        &mut self,
+        pixels: &[u8],
+        bytes_per_pixel: usize,
+        width: u32,
+        height: u32,
+        mask: &mut Mask,
+    ) -> Result<()> {
         if (width as usize, height as usize) != (self.width, self.height) {
             return Err(SegnetError::FrameSize {
                 what: "engine input",
@@ -361,8 +389,8 @@ impl Engine {
                 height,
             });
         }
-        check_frame(rgb, width, height)?;
-        self.forward(rgb);
+        check_pixels(pixels, bytes_per_pixel, width, height)?;
+        self.forward(pixels, bytes_per_pixel);
         mask.resize(width, height);
         for (m, &d) in mask.data.iter_mut().zip(&self.out) {
             *m = u8::from(d > 0.0);
@@ -375,9 +403,10 @@ impl Engine {
         &self.out
     }
 
-    fn forward(&mut self, rgb: &[u8]) {
+    fn forward(&mut self, pixels: &[u8], bytes_per_pixel: usize) {
         let path = self.path;
-        self.stem.run_rgb(rgb, &self.lut, &mut self.stem_out);
+        self.stem
+            .run_rgb(pixels, bytes_per_pixel, &self.lut, &mut self.stem_out);
         let (sh, sw) = self.stem.out_hw();
         // Pooling first: max pooling commutes with the monotone tanh (4x fewer tanh).
         let (x, c) = (&self.stem_out, self.stem_c);
