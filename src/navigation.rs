@@ -81,6 +81,10 @@ impl NavState {
 pub struct NavScratch {
     projector: BevProjector,
     bev: BevGrid,
+    /// Per view cell (row-major, like `bev.cells`): its centre in the robot's floor frame,
+    /// and whether an obstacle seen there is beyond `obstacle_range_m` (pose-independent,
+    /// so computed once).
+    view_cells: Vec<([f64; 2], bool)>,
     morphology: Morphology,
     closed: Mask,
     observation: Vec<f32>,
@@ -142,9 +146,18 @@ impl NavScratch {
         let h = ground_homography(robot)?;
         let projector = BevProjector::new(spec, camera.spec.width_px, camera.spec.height_px, &h)?;
         let bev = projector.new_grid();
+        let view_cells = (0..spec.cells_y)
+            .flat_map(|iy| (0..spec.cells_x).map(move |ix| (ix, iy)))
+            .map(|(ix, iy)| {
+                let c = spec.cell_center(ix, iy);
+                let too_far = (c - spec.viewpoint_m).norm() > nav.tuning.obstacle_range_m;
+                ([c.x, c.y], too_far)
+            })
+            .collect();
         Ok(Self {
             projector,
             bev,
+            view_cells,
             morphology: Morphology::new(),
             closed: Mask::default(),
             observation: vec![0.5; state.map.geometry().len()],
@@ -192,32 +205,25 @@ pub fn map_frame(
     }
     s.touched.clear();
     let (sin, cos) = pose.yaw.sin_cos();
-    let spec = *s.projector.spec();
-    for iy in 0..spec.cells_y {
-        for ix in 0..spec.cells_x {
-            let (p, obstacle) = match s.bev.get(ix, iy) {
-                Some(CellObservation::Free) => (nav.tuning.free_probability, false),
-                Some(CellObservation::Obstacle) => (nav.tuning.occupied_probability, true),
-                _ => continue,
-            };
-            let c = spec.cell_center(ix, iy);
-            if obstacle && (c - spec.viewpoint_m).norm() > nav.tuning.obstacle_range_m {
-                continue;
-            }
-            let world = [
-                pose.x + cos * c.x - sin * c.y,
-                pose.y + sin * c.x + cos * c.y,
-            ];
-            if let Some(cell) = state.map.world_to_cell(world) {
-                let index = state.map.geometry().index(cell);
-                let o = &mut s.observation[index];
-                if *o == 0.5 {
-                    s.touched.push(index);
-                    *o = p;
-                } else {
-                    // Several view cells land in one map cell: an obstacle wins.
-                    *o = o.max(p);
-                }
+    for (&seen, &(c, too_far)) in s.bev.cells.iter().zip(&s.view_cells) {
+        let p = match seen {
+            CellObservation::Free => nav.tuning.free_probability,
+            CellObservation::Obstacle if !too_far => nav.tuning.occupied_probability,
+            _ => continue,
+        };
+        let world = [
+            pose.x + cos * c[0] - sin * c[1],
+            pose.y + sin * c[0] + cos * c[1],
+        ];
+        if let Some(cell) = state.map.world_to_cell(world) {
+            let index = state.map.geometry().index(cell);
+            let o = &mut s.observation[index];
+            if *o == 0.5 {
+                s.touched.push(index);
+                *o = p;
+            } else {
+                // Several view cells land in one map cell: an obstacle wins.
+                *o = o.max(p);
             }
         }
     }
