@@ -135,16 +135,9 @@ impl Morphology {
         dst: &mut Mask,
     ) -> Result<()> {
         if bit_path(element) {
-            src.check_size()?;
-            // Dilation of the positives, then of the complement (erosion's dual).
-            let invert = first == 0;
-            self.pack(src, invert);
-            self.dilate_bits(src.width, src.height, element);
-            std::mem::swap(&mut self.bits_src, &mut self.bits_out);
-            complement_rows(&mut self.bits_src, src.width as usize);
-            self.dilate_bits(src.width, src.height, element);
+            self.two_pass_bits(src, element, first)?;
             dst.resize(src.width, src.height);
-            self.unpack(!invert, dst);
+            self.unpack(first == 1, dst);
             return Ok(());
         }
         let mut between = std::mem::take(&mut self.between);
@@ -155,6 +148,19 @@ impl Morphology {
         result
     }
 
+    /// The bit path of [`Self::two_pass`]: `bits_out` = the result, complemented for a
+    /// closing (`first` = 1). Dilation of the positives (closing) or of the complement
+    /// (opening), then of the result's complement (the other operation's dual).
+    fn two_pass_bits(&mut self, src: &Mask, element: StructuringElement, first: u8) -> Result<()> {
+        src.check_size()?;
+        self.pack(src, first == 0);
+        self.dilate_bits(src.width, src.height, element);
+        std::mem::swap(&mut self.bits_src, &mut self.bits_out);
+        complement_rows(&mut self.bits_src, src.width as usize);
+        self.dilate_bits(src.width, src.height, element);
+        Ok(())
+    }
+
     /// [`Self::two_pass`] with `mask` as both source and destination.
     fn two_pass_in_place(
         &mut self,
@@ -163,11 +169,10 @@ impl Morphology {
         first: u8,
     ) -> Result<()> {
         if bit_path(element) {
-            let mut between = std::mem::take(&mut self.between);
-            between.clone_from(mask);
-            let result = self.two_pass(&between, element, first, mask);
-            self.between = between;
-            return result;
+            // The mask is read whole into bits before it is written: no copy needed.
+            self.two_pass_bits(mask, element, first)?;
+            self.unpack(first == 1, mask);
+            return Ok(());
         }
         let mut between = std::mem::take(&mut self.between);
         let result = self
