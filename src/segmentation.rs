@@ -100,9 +100,14 @@ impl Segmenter {
             )),
             None => Runner::Graph(Box::new(model.net.clone())),
         };
+        // Only the training graph needs the frame as RGB; the engine reads RGBA.
+        let rgb_bytes = match runner {
+            Runner::Engine(_) => 0,
+            Runner::Graph(_) => width as usize * height as usize * 3,
+        };
         Ok(Self {
             runner,
-            rgb: Vec::with_capacity(width as usize * height as usize * 3),
+            rgb: Vec::with_capacity(rgb_bytes),
             path: model.path.clone(),
         })
     }
