@@ -57,7 +57,13 @@ pub struct WheelEncoders {
 /// Wraps an angle into (-pi, pi].
 pub fn wrap_angle(angle: f64) -> f64 {
     let two_pi = std::f64::consts::TAU;
-    let mut a = angle.rem_euclid(two_pi);
+    // `rem_euclid` without its `fmod` call where the quotient is 0 or -1 (every angle the
+    // planners produce): `x % 2 pi` is `x` exactly when |x| < 2 pi.
+    let mut a = if angle.abs() < two_pi {
+        if angle < 0.0 { angle + two_pi } else { angle }
+    } else {
+        angle.rem_euclid(two_pi)
+    };
     if a > std::f64::consts::PI {
         a -= two_pi;
     }
@@ -75,5 +81,33 @@ mod tests {
         assert!((wrap_angle(-3.0 * PI) - PI).abs() < 1e-12);
         assert!((wrap_angle(0.5) - 0.5).abs() < 1e-12);
         assert!((wrap_angle(-0.5 - 2.0 * PI) + 0.5).abs() < 1e-12);
+    }
+
+    /// The `rem_euclid`-based definition the fast path must equal bit for bit.
+    fn wrap_reference(angle: f64) -> f64 {
+        let mut a = angle.rem_euclid(2.0 * PI);
+        if a > PI {
+            a -= 2.0 * PI;
+        }
+        a
+    }
+
+    #[test]
+    fn wrap_angle_fast_path_is_bit_exact() {
+        let tau = 2.0 * PI;
+        let mut edges = vec![0.0, -0.0, PI, -PI, tau, -tau, 1e-300, -1e-300, 7.0, -7.0];
+        for x in [PI, tau] {
+            edges.extend([x.next_up(), x.next_down(), -x.next_up(), -x.next_down()]);
+        }
+        // A dense sweep over (-3 tau, 3 tau) with awkward steps.
+        edges.extend((0..200_000).map(|i| -3.0 * tau + f64::from(i) * 0.000_094_247_779_6));
+        for a in edges {
+            assert_eq!(
+                wrap_angle(a).to_bits(),
+                wrap_reference(a).to_bits(),
+                "{a:e}"
+            );
+        }
+        assert!(wrap_angle(f64::NAN).is_nan());
     }
 }

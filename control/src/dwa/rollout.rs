@@ -29,6 +29,17 @@ pub(super) fn brake_command(p: &DwaParams, current: VelocityCommand) -> Velocity
     }
 }
 
+/// `dx.hypot(dy) <= r`, without the libm call where the squared norm already says no:
+/// `dx^2 + dy^2` is within a few ulps of the true square and `hypot` within one ulp of the
+/// true norm, so past a relative margin of 1e-9 both agree (the rollouts test this some 5000
+/// times a step, nearly always far from the goal).
+pub(super) fn within(dx: f64, dy: f64, r: f64) -> bool {
+    if r > 1e-100 && dx * dx + dy * dy > r * r * (1.0 + 1e-9) {
+        return false;
+    }
+    dx.hypot(dy) <= r
+}
+
 /// One unicycle step of `ds` metres at curvature `kappa` (1/m), midpoint heading.
 pub(super) fn arc_step(s: Pose2, kappa: f64, ds: f64) -> Pose2 {
     let mid = s.yaw + 0.5 * kappa * ds;
@@ -84,7 +95,7 @@ pub(super) fn simulate(
             return None;
         }
         out.push(s);
-        if (s.x - goal[0]).hypot(s.y - goal[1]) <= p.goal_reached_m {
+        if within(s.x - goal[0], s.y - goal[1], p.goal_reached_m) {
             return Some(p.obstacle_distance_cap_m.max(p.min_check_distance_m));
         }
     }

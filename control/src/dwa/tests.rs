@@ -256,3 +256,53 @@ fn the_rotation_shim_turns_in_place_towards_a_path_far_off_the_heading() {
         "shim {shim} m, window search {plain} m"
     );
 }
+
+#[test]
+fn within_agrees_with_hypot_everywhere() {
+    use super::rollout::within;
+    let radii = [
+        0.0,
+        1e-12,
+        0.05,
+        0.12,
+        0.3,
+        1.0,
+        1e200,
+        f64::INFINITY,
+        -0.1,
+        f64::NAN,
+    ];
+    for &r in &radii {
+        let mut cases = Vec::new();
+        for i in -60..=60 {
+            for j in -60..=60 {
+                let (dx, dy) = (f64::from(i) * 0.0031, f64::from(j) * 0.0027);
+                cases.push((dx, dy));
+            }
+        }
+        // Right at the circle, one ulp either side, and the awkward values.
+        for k in 0..720 {
+            let a = f64::from(k) * std::f64::consts::TAU / 720.0;
+            let (dx, dy) = (r * a.cos(), r * a.sin());
+            cases.extend([
+                (dx, dy),
+                (dx.next_up(), dy),
+                (dx.next_down(), dy.next_down()),
+            ]);
+        }
+        cases.extend([
+            (f64::NAN, 0.0),
+            (f64::INFINITY, 0.0),
+            (1e200, 1e200),
+            (1e-200, 1e-200),
+            (-0.0, 0.0),
+        ]);
+        for (dx, dy) in cases {
+            assert_eq!(
+                within(dx, dy, r),
+                dx.hypot(dy) <= r,
+                "({dx:e}, {dy:e}) r {r:e}"
+            );
+        }
+    }
+}

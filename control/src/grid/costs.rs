@@ -172,14 +172,21 @@ impl CostGrid {
     /// (exact next to an axis-aligned obstacle face). 0 outside the grid.
     pub fn clearance_m(&self, point_m: [f64; 2]) -> f64 {
         let g = &self.geometry;
-        let fx = (point_m[0] - g.origin_m[0]) / g.resolution_m - 0.5;
-        let fy = (point_m[1] - g.origin_m[1]) / g.resolution_m - 0.5;
-        if g.world_to_cell(point_m).is_none() {
+        // Cell coordinates, computed as `world_to_cell` computes them (the DWA calls this
+        // some 20 000 times a step, so the division and the test are done once).
+        let qx = (point_m[0] - g.origin_m[0]) / g.resolution_m;
+        let qy = (point_m[1] - g.origin_m[1]) / g.resolution_m;
+        // NaN fails every comparison, so it lands outside too.
+        let inside = qx >= 0.0 && qy >= 0.0 && qx < g.width as f64 && qy < g.height as f64;
+        if !inside {
             return 0.0;
         }
-        let x0 = fx.floor().clamp(0.0, (g.width - 1) as f64);
-        let y0 = fy.floor().clamp(0.0, (g.height - 1) as f64);
-        let (ix, iy) = (x0 as usize, y0 as usize);
+        let (fx, fy) = (qx - 0.5, qy - 0.5);
+        // floor(f) clamped to [0, n - 1], for f >= -0.5: 0 up to f = 0, else the truncation
+        // (a conversion, where `floor` is a libm call on baseline x86-64).
+        let lower = |f: f64, n: usize| if f > 0.0 { (f as usize).min(n - 1) } else { 0 };
+        let (ix, iy) = (lower(fx, g.width), lower(fy, g.height));
+        let (x0, y0) = (ix as f64, iy as f64);
         let (ix1, iy1) = ((ix + 1).min(g.width - 1), (iy + 1).min(g.height - 1));
         let (tx, ty) = ((fx - x0).clamp(0.0, 1.0), (fy - y0).clamp(0.0, 1.0));
         let d = |ix, iy| self.distance_m[iy * g.width + ix];

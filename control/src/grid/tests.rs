@@ -140,6 +140,61 @@ fn clearance_is_the_distance_to_an_obstacle_face() {
     assert_eq!(costs.clearance_m([1.2, 1.5]), 0.0, "inside the obstacle");
 }
 
+/// `CostGrid::clearance_m` as first written (floor, clamps and `world_to_cell`), which the
+/// fused version must equal bit for bit.
+fn clearance_reference(costs: &CostGrid, point_m: [f64; 2]) -> f64 {
+    let g = costs.geometry();
+    let fx = (point_m[0] - g.origin_m[0]) / g.resolution_m - 0.5;
+    let fy = (point_m[1] - g.origin_m[1]) / g.resolution_m - 0.5;
+    if g.world_to_cell(point_m).is_none() {
+        return 0.0;
+    }
+    let x0 = fx.floor().clamp(0.0, (g.width - 1) as f64);
+    let y0 = fy.floor().clamp(0.0, (g.height - 1) as f64);
+    let (ix, iy) = (x0 as usize, y0 as usize);
+    let (ix1, iy1) = ((ix + 1).min(g.width - 1), (iy + 1).min(g.height - 1));
+    let (tx, ty) = ((fx - x0).clamp(0.0, 1.0), (fy - y0).clamp(0.0, 1.0));
+    let d = |ix, iy| costs.distance_m(Cell { ix, iy });
+    let (d00, d10, d01, d11) = (d(ix, iy), d(ix1, iy), d(ix, iy1), d(ix1, iy1));
+    if !(d00.is_finite() && d10.is_finite() && d01.is_finite() && d11.is_finite()) {
+        return d00.min(d10).min(d01).min(d11).max(0.0);
+    }
+    let top = d00 + (d10 - d00) * tx;
+    let bottom = d01 + (d11 - d01) * tx;
+    (top + (bottom - top) * ty - 0.5 * g.resolution_m).max(0.0)
+}
+
+#[test]
+fn clearance_equals_its_reference_bit_for_bit() {
+    let mut m = GridMap::new([-0.7, 0.3], 0.05, 40, 30).expect("valid grid");
+    m.set_obstacle_rect_m([0.1, 0.8], [0.4, 1.1]);
+    m.set_obstacle(Cell { ix: 39, iy: 0 });
+    for costs in [
+        m.inflate(&InflationParams::default()),
+        // A distance horizon leaves far cells infinite: the interpolation's other branch.
+        {
+            let mut c = CostGrid::with_distance_horizon(*m.geometry(), 0.2);
+            c.update(&m, &InflationParams::default());
+            c
+        },
+    ] {
+        // Every edge, corner and cell centre, and points off the grid on each side.
+        for i in -3..=170 {
+            for j in -3..=130 {
+                let p = [-0.7 + f64::from(i) * 0.0125, 0.3 + f64::from(j) * 0.0125];
+                for q in [p, [p[0].next_up(), p[1].next_down()]] {
+                    assert_eq!(
+                        costs.clearance_m(q).to_bits(),
+                        clearance_reference(&costs, q).to_bits(),
+                        "{q:?}"
+                    );
+                }
+            }
+        }
+        assert_eq!(costs.clearance_m([f64::NAN, 0.5]), 0.0);
+    }
+}
+
 #[test]
 fn segment_cost_integrates_length_and_stops_at_inscribed_cells() {
     let mut m = GridMap::new([0.0, 0.0], 0.1, 30, 30).expect("valid grid");
