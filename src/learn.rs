@@ -40,6 +40,8 @@ pub struct TrainOptions {
     pub batch_size: usize,
     /// Optimiser steps per epoch at most.
     pub max_steps_per_epoch: Option<usize>,
+    /// Extra weight on the negative class's cross-entropy (1: the seeds' balanced loss).
+    pub negative_weight: f32,
     /// Where the model goes; the checkpoint goes next to it (`.ckpt.safetensors`).
     pub out: PathBuf,
     /// Continue from the checkpoint next to `out` if there is one.
@@ -71,6 +73,7 @@ pub fn run_train(options: &TrainOptions) -> Result<TrainedModel, Error> {
     config.threads = options.threads;
     config.batch_size = options.batch_size;
     config.max_steps_per_epoch = options.max_steps_per_epoch;
+    config.negative_weight = options.negative_weight;
     config.validation = Some(loaded.validation.clone());
     let ckpt = checkpoint_path(&options.out);
     if options.resume && ckpt.exists() {

@@ -180,6 +180,11 @@ enum Command {
         /// Steps per epoch at most.
         #[arg(long)]
         max_steps: Option<usize>,
+        /// Extra weight on the negative class's cross-entropy, on top of the balanced
+        /// weights: above 1, a negative pixel taken for positive (for the floor task, an
+        /// obstacle taken for floor) costs that many times more. 1 is the seeds' loss.
+        #[arg(long, default_value_t = 1.0)]
+        negative_weight: f32,
         /// Continue from the checkpoint next to --out if it exists.
         #[arg(long)]
         resume: bool,
@@ -512,6 +517,7 @@ fn execute(command: Command) -> anyhow::Result<ExitCode> {
             threads,
             batch,
             max_steps,
+            negative_weight,
             resume,
             out,
         } => {
@@ -527,6 +533,7 @@ fn execute(command: Command) -> anyhow::Result<ExitCode> {
                 threads,
                 batch_size: batch,
                 max_steps_per_epoch: max_steps,
+                negative_weight,
                 out: out.clone(),
                 resume,
             };

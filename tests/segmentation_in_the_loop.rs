@@ -68,6 +68,7 @@ fn a_trained_model_runs_in_the_loop_deterministically() {
         threads: 2,
         batch_size: 4,
         max_steps_per_epoch: Some(6),
+        negative_weight: 1.0,
         out: out.clone(),
         resume: false,
     };

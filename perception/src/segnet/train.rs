@@ -23,7 +23,7 @@ use rand_chacha::ChaCha8Rng;
 use super::adam::Adam;
 use super::data::{Augment, Dataset};
 use super::error::{Result, SegnetError};
-use super::loss::balanced_cross_entropy;
+use super::loss::weighted_balanced_cross_entropy;
 use super::models::{Model, ModelConfig, normalize_rgb};
 use super::tensor::Tensor;
 use crate::mask::Mask;
@@ -51,6 +51,9 @@ pub struct TrainConfig {
     pub validation: Option<Vec<usize>>,
     /// Augmentation of training images (validation images are never augmented).
     pub augment: Augment,
+    /// Extra weight on the negative class in the balanced cross-entropy (1: the seeds'
+    /// loss); see [`weighted_balanced_cross_entropy`]. Finite and positive.
+    pub negative_weight: f32,
     /// Stop each epoch after this many steps (`None`: the whole training split).
     pub max_steps_per_epoch: Option<usize>,
     /// Continue from this checkpoint instead of fresh weights.
@@ -70,6 +73,7 @@ impl TrainConfig {
             val_fraction: 0.1,
             validation: None,
             augment: Augment::default(),
+            negative_weight: 1.0,
             max_steps_per_epoch: None,
             resume: None,
         }
@@ -169,6 +173,12 @@ pub fn train(
             config.learning_rate
         )));
     }
+    if !(config.negative_weight > 0.0 && config.negative_weight.is_finite()) {
+        return Err(SegnetError::Config(format!(
+            "negative-class weight {} must be positive and finite",
+            config.negative_weight
+        )));
+    }
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(config.threads)
         .build()
@@ -253,7 +263,8 @@ fn run(
                 labels.extend_from_slice(&lab);
             }
             let logits = model.forward(&x, true);
-            let (loss, grad) = balanced_cross_entropy(&logits, &labels);
+            let (loss, grad) =
+                weighted_balanced_cross_entropy(&logits, &labels, config.negative_weight);
             if !loss.is_finite() {
                 return Err(SegnetError::Diverged { epoch, step, loss });
             }
