@@ -54,6 +54,12 @@ pub struct DatasetOptions {
     /// is replaced by a random procedural background (peg-in-hole-segmentation.txt,
     /// Algorithm 1: the workpiece composited onto random backgrounds). 0: never.
     pub composite: f64,
+    /// Probability, per obstacle and wall and run, that its albedo is drawn from the whole
+    /// colour cube (half of those times close to the floor's colour) and its texture from
+    /// [`WIDE_TEXTURES`] plus the floor set: colour alone then cannot tell an obstacle
+    /// from the floor, so a model has to learn the shading and geometry cues. 0: never
+    /// (the draws of every other randomisation are the same either way).
+    pub wide_colours: f64,
     /// Render backend.
     pub backend: BackendChoice,
 }
@@ -75,6 +81,7 @@ impl Default for DatasetOptions {
             ],
             backend: BackendChoice::Auto,
             composite: 0.0,
+            wide_colours: 0.0,
         }
     }
 }
@@ -181,6 +188,59 @@ pub fn generate(
     Ok(manifest)
 }
 
+/// Obstacle and wall textures of a wide draw (see [`DatasetOptions::wide_colours`]),
+/// besides the floor set.
+pub const WIDE_TEXTURES: [TextureKind; 4] = [
+    TextureKind::Plain,
+    TextureKind::Wall,
+    TextureKind::Wood,
+    TextureKind::Checkerboard,
+];
+
+/// The wide draws of [`DatasetOptions::wide_colours`], from their own stream.
+fn widen_colours(scenario: &mut scenario::Scenario, seed: u64, options: &DatasetOptions) {
+    if options.wide_colours <= 0.0 {
+        return;
+    }
+    let mut rng = stream(seed, "dataset-wide-colours");
+    let floor = scenario
+        .world
+        .ground
+        .as_ref()
+        .map_or([0.5; 3], |g| g.appearance.color);
+    let textures: Vec<TextureKind> = WIDE_TEXTURES
+        .iter()
+        .chain(&options.floor_textures)
+        .copied()
+        .collect();
+    let world = &mut scenario.world;
+    let looks = world
+        .obstacles
+        .iter_mut()
+        .map(|o| &mut o.appearance)
+        .chain(world.walls.iter_mut().map(|w| &mut w.appearance));
+    for a in looks {
+        if !rng.random_bool(options.wide_colours) {
+            continue;
+        }
+        let near_floor = rng.random_bool(0.5);
+        for (k, c) in a.color.iter_mut().enumerate() {
+            *c = if near_floor {
+                (floor[k] + rng.random_range(-0.1..=0.1f32)).clamp(0.02, 0.98)
+            } else {
+                rng.random_range(0.02..=0.98f32)
+            };
+        }
+        for c in &mut a.secondary_color {
+            *c = rng.random_range(0.02..=0.98f32);
+        }
+        if let Some(t) = textures.choose(&mut rng) {
+            a.texture = *t;
+        }
+        a.texture_scale_m = rng.random_range(0.05..=0.5f32);
+    }
+}
+
 fn randomize(scenario: &mut scenario::Scenario, seed: u64, options: &DatasetOptions) {
     let mut rng = stream(seed, "dataset");
     if let Some(g) = scenario.world.ground.as_mut() {
@@ -244,6 +304,7 @@ fn render_run(
     sc.seed = seed;
     if options.randomize {
         randomize(&mut sc, seed, options);
+        widen_colours(&mut sc, seed, options);
     }
     for r in &mut sc.robots {
         // The dataset is made from the labels, whatever the scenario runs on.
@@ -489,4 +550,67 @@ fn read_png(path: &Path, w: u32, h: u32) -> Result<image::DynamicImage, Error> {
         });
     }
     Ok(img)
+}
+
+#[cfg(test)]
+mod tests {
+    use roboloop_sim::Appearance;
+
+    use super::*;
+
+    fn corridor() -> scenario::Scenario {
+        scenario::load(Path::new("scenes/mr_corridor.ron")).expect("loads")
+    }
+
+    #[test]
+    fn wide_colours_off_changes_nothing() {
+        let mut sc = corridor();
+        widen_colours(&mut sc, 7, &DatasetOptions::default());
+        assert_eq!(sc, corridor());
+    }
+
+    #[test]
+    fn wide_colours_redraw_every_look_from_the_seed() {
+        let options = DatasetOptions {
+            wide_colours: 1.0,
+            ..Default::default()
+        };
+        let (mut a, mut b, mut c) = (corridor(), corridor(), corridor());
+        widen_colours(&mut a, 7, &options);
+        widen_colours(&mut b, 7, &options);
+        widen_colours(&mut c, 8, &options);
+        assert_eq!(a, b, "the same seed draws the same looks");
+        assert_ne!(a, c, "another seed draws others");
+        let before = corridor();
+        let looks = |s: &scenario::Scenario| -> Vec<Appearance> {
+            let w = &s.world;
+            w.obstacles
+                .iter()
+                .map(|o| o.appearance)
+                .chain(w.walls.iter().map(|w| w.appearance))
+                .collect()
+        };
+        let allowed: Vec<TextureKind> = WIDE_TEXTURES
+            .iter()
+            .chain(&options.floor_textures)
+            .copied()
+            .collect();
+        for (new, old) in looks(&a).iter().zip(looks(&before)) {
+            assert_ne!(new.color, old.color);
+            assert!(allowed.contains(&new.texture), "{:?}", new.texture);
+            assert!(new.color.iter().all(|v| (0.02..=0.98).contains(v)));
+        }
+        // Only looks change: the layout and everything else stay.
+        a.world
+            .obstacles
+            .iter_mut()
+            .zip(&before.world.obstacles)
+            .for_each(|(n, o)| n.appearance = o.appearance);
+        a.world
+            .walls
+            .iter_mut()
+            .zip(&before.world.walls)
+            .for_each(|(n, o)| n.appearance = o.appearance);
+        assert_eq!(a, before);
+    }
 }

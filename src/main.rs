@@ -143,6 +143,11 @@ enum Command {
         /// background (peg-in-hole-segmentation.txt, Algorithm 1), 0-1.
         #[arg(long, default_value_t = 0.0)]
         composite: f64,
+        /// Probability, per obstacle and wall and run, of a wide draw of its look: any
+        /// albedo (half of the time one close to the floor's), and a texture from the
+        /// floor set or the walls' (so colour alone cannot tell obstacle from floor), 0-1.
+        #[arg(long, default_value_t = 0.0)]
+        wide_colours: f64,
         /// Only the scenarios' own randomisation.
         #[arg(long)]
         no_randomize: bool,
@@ -464,12 +469,16 @@ fn execute(command: Command) -> anyhow::Result<ExitCode> {
             seed,
             floor_textures,
             composite,
+            wide_colours,
             no_randomize,
             out,
             backend,
         } => {
             if !(0.0..=1.0).contains(&composite) {
                 anyhow::bail!("--composite must be a probability in [0, 1], not {composite}");
+            }
+            if !(0.0..=1.0).contains(&wide_colours) {
+                anyhow::bail!("--wide-colours must be a probability in [0, 1], not {wide_colours}");
             }
             let mut options = roboloop::dataset::DatasetOptions {
                 frames,
@@ -480,6 +489,7 @@ fn execute(command: Command) -> anyhow::Result<ExitCode> {
                 randomize: !no_randomize,
                 backend,
                 composite,
+                wide_colours,
                 ..Default::default()
             };
             if let Some(names) = floor_textures {
