@@ -11,7 +11,7 @@ use std::time::Instant;
 
 use indicatif::{ProgressBar, ProgressStyle};
 use roboloop_perception::segnet::{
-    Arch, Checkpoint, Control, ModelConfig, Progress, TrainConfig, TrainedModel, train,
+    Arch, Checkpoint, Control, LrSchedule, ModelConfig, Progress, TrainConfig, TrainedModel, train,
 };
 use roboloop_perception::{Confusion, Mask};
 use serde::Serialize;
@@ -42,6 +42,8 @@ pub struct TrainOptions {
     pub max_steps_per_epoch: Option<usize>,
     /// Extra weight on the negative class's cross-entropy (1: the seeds' balanced loss).
     pub negative_weight: f32,
+    /// The learning rate's schedule (constant: the seeds' Adam at 1e-3 throughout).
+    pub schedule: LrSchedule,
     /// Where the model goes; the checkpoint goes next to it (`.ckpt.safetensors`).
     pub out: PathBuf,
     /// Continue from the checkpoint next to `out` if there is one.
@@ -74,6 +76,7 @@ pub fn run_train(options: &TrainOptions) -> Result<TrainedModel, Error> {
     config.batch_size = options.batch_size;
     config.max_steps_per_epoch = options.max_steps_per_epoch;
     config.negative_weight = options.negative_weight;
+    config.schedule = options.schedule;
     config.validation = Some(loaded.validation.clone());
     let ckpt = checkpoint_path(&options.out);
     if options.resume && ckpt.exists() {

@@ -190,6 +190,10 @@ enum Command {
         /// obstacle taken for floor) costs that many times more. 1 is the seeds' loss.
         #[arg(long, default_value_t = 1.0)]
         negative_weight: f32,
+        /// Learning-rate schedule: constant (Adam at 1e-3 throughout, as in the seeds) or
+        /// cosine (annealed from 1e-3 to 0 over the run).
+        #[arg(long, default_value = "constant")]
+        lr_schedule: String,
         /// Continue from the checkpoint next to --out if it exists.
         #[arg(long)]
         resume: bool,
@@ -542,9 +546,14 @@ fn execute(command: Command) -> anyhow::Result<ExitCode> {
             batch,
             max_steps,
             negative_weight,
+            lr_schedule,
             resume,
             out,
         } => {
+            let schedule = roboloop_perception::segnet::LrSchedule::from_name(&lr_schedule)
+                .with_context(|| {
+                    format!("--lr-schedule: unknown schedule '{lr_schedule}' (constant, cosine)")
+                })?;
             let arch = roboloop_perception::segnet::Arch::from_name(&arch).with_context(|| {
                 format!("--arch: unknown architecture '{arch}' (binary_segnet, real_segnet, irdc)")
             })?;
@@ -558,6 +567,7 @@ fn execute(command: Command) -> anyhow::Result<ExitCode> {
                 batch_size: batch,
                 max_steps_per_epoch: max_steps,
                 negative_weight,
+                schedule,
                 out: out.clone(),
                 resume,
             };

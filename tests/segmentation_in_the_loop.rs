@@ -69,6 +69,7 @@ fn a_trained_model_runs_in_the_loop_deterministically() {
         batch_size: 4,
         max_steps_per_epoch: Some(6),
         negative_weight: 1.0,
+        schedule: roboloop_perception::segnet::LrSchedule::Constant,
         out: out.clone(),
         resume: false,
     };

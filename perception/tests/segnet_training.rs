@@ -6,7 +6,7 @@
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use roboloop_perception::segnet::{
-    Augment, Checkpoint, Control, Dataset, ModelConfig, Progress, TrainConfig,
+    Augment, Checkpoint, Control, Dataset, LrSchedule, ModelConfig, Progress, TrainConfig,
     synthetic_floor_scene, train,
 };
 
@@ -76,9 +76,16 @@ fn same_seed_same_weights_for_one_and_two_threads() {
 
 #[test]
 fn resuming_from_a_checkpoint_reproduces_the_run() {
+    for schedule in [LrSchedule::Constant, LrSchedule::Cosine] {
+        resume_reproduces(schedule);
+    }
+}
+
+fn resume_reproduces(schedule: LrSchedule) {
     let data = scenes(10, 32, 24, 3);
     let mut config = TrainConfig::new(ModelConfig::real_segnet(4), 3, 9);
     config.batch_size = 4;
+    config.schedule = schedule;
     let mut saved = None;
     let full = train(&config, &data, |p| {
         if let Progress::Epoch { checkpoint, .. } = p
@@ -95,4 +102,31 @@ fn resuming_from_a_checkpoint_reproduces_the_run() {
     let rest = train(&resumed, &data, |_| Control::Continue).expect("resumes");
     assert_eq!(bits(&full.model), bits(&rest.model));
     assert_eq!(full.history, rest.history);
+}
+
+#[test]
+fn cosine_schedule_anneals_from_the_base_rate_to_zero() {
+    let (base, total) = (1e-3f32, 400);
+    assert_eq!(LrSchedule::Cosine.rate(base, 0, total), base);
+    assert!((LrSchedule::Cosine.rate(base, 200, total) - 0.5 * base).abs() < 1e-9);
+    assert!(LrSchedule::Cosine.rate(base, total, total).abs() < 1e-12);
+    let rates: Vec<f32> = (0..=total)
+        .map(|t| LrSchedule::Cosine.rate(base, t, total))
+        .collect();
+    assert!(rates.windows(2).all(|w| w[1] <= w[0]), "never rises");
+    assert!((0..=total).all(|t| LrSchedule::Constant.rate(base, t, total) == base));
+    assert_eq!(LrSchedule::from_name("cosine"), Some(LrSchedule::Cosine));
+    assert_eq!(LrSchedule::from_name("step"), None);
+    // The schedule changes the weights a run ends with.
+    let data = scenes(10, 32, 24, 4);
+    let mut config = TrainConfig::new(ModelConfig::binary_segnet(4), 2, 5);
+    config.batch_size = 3;
+    let run = |c: &TrainConfig| {
+        train(c, &data, |_| Control::Continue)
+            .expect("trains")
+            .model
+    };
+    let constant = run(&config);
+    config.schedule = LrSchedule::Cosine;
+    assert_ne!(bits(&constant), bits(&run(&config)));
 }

@@ -45,5 +45,6 @@ pub use models::{Arch, Model, ModelConfig};
 pub use param::{Param, ParamId, ParamStore};
 pub use tensor::Tensor;
 pub use train::{
-    Checkpoint, Control, EpochStats, Progress, TrainConfig, TrainedModel, evaluate, train,
+    Checkpoint, Control, EpochStats, LrSchedule, Progress, TrainConfig, TrainedModel, evaluate,
+    train,
 };

@@ -51,6 +51,8 @@ pub struct TrainConfig {
     pub validation: Option<Vec<usize>>,
     /// Augmentation of training images (validation images are never augmented).
     pub augment: Augment,
+    /// How the learning rate moves over the run (constant: the seeds' Adam at 1e-3).
+    pub schedule: LrSchedule,
     /// Extra weight on the negative class in the balanced cross-entropy (1: the seeds'
     /// loss); see [`weighted_balanced_cross_entropy`]. Finite and positive.
     pub negative_weight: f32,
@@ -74,8 +76,50 @@ impl TrainConfig {
             validation: None,
             augment: Augment::default(),
             negative_weight: 1.0,
+            schedule: LrSchedule::Constant,
             max_steps_per_epoch: None,
             resume: None,
+        }
+    }
+}
+
+/// The learning rate over a run.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum LrSchedule {
+    /// `learning_rate` at every step.
+    #[default]
+    Constant,
+    /// Cosine annealing to 0 over the run (Loshchilov and Hutter 2017, without restarts):
+    /// `learning_rate * (1 + cos(pi t / T)) / 2` at step `t` of `T`. The last steps then
+    /// settle instead of stopping at a random point of a noisy trajectory, which matters
+    /// for binary weights trained through the straight-through estimator.
+    Cosine,
+}
+
+impl LrSchedule {
+    /// The name used on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            LrSchedule::Constant => "constant",
+            LrSchedule::Cosine => "cosine",
+        }
+    }
+
+    /// Parses [`LrSchedule::name`].
+    pub fn from_name(name: &str) -> Option<Self> {
+        [LrSchedule::Constant, LrSchedule::Cosine]
+            .into_iter()
+            .find(|s| s.name() == name)
+    }
+
+    /// The rate at step `t` of `total` for a base rate `base`.
+    pub fn rate(self, base: f32, t: usize, total: usize) -> f32 {
+        match self {
+            LrSchedule::Constant => base,
+            LrSchedule::Cosine => {
+                let phase = t as f64 / total.max(1) as f64;
+                (f64::from(base) * 0.5 * (1.0 + (std::f64::consts::PI * phase).cos())) as f32
+            }
         }
     }
 }
@@ -270,6 +314,11 @@ fn run(
             }
             model.params.zero_grad();
             model.backward(&grad);
+            adam.lr = config.schedule.rate(
+                config.learning_rate,
+                epoch * steps + step,
+                config.epochs * steps,
+            );
             adam.update(&mut model.params);
             loss_sum += f64::from(loss);
             let report = Progress::Step {
