@@ -498,6 +498,11 @@ fn execute(command: Command) -> anyhow::Result<ExitCode> {
             if !(0.0..=1.0).contains(&wide_colours) {
                 anyhow::bail!("--wide-colours must be a probability in [0, 1], not {wide_colours}");
             }
+            if no_randomize && wide_colours > 0.0 {
+                anyhow::bail!(
+                    "--wide-colours is a randomisation: it cannot go with --no-randomize"
+                );
+            }
             let mut options = roboloop::dataset::DatasetOptions {
                 frames,
                 every,
