@@ -208,3 +208,36 @@ fn the_cli_exits_non_zero_with_one_message_per_problem() {
         "{stderr}"
     );
 }
+
+#[test]
+fn cli_errors_name_each_cause_once() {
+    let bin = env!("CARGO_BIN_EXE_roboloop");
+    let run = |args: &[&str]| {
+        let out = Command::new(bin).args(args).output().expect("run roboloop");
+        assert!(!out.status.success(), "{args:?} must fail");
+        String::from_utf8_lossy(&out.stderr).into_owned()
+    };
+    // An I/O error wrapped in ours: the file and the OS's reason, the reason once.
+    let stderr = run(&["train", "--data", "no/such/dir", "--out", "x.safetensors"]);
+    assert!(stderr.contains("no/such/dir/manifest.json: "), "{stderr}");
+    assert_eq!(
+        stderr.matches("No such file or directory").count(),
+        1,
+        "{stderr}"
+    );
+    // Options that cannot go together, before anything is rendered.
+    let stderr = run(&[
+        "dataset",
+        "scenes/mr_corridor.ron",
+        "--no-randomize",
+        "--wide-colours",
+        "0.5",
+        "--out",
+        "no/such/out",
+    ]);
+    assert!(
+        stderr.contains("--wide-colours") && stderr.contains("--no-randomize"),
+        "{stderr}"
+    );
+    assert!(!std::path::Path::new("no/such/out").exists());
+}
