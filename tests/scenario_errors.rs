@@ -220,11 +220,7 @@ fn cli_errors_name_each_cause_once() {
     // An I/O error wrapped in ours: the file and the OS's reason, the reason once.
     let stderr = run(&["train", "--data", "no/such/dir", "--out", "x.safetensors"]);
     assert!(stderr.contains("no/such/dir/manifest.json: "), "{stderr}");
-    assert_eq!(
-        stderr.matches("No such file or directory").count(),
-        1,
-        "{stderr}"
-    );
+    assert_eq!(stderr.matches("(os error 2)").count(), 1, "{stderr}");
     // Options that cannot go together, before anything is rendered.
     let stderr = run(&[
         "dataset",
