@@ -1,9 +1,12 @@
-//! GPU-side layouts of the scene shader and its pipelines, one per [`Texture`].
+//! GPU-side layouts of the scene shader and its pipelines, one per [`Texture`] and number
+//! of directional lights.
 //!
 //! The texture is a pipeline-overridable constant (`TEXTURE_KIND` in `scene.wgsl`) rather
 //! than a per-fragment switch: llvmpipe evaluates every arm of a divergent-looking branch,
 //! which made a switch over eleven textures cost every one of them (measured: 5.2 ms vs
-//! about 1.9 ms per 160x120 frame). Pipelines are built the first time a texture is drawn.
+//! about 1.9 ms per 160x120 frame). The light count is one too (`LIGHT_COUNT`), so the
+//! lighting loop has a constant trip count: 0.62 instead of 0.88 ms per 160x120 frame of
+//! the sample scene. Pipelines are built the first time a (texture, light count) is drawn.
 
 use std::borrow::Cow;
 
@@ -56,12 +59,13 @@ pub(crate) struct Pipelines {
     shader: wgpu::ShaderModule,
     layout: wgpu::PipelineLayout,
     pub globals_layout: wgpu::BindGroupLayout,
-    built: [Option<wgpu::RenderPipeline>; Texture::ALL.len()],
+    /// Indexed by texture code, then light count.
+    built: [[Option<wgpu::RenderPipeline>; MAX_LIGHTS + 1]; Texture::ALL.len()],
 }
 
 impl Pipelines {
-    /// Compiles the shader and builds the [`Texture::Plain`] pipeline (so shader errors show
-    /// at start-up).
+    /// Compiles the shader and builds the [`Texture::Plain`] pipeline with one light (so
+    /// shader errors show at start-up).
     pub fn new(device: &wgpu::Device) -> Self {
         let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("scene.wgsl"),
@@ -91,21 +95,26 @@ impl Pipelines {
             globals_layout,
             built: Default::default(),
         };
-        pipelines.ensure(device, Texture::Plain);
+        pipelines.ensure(device, Texture::Plain, 1);
         pipelines
     }
 
-    /// Builds the pipeline for `texture` if it does not exist yet.
-    pub fn ensure(&mut self, device: &wgpu::Device, texture: Texture) {
-        let slot = &mut self.built[texture.shader_code() as usize];
+    /// Builds the pipeline for `texture` lit by `lights` directional lights if it does not
+    /// exist yet. `lights` above [`MAX_LIGHTS`] is clamped (the caller rejects such
+    /// scenes first).
+    pub fn ensure(&mut self, device: &wgpu::Device, texture: Texture, lights: usize) {
+        let lights = lights.min(MAX_LIGHTS);
+        let slot = &mut self.built[texture.shader_code() as usize][lights];
         if slot.is_none() {
-            *slot = Some(create(device, &self.shader, &self.layout, texture));
+            *slot = Some(create(device, &self.shader, &self.layout, texture, lights));
         }
     }
 
-    /// The pipeline for `texture`, if [`Pipelines::ensure`] built it.
-    pub fn get(&self, texture: Texture) -> Option<&wgpu::RenderPipeline> {
-        self.built[texture.shader_code() as usize].as_ref()
+    /// The pipeline for `texture` and `lights`, if [`Pipelines::ensure`] built it.
+    pub fn get(&self, texture: Texture, lights: usize) -> Option<&wgpu::RenderPipeline> {
+        self.built[texture.shader_code() as usize]
+            .get(lights)?
+            .as_ref()
     }
 }
 
@@ -114,6 +123,7 @@ fn create(
     shader: &wgpu::ShaderModule,
     layout: &wgpu::PipelineLayout,
     texture: Texture,
+    lights: usize,
 ) -> wgpu::RenderPipeline {
     let vertex_attributes = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3];
     let instance_attributes = wgpu::vertex_attr_array![
@@ -140,7 +150,10 @@ fn create(
             write_mask: wgpu::ColorWrites::ALL,
         })
     };
-    let constants = [("TEXTURE_KIND", f64::from(texture.shader_code()))];
+    let constants = [
+        ("TEXTURE_KIND", f64::from(texture.shader_code())),
+        ("LIGHT_COUNT", lights as f64),
+    ];
     device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
         label: Some("scene"),
         layout: Some(layout),

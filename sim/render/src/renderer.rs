@@ -196,6 +196,7 @@ impl Renderer {
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
+            let lights = scene.lighting.directional.len();
             pass.set_bind_group(0, &self.bind_group, &[]);
             pass.set_vertex_buffer(1, self.instances.slice(..));
             let mut start = 0;
@@ -208,7 +209,7 @@ impl Renderer {
                         .count();
                 let texture = scene.instances[first as usize].material.texture;
                 let mesh = &self.meshes[mesh_index as usize];
-                if let Some(pipeline) = self.pipelines.get(texture)
+                if let Some(pipeline) = self.pipelines.get(texture, lights)
                     && mesh.index_count > 0
                 {
                     pass.set_pipeline(pipeline);
@@ -237,6 +238,7 @@ impl Renderer {
         camera_from_world: &Isometry3<f64>,
     ) -> Result<(), RenderError> {
         self.order.clear();
+        let lights = scene.lighting.directional.len();
         for (i, instance) in scene.instances.iter().enumerate() {
             if instance.mesh.index() >= self.meshes.len() {
                 return Err(RenderError::UnknownMesh {
@@ -250,7 +252,7 @@ impl Renderer {
             let texture = instance.material.texture;
             self.order
                 .push((texture.draw_rank(), instance.mesh.0, z.to_bits(), i as u32));
-            self.pipelines.ensure(&self.gpu.device, texture);
+            self.pipelines.ensure(&self.gpu.device, texture, lights);
         }
         self.order.sort_unstable();
         self.raw.clear();

@@ -109,3 +109,47 @@ fn renderers_in_parallel_threads_agree() {
         );
     }
 }
+
+/// Each light count has its own pipeline (`LIGHT_COUNT` in the shader). Switching the
+/// count frame to frame must pick the matching one: two lights, then one, none, and two
+/// again give the first frame back; fewer lights only ever darken a pixel.
+#[test]
+fn light_count_changes_pick_the_matching_pipeline() {
+    let (mut r, sample) = fresh();
+    let camera = sample.camera(160, 120).expect("camera");
+    let mut render = |lights: usize| {
+        let mut scene = sample.scene(0.5);
+        assert!(
+            scene.lighting.directional.len() >= 2,
+            "sample scene has two lights"
+        );
+        scene.lighting.directional.truncate(lights);
+        let mut f = Frame::new();
+        r.render(&scene, &camera, &mut f).expect("render");
+        f
+    };
+    let two = render(2);
+    let one = render(1);
+    let none = render(0);
+    let again = render(2);
+    assert_eq!(digest(&two), digest(&again));
+    assert_ne!(digest(&two), digest(&one));
+    assert_ne!(digest(&one), digest(&none));
+    // Labels and depth do not depend on the lighting.
+    assert_eq!(two.class_id, none.class_id);
+    assert_eq!(two.instance_id, one.instance_id);
+    let rgb_sum = |f: &Frame| -> u64 {
+        f.color_rgba
+            .chunks_exact(4)
+            .map(|p| u64::from(p[0]) + u64::from(p[1]) + u64::from(p[2]))
+            .sum()
+    };
+    let brighter_or_equal = |a: &Frame, b: &Frame| {
+        a.color_rgba
+            .chunks_exact(4)
+            .zip(b.color_rgba.chunks_exact(4))
+            .all(|(p, q)| (0..3).all(|c| p[c] >= q[c]))
+    };
+    assert!(brighter_or_equal(&two, &one) && brighter_or_equal(&one, &none));
+    assert!(rgb_sum(&two) > rgb_sum(&one) && rgb_sum(&one) > rgb_sum(&none));
+}

@@ -10,13 +10,18 @@
 // Textures are procedural, from the mesh-local position times scale (metres), hashed with
 // integer arithmetic so every run gives the same bytes. The texture is a pipeline constant
 // (TEXTURE_KIND), one pipeline per kind: a per-fragment switch would cost every case on
-// llvmpipe, which runs both sides of a branch under a mask.
+// llvmpipe, which runs both sides of a branch under a mask. So is the number of lights
+// (LIGHT_COUNT): a loop with a constant trip count is unrolled, where a count read from
+// the uniform block made llvmpipe run a masked loop with indexed uniform loads (measured:
+// 0.88 vs 0.62 ms per 160x120 frame of the sample scene with one light).
 
 const MAX_LIGHTS: u32 = 4u;
 const PI: f32 = 3.14159265;
 
 // Which procedural texture this pipeline draws (a TEX_* value).
 override TEXTURE_KIND: u32 = 0u;
+// How many of `globals.lights` this pipeline adds up (the CPU keeps it <= MAX_LIGHTS).
+override LIGHT_COUNT: u32 = 1u;
 
 const TEX_PLAIN: u32 = 0u;
 const TEX_CHECKERBOARD: u32 = 1u;
@@ -40,7 +45,7 @@ struct Light {
 struct Globals {
     clip_from_camera: mat4x4<f32>,
     ambient: vec4<f32>,
-    // x: number of lights in use.
+    // x: number of lights in use (the pipeline's LIGHT_COUNT is what the shader reads).
     light_count: vec4<u32>,
     lights: array<Light, MAX_LIGHTS>,
 }
@@ -240,8 +245,7 @@ fn fs_main(in: VertexOut) -> FragOut {
     // instruction of every branch, and pow() is a log2/exp2 pair.
     var diffuse = globals.ambient.rgb;
     var highlight = vec3<f32>(0.0);
-    let count = min(globals.light_count.x, MAX_LIGHTS);
-    for (var i = 0u; i < count; i++) {
+    for (var i = 0u; i < LIGHT_COUNT; i++) {
         let l = globals.lights[i].direction.xyz;
         let light = globals.lights[i].color.rgb;
         let ndl = dot(n, l);
