@@ -17,6 +17,7 @@
 
 mod bench_scene;
 mod camera;
+mod cull;
 mod device;
 mod effects;
 mod error;

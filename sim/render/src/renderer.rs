@@ -14,6 +14,7 @@ use std::sync::atomic::AtomicU8;
 use nalgebra::{Isometry3, Matrix3, Point3};
 
 use crate::camera::CameraSpec;
+use crate::cull::{Bounds, Frustum};
 use crate::device::{AdapterSummary, BackendChoice, Gpu};
 use crate::error::RenderError;
 use crate::frame::Frame;
@@ -26,6 +27,7 @@ struct GpuMesh {
     vertices: wgpu::Buffer,
     indices: wgpu::Buffer,
     index_count: u32,
+    bounds: Bounds,
 }
 
 /// One instance's place in the draw order: (texture draw rank, mesh, camera-z bits of its
@@ -46,6 +48,8 @@ pub struct Renderer {
     /// Draw order of this frame's instances.
     order: Vec<DrawKey>,
     raw: Vec<InstanceRaw>,
+    /// Whether instances outside the view frustum are skipped (the default).
+    culling: bool,
 }
 
 impl Renderer {
@@ -84,7 +88,20 @@ impl Renderer {
             map_state: Arc::new(AtomicU8::new(0)),
             order: Vec::new(),
             raw: Vec::new(),
+            culling: true,
         })
+    }
+
+    /// Turns view-frustum culling on (the default) or off. Culling skips only instances
+    /// whose bounding sphere is entirely outside the view, so frames are the same bit for
+    /// bit either way; turning it off is for checking exactly that.
+    pub fn set_frustum_culling(&mut self, enabled: bool) {
+        self.culling = enabled;
+    }
+
+    /// How many instances the last frame drew (those left after culling).
+    pub fn drawn_instances(&self) -> usize {
+        self.order.len()
     }
 
     /// Adapter name, backend and device type.
@@ -124,6 +141,7 @@ impl Renderer {
                 wgpu::BufferUsages::INDEX,
             ),
             index_count: mesh.indices.len() as u32,
+            bounds: Bounds::of(mesh),
         };
         self.gpu.take_error()?;
         let id = MeshId(self.meshes.len() as u32);
@@ -143,7 +161,7 @@ impl Renderer {
         let camera_from_world = camera.world_from_camera.inverse();
         let intrinsics = camera.intrinsics();
         let globals = globals_for(camera, &camera_from_world, &scene.lighting)?;
-        self.prepare_instances(scene, &camera_from_world)?;
+        self.prepare_instances(scene, camera, &camera_from_world)?;
 
         let queue = &self.gpu.queue;
         queue.write_buffer(&self.globals, 0, bytemuck::bytes_of(&globals));
@@ -229,22 +247,31 @@ impl Renderer {
         self.gpu.take_error()
     }
 
-    /// Checks every instance, sorts them into draw order (see [`DrawKey`]), fills
-    /// `self.raw` in that order, builds missing pipelines, and grows the instance buffer
-    /// when the scene outgrows it.
+    /// Checks every instance, drops those outside the view frustum (see [`crate::cull`]),
+    /// sorts the rest into draw order (see [`DrawKey`]), fills `self.raw` in that order,
+    /// builds missing pipelines, and grows the instance buffer when the scene outgrows it.
     fn prepare_instances(
         &mut self,
         scene: &RenderScene,
+        camera: &CameraSpec,
         camera_from_world: &Isometry3<f64>,
     ) -> Result<(), RenderError> {
         self.order.clear();
         let lights = scene.lighting.directional.len();
+        let frustum = Frustum::of(camera);
         for (i, instance) in scene.instances.iter().enumerate() {
             if instance.mesh.index() >= self.meshes.len() {
                 return Err(RenderError::UnknownMesh {
                     instance: i,
                     mesh: instance.mesh,
                 });
+            }
+            let bounds = &self.meshes[instance.mesh.index()].bounds;
+            if self.culling && frustum.excludes(instance, bounds, camera_from_world) {
+                // Not drawn, but checked like any other, so a bad instance fails the
+                // frame wherever it is.
+                instance_raw(instance, i, camera_from_world)?;
+                continue;
             }
             let origin = Point3::from(instance.world_from_mesh.translation.vector.cast::<f64>());
             // Non-negative f32 bits sort like the numbers; NaN is caught in instance_raw.

@@ -153,3 +153,40 @@ fn light_count_changes_pick_the_matching_pipeline() {
     assert!(brighter_or_equal(&two, &one) && brighter_or_equal(&one, &none));
     assert!(rgb_sum(&two) > rgb_sum(&one) && rgb_sum(&one) > rgb_sum(&none));
 }
+
+/// Frustum culling changes no pixel: from the middle of the sample room, turned to eight
+/// headings (so boxes fall behind, beside and across the image edges), frames with and
+/// without culling are the same bytes, and culling did skip instances.
+#[test]
+fn frustum_culling_changes_no_pixel() {
+    let (mut r, sample) = fresh();
+    let scene = sample.scene(0.5);
+    let mut camera = sample.camera(160, 120).expect("camera");
+    let (mut on, mut off) = (Frame::new(), Frame::new());
+    let mut skipped = 0;
+    for k in 0..8 {
+        let heading = f64::from(k) * std::f64::consts::FRAC_PI_4;
+        let eye = nalgebra::Point3::new(0.3, -0.2, 1.2);
+        let target = eye + nalgebra::Vector3::new(heading.cos(), heading.sin(), -0.35);
+        camera.world_from_camera =
+            roboloop_render::look_at(&eye, &target, &nalgebra::Vector3::z()).expect("pose");
+        r.set_frustum_culling(true);
+        r.render(&scene, &camera, &mut on).expect("render");
+        let drawn = r.drawn_instances();
+        r.set_frustum_culling(false);
+        r.render(&scene, &camera, &mut off).expect("render");
+        assert_eq!(r.drawn_instances(), scene.instances.len());
+        skipped += scene.instances.len() - drawn;
+        assert_eq!(
+            digest(&on),
+            digest(&off),
+            "heading {k}: culling changed the frame"
+        );
+        let ids: std::collections::BTreeSet<u16> = on.instance_id.iter().copied().collect();
+        assert!(ids.len() > 3, "heading {k} sees only {ids:?}");
+    }
+    assert!(
+        skipped > 8 * 5,
+        "culling skipped only {skipped} instances in 8 views"
+    );
+}
