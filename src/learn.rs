@@ -11,7 +11,8 @@ use std::time::Instant;
 
 use indicatif::{ProgressBar, ProgressStyle};
 use roboloop_perception::segnet::{
-    Arch, Checkpoint, Control, LrSchedule, ModelConfig, Progress, TrainConfig, TrainedModel, train,
+    Arch, Checkpoint, Control, LrSchedule, Model, ModelConfig, Progress, TrainConfig, TrainedModel,
+    train,
 };
 use roboloop_perception::{Confusion, Mask};
 use serde::Serialize;
@@ -48,6 +49,10 @@ pub struct TrainOptions {
     pub out: PathBuf,
     /// Continue from the checkpoint next to `out` if there is one.
     pub resume: bool,
+    /// Start from this trained model's weights (fine-tuning) instead of seeded ones.
+    pub init: Option<PathBuf>,
+    /// Adam's (initial) learning rate.
+    pub learning_rate: f32,
 }
 
 /// The checkpoint file kept next to a model file.
@@ -77,7 +82,11 @@ pub fn run_train(options: &TrainOptions) -> Result<TrainedModel, Error> {
     config.max_steps_per_epoch = options.max_steps_per_epoch;
     config.negative_weight = options.negative_weight;
     config.schedule = options.schedule;
+    config.learning_rate = options.learning_rate;
     config.validation = Some(loaded.validation.clone());
+    if let Some(path) = &options.init {
+        config.init = Some(Model::load(path, Some(&model)).map_err(model_err(path))?);
+    }
     let ckpt = checkpoint_path(&options.out);
     if options.resume && ckpt.exists() {
         let c = Checkpoint::load(&ckpt).map_err(model_err(&ckpt))?;

@@ -190,10 +190,17 @@ enum Command {
         /// obstacle taken for floor) costs that many times more. 1 is the seeds' loss.
         #[arg(long, default_value_t = 1.0)]
         negative_weight: f32,
-        /// Learning-rate schedule: constant (Adam at 1e-3 throughout, as in the seeds) or
-        /// cosine (annealed from 1e-3 to 0 over the run).
+        /// Learning-rate schedule: constant (Adam at --lr throughout, as in the seeds) or
+        /// cosine (annealed from --lr to 0 over the run).
         #[arg(long, default_value = "constant")]
         lr_schedule: String,
+        /// Adam's learning rate (the seeds' 1e-3); for fine-tuning with --init, smaller.
+        #[arg(long, default_value_t = 1e-3)]
+        lr: f32,
+        /// Fine-tune: start from this trained model's weights (same --arch and --width)
+        /// instead of seeded random ones, with a fresh optimiser.
+        #[arg(long)]
+        init: Option<PathBuf>,
         /// Continue from the checkpoint next to --out if it exists.
         #[arg(long)]
         resume: bool,
@@ -552,6 +559,8 @@ fn execute(command: Command) -> anyhow::Result<ExitCode> {
             max_steps,
             negative_weight,
             lr_schedule,
+            lr,
+            init,
             resume,
             out,
         } => {
@@ -575,6 +584,8 @@ fn execute(command: Command) -> anyhow::Result<ExitCode> {
                 schedule,
                 out: out.clone(),
                 resume,
+                init,
+                learning_rate: lr,
             };
             let trained = roboloop::learn::run_train(&options)?;
             let last = trained.history.last();

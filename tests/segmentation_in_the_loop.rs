@@ -72,6 +72,8 @@ fn a_trained_model_runs_in_the_loop_deterministically() {
         schedule: roboloop_perception::segnet::LrSchedule::Constant,
         out: out.clone(),
         resume: false,
+        init: None,
+        learning_rate: 1e-3,
     };
     let trained = run_train(&options).expect("trains");
     assert_eq!(trained.history.len(), 2);

@@ -130,3 +130,64 @@ fn cosine_schedule_anneals_from_the_base_rate_to_zero() {
     config.schedule = LrSchedule::Cosine;
     assert_ne!(bits(&constant), bits(&run(&config)));
 }
+
+/// The largest change of a trainable value between two models (running statistics move
+/// with the data, not with the learning rate).
+fn max_trainable_diff(
+    a: &roboloop_perception::segnet::Model,
+    b: &roboloop_perception::segnet::Model,
+) -> f32 {
+    a.params
+        .params
+        .iter()
+        .zip(&b.params.params)
+        .filter(|(p, _)| p.trainable)
+        .flat_map(|(p, q)| p.data.iter().zip(&q.data).map(|(x, y)| (x - y).abs()))
+        .fold(0.0, f32::max)
+}
+
+/// Fine-tuning: a run started from a trained model's weights (`init`) continues from them,
+/// not from the seeded start: with zero epochs the init comes back unchanged, with a tiny
+/// rate it stays within a hair of it (a seeded start is far away), and a model of
+/// another architecture is refused by name.
+#[test]
+fn fine_tuning_starts_from_the_given_weights() {
+    let data = scenes(10, 32, 24, 5);
+    let mut config = TrainConfig::new(ModelConfig::binary_segnet(4), 1, 5);
+    config.batch_size = 4;
+    let first = train(&config, &data, |_| Control::Continue)
+        .expect("trains")
+        .model;
+
+    let mut none = config.clone();
+    none.epochs = 0;
+    none.init = Some(first.clone());
+    let same = train(&none, &data, |_| Control::Continue)
+        .expect("zero epochs")
+        .model;
+    assert_eq!(bits(&same), bits(&first), "zero epochs return the init");
+
+    let mut tuned = config.clone();
+    tuned.seed = 99;
+    tuned.learning_rate = 1e-7;
+    tuned.init = Some(first.clone());
+    let near = train(&tuned, &data, |_| Control::Continue)
+        .expect("fine-tunes")
+        .model;
+    assert_ne!(bits(&near), bits(&first), "it trained");
+    let max_step = max_trainable_diff(&near, &first);
+    assert!(max_step < 1e-5, "moved {max_step} from the init at lr 1e-7");
+    let mut fresh = tuned.clone();
+    fresh.init = None;
+    let from_seed = train(&fresh, &data, |_| Control::Continue)
+        .expect("trains")
+        .model;
+    let far = max_trainable_diff(&from_seed, &first);
+    assert!(far > 1e-2, "a seeded start is elsewhere ({far})");
+
+    let mut wrong = config.clone();
+    wrong.model = ModelConfig::binary_segnet(8);
+    wrong.init = Some(first);
+    let err = train(&wrong, &data, |_| Control::Continue).expect_err("mismatch");
+    assert!(err.to_string().contains("initial model"), "{err}");
+}

@@ -60,6 +60,10 @@ pub struct TrainConfig {
     pub max_steps_per_epoch: Option<usize>,
     /// Continue from this checkpoint instead of fresh weights.
     pub resume: Option<Checkpoint>,
+    /// Start from these weights (and batch-norm statistics) instead of seeded random ones,
+    /// with a fresh optimiser: fine-tuning. Its architecture must be `model`'s. A
+    /// `resume` checkpoint takes precedence (it holds the fine-tuned weights so far).
+    pub init: Option<Model>,
 }
 
 impl TrainConfig {
@@ -79,6 +83,7 @@ impl TrainConfig {
             schedule: LrSchedule::Constant,
             max_steps_per_epoch: None,
             resume: None,
+            init: None,
         }
     }
 }
@@ -252,7 +257,17 @@ fn run(
             )
         }
         None => {
-            let m = Model::new(config.model, config.seed)?;
+            let m = match &config.init {
+                Some(init) if init.config != config.model => {
+                    return Err(SegnetError::ArchitectureMismatch {
+                        field: "initial model",
+                        expected: format!("{:?}", config.model),
+                        found: format!("{:?}", init.config),
+                    });
+                }
+                Some(init) => init.clone(),
+                None => Model::new(config.model, config.seed)?,
+            };
             let a = Adam::new(&m.params, config.learning_rate);
             (m, a, 0, Vec::new())
         }
