@@ -5,7 +5,7 @@
 //! than a per-fragment switch: llvmpipe evaluates every arm of a divergent-looking branch,
 //! which made a switch over eleven textures cost every one of them (measured: 5.2 ms vs
 //! about 1.9 ms per 160x120 frame). The light count is one too (`LIGHT_COUNT`), so the
-//! lighting loop has a constant trip count: 0.62 instead of 0.88 ms per 160x120 frame of
+//! lighting loop has a constant trip count: 0.67 instead of 0.88 ms per 160x120 frame of
 //! the sample scene. Pipelines are built the first time a (texture, light count) is drawn.
 
 use std::borrow::Cow;

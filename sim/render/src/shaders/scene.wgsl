@@ -13,7 +13,7 @@
 // llvmpipe, which runs both sides of a branch under a mask. So is the number of lights
 // (LIGHT_COUNT): a loop with a constant trip count is unrolled, where a count read from
 // the uniform block made llvmpipe run a masked loop with indexed uniform loads (measured:
-// 0.88 vs 0.62 ms per 160x120 frame of the sample scene with one light).
+// 0.88 vs 0.67 ms per 160x120 frame of the sample scene, which has two lights).
 
 const MAX_LIGHTS: u32 = 4u;
 const PI: f32 = 3.14159265;
