@@ -240,11 +240,20 @@ pub fn map_frame(
     Ok(())
 }
 
-/// Plan: A* on the safety-cost grid from the robot to the goal, then pruning and
-/// smoothing. Keeps the old path when no path is found.
+/// Plan: A* on the safety-cost grid from the robot to the goal region (the disc of
+/// `goal_radius_m` around `goal_m`), then pruning and smoothing. Keeps the old path when no
+/// path is found.
+///
+/// The path ends in the goal's cell, or, when an obstacle's inflation covers that cell,
+/// in the traversable cell nearest the goal within `goal_radius_m - goal_reached_m` of it:
+/// a robot that stops within DWA's `goal_reached_m` of that end is inside the region.
+/// Without that tolerance a goal near a wall is lost whenever the mask puts the wall's
+/// foot a few centimetres closer, and the robot crawls along its last path replanning at
+/// every step.
 pub fn plan(
     nav: &NavigationModel,
     goal_m: [f64; 2],
+    goal_radius_m: f64,
     state: &mut NavState,
     scratch: &mut NavScratch,
     pose: Pose2,
@@ -252,9 +261,14 @@ pub fn plan(
     scratch.refresh_costs(nav, state);
     state.plans += 1;
     let s = scratch;
-    if s.astar
-        .plan_into(&s.costs, [pose.x, pose.y], goal_m, &mut s.raw_path)
-    {
+    let tolerance_m = (goal_radius_m - nav.tuning.dwa.goal_reached_m).max(0.0);
+    if s.astar.plan_to_region_into(
+        &s.costs,
+        [pose.x, pose.y],
+        goal_m,
+        tolerance_m,
+        &mut s.raw_path,
+    ) {
         s.smoother
             .prune_into(&s.costs, &s.raw_path, &mut s.pruned_path);
         s.smoother

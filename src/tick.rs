@@ -239,7 +239,14 @@ fn plan(model: &Model, state: &mut RunState, rig: &mut SensorRig, n: u64) {
             && robot.status == TaskStatus::Running
             && (n.is_multiple_of(nav.plan_period) || nav_state.replan)
         {
-            navigation::plan(nav, r.goal_m, nav_state, scratch, robot.ground_truth);
+            navigation::plan(
+                nav,
+                r.goal_m,
+                r.goal_radius_m,
+                nav_state,
+                scratch,
+                robot.ground_truth,
+            );
         }
     }
     let t = state.time_secs(model);

@@ -193,14 +193,32 @@ impl AStarPlanner {
         goal_m: [f64; 2],
         out: &mut Path,
     ) -> bool {
+        self.plan_to_region_into(grid, start_m, goal_m, 0.0, out)
+    }
+
+    /// [`Self::plan_into`] towards a goal region, the disc of `tolerance_m` around
+    /// `goal_m`: the path ends in the goal's own cell when that is traversable, otherwise
+    /// in the traversable cell whose centre lies nearest `goal_m` and within `tolerance_m`
+    /// of it (ties: the smallest index). So a goal that an obstacle's inflation has
+    /// covered (a wall close behind it, or a mask error next to it) still gets a path to
+    /// the reachable part of its region, as `navfn`'s `default_tolerance` does in ROS.
+    /// A tolerance of 0 (or below, or NaN) accepts the goal's cell only.
+    pub fn plan_to_region_into(
+        &mut self,
+        grid: &CostGrid,
+        start_m: [f64; 2],
+        goal_m: [f64; 2],
+        tolerance_m: f64,
+        out: &mut Path,
+    ) -> bool {
         let geo = *grid.geometry();
         let (Some(start), Some(goal)) = (geo.world_to_cell(start_m), geo.world_to_cell(goal_m))
         else {
             return false;
         };
-        if !grid.is_traversable(goal) {
+        let Some(goal) = nearest_traversable(grid, goal, goal_m, tolerance_m) else {
             return false;
-        }
+        };
         self.prepare(geo.len());
         let weight = if self.params.safety_weight.is_finite() {
             self.params.safety_weight.max(0.0)
@@ -295,6 +313,44 @@ impl AStarPlanner {
     }
 }
 
+/// `goal` itself when traversable, else the traversable cell nearest `goal_m` whose centre
+/// lies within `tolerance_m` of it (ties: the smallest index), or `None`.
+fn nearest_traversable(
+    grid: &CostGrid,
+    goal: Cell,
+    goal_m: [f64; 2],
+    tolerance_m: f64,
+) -> Option<Cell> {
+    if grid.is_traversable(goal) {
+        return Some(goal);
+    }
+    // NaN counts as no tolerance.
+    if tolerance_m.is_nan() || tolerance_m <= 0.0 {
+        return None;
+    }
+    let geo = grid.geometry();
+    let reach = (tolerance_m / geo.resolution_m)
+        .ceil()
+        .min(geo.len() as f64) as usize
+        + 1;
+    let mut best: Option<(f64, Cell)> = None;
+    for iy in goal.iy.saturating_sub(reach)..=(goal.iy + reach).min(geo.height - 1) {
+        for ix in goal.ix.saturating_sub(reach)..=(goal.ix + reach).min(geo.width - 1) {
+            let cell = Cell { ix, iy };
+            let [x, y] = geo.cell_to_world(cell);
+            let d2 = (x - goal_m[0]).powi(2) + (y - goal_m[1]).powi(2);
+            // Rows, then columns, ascend: a strict `<` keeps the smallest index on ties.
+            if d2 <= tolerance_m * tolerance_m
+                && best.is_none_or(|(b, _)| d2 < b)
+                && grid.is_traversable(cell)
+            {
+                best = Some((d2, cell));
+            }
+        }
+    }
+    best.map(|(_, cell)| cell)
+}
+
 /// `cell + (dx, dy)`, or `None` below zero (the upper bound is checked by the caller).
 fn offset(cell: Cell, dx: i64, dy: i64) -> Option<Cell> {
     Some(Cell {
@@ -357,5 +413,71 @@ mod tests {
         let mut planner = AStarPlanner::default();
         assert!(planner.plan(&costs, [0.15, 0.15], [5.0, 0.5]).is_none());
         assert!(planner.plan(&costs, [0.15, 0.15], [0.85, 0.85]).is_none());
+    }
+
+    /// A 2 cm grid with a wall along x = 1.0 m: inscribed out to 0.8 m (robot radius
+    /// 0.2 m), and a goal at x = 0.85 m inside that band.
+    fn wall_and_goal() -> (CostGrid, [f64; 2]) {
+        let mut map = GridMap::new([0.0, 0.0], 0.02, 60, 40).expect("valid grid");
+        for iy in 0..40 {
+            map.set_obstacle(Cell { ix: 50, iy });
+        }
+        let params = InflationParams {
+            robot_radius_m: 0.2,
+            inflation_radius_m: 0.4,
+            cost_scaling_per_m: 10.0,
+        };
+        (map.inflate(&params), [0.85, 0.41])
+    }
+
+    #[test]
+    fn a_covered_goal_needs_a_tolerance() {
+        let (costs, goal) = wall_and_goal();
+        let goal_cell = costs.geometry().world_to_cell(goal).expect("inside");
+        assert!(!costs.is_traversable(goal_cell), "the goal is inscribed");
+        let mut planner = AStarPlanner::default();
+        let mut path = Path::default();
+        for tolerance in [0.0, -1.0, f64::NAN, 0.04] {
+            assert!(
+                !planner.plan_to_region_into(&costs, [0.21, 0.41], goal, tolerance, &mut path),
+                "tolerance {tolerance}: no traversable cell within it"
+            );
+        }
+        assert!(
+            path.points_m.is_empty(),
+            "a failed plan leaves the path alone"
+        );
+    }
+
+    #[test]
+    fn a_covered_goal_is_reached_at_the_nearest_traversable_cell_of_its_region() {
+        let (costs, goal) = wall_and_goal();
+        let mut planner = AStarPlanner::default();
+        let mut path = Path::default();
+        assert!(planner.plan_to_region_into(&costs, [0.21, 0.41], goal, 0.07, &mut path));
+        let end = *path.points_m.last().expect("a path");
+        let end_cell = costs.geometry().world_to_cell(end).expect("inside");
+        assert!(costs.is_traversable(end_cell));
+        let d = (end[0] - goal[0]).hypot(end[1] - goal[1]);
+        assert!(d <= 0.07, "the end lies in the region: {d}");
+        // No traversable cell of the region lies nearer the goal than the end does.
+        let geo = costs.geometry();
+        for index in 0..geo.len() {
+            let cell = geo.cell(index);
+            let [x, y] = geo.cell_to_world(cell);
+            let dc = (x - goal[0]).hypot(y - goal[1]);
+            if costs.is_traversable(cell) && dc <= 0.07 {
+                assert!(
+                    dc >= d - 1e-12,
+                    "{cell:?} at {dc} is nearer than the end at {d}"
+                );
+            }
+        }
+        // The goal's own cell when it is traversable, whatever the tolerance.
+        let free_goal = [0.5, 0.41];
+        assert!(planner.plan_to_region_into(&costs, [0.21, 0.41], free_goal, 0.07, &mut path));
+        let mut exact = Path::default();
+        assert!(planner.plan_into(&costs, [0.21, 0.41], free_goal, &mut exact));
+        assert_eq!(path, exact);
     }
 }
