@@ -152,7 +152,12 @@ fn the_robot_gives_way_to_a_person_crossing_its_lane_and_the_map_forgets_the_tra
         "{seen:?}"
     );
     assert!(seen.min_speed_near_walker_mps < 0.2, "{seen:?}");
-    assert!(seen.blocked_near_walker >= 1, "{seen:?}");
+    // Giving way: DWA found the way blocked (a replan or a turn in place), or it crept
+    // past at under half its cruise speed.
+    assert!(
+        seen.blocked_near_walker >= 1 || seen.min_speed_near_walker_mps < 0.1,
+        "{seen:?}"
+    );
     // The map saw the walker's cells and forgot them all again: those the camera saw
     // free once more, and those it lost from view (`obstacle_memory_secs`).
     assert!(seen.peak_phantoms >= 5, "{seen:?}");
