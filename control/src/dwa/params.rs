@@ -104,6 +104,13 @@ pub struct DwaParams {
     /// Distance along the path from a trajectory end's projection to its heading target,
     /// metres (default 0.6).
     pub lookahead_m: f64,
+    /// The least lookahead, metres (default 0.2). Each step the lookahead is shortened, in
+    /// steps of a quarter of the difference, while the straight line from the robot to the
+    /// point that far along the path crosses a cell the robot's centre cannot enter: a
+    /// path that bends round an obstacle's corner aims the robot along its next stretch,
+    /// not at a point past the corner it cannot drive straight to. At `lookahead_m` (or
+    /// above) the lookahead is fixed.
+    pub min_lookahead_m: f64,
     /// Free travel at which the dist term saturates, metres (default 1.5).
     pub obstacle_distance_cap_m: f64,
     /// Path distance at which the path term reaches 0, metres (default 0.5).
@@ -153,6 +160,7 @@ impl Default for DwaParams {
             min_check_distance_m: 0.3,
             min_progress_speed_mps: 0.05,
             lookahead_m: 0.6,
+            min_lookahead_m: 0.2,
             obstacle_distance_cap_m: 1.5,
             path_distance_cap_m: 0.5,
             goal_slowdown_m: 0.5,
@@ -165,7 +173,7 @@ impl Default for DwaParams {
 }
 
 /// The rotation shim, as nav2's `RotationShimController`: when the path ahead (the point
-/// `lookahead_m` along it from the robot) lies more than `start_rad` off the heading, the
+/// the step's lookahead along it from the robot, see [`DwaParams::min_lookahead_m`]) lies more than `start_rad` off the heading, the
 /// robot brakes and turns in place towards it until it lies within `stop_rad`; only then
 /// does the window search take over again. A path through an obstacle is A*'s to replace:
 /// the shim would turn the robot back towards it.
@@ -233,6 +241,9 @@ pub struct DwaOutput {
     pub weights: DwaWeights,
     /// The speed limit after adaptation and goal slowdown, m/s.
     pub max_speed_mps: f64,
+    /// The heading target's distance along the path this step, metres (see
+    /// [`DwaParams::min_lookahead_m`]).
+    pub lookahead_m: f64,
     /// Crowding in [0, 1] (see the module docs).
     pub crowding: f64,
     /// Distance from the robot to the path, metres.

@@ -13,6 +13,8 @@ pub(super) struct Tracking {
     pub(super) goal_distance_m: f64,
     /// Segments `[first, last)` against which trajectory ends are scored.
     pub(super) segments: (usize, usize),
+    /// The heading target's distance along the path this step.
+    pub(super) lookahead_m: f64,
 }
 
 /// What scoring a trajectory needs besides the trajectory.
@@ -153,7 +155,7 @@ fn rotate_to_path(
     }
     let points = &input.path.points_m[..];
     let (_, seg, t) = project(points, [pose.x, pose.y], scoring.tracking.segments);
-    let target = point_ahead(input.costs, points, seg, t, p.lookahead_m);
+    let target = point_ahead(input.costs, points, seg, t, scoring.tracking.lookahead_m);
     let (tx, ty) = (target[0] - pose.x, target[1] - pose.y);
     // At the goal there is nothing to face.
     if tx.hypot(ty) < p.goal_reached_m.max(1e-6) {

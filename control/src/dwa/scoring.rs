@@ -105,12 +105,64 @@ pub(super) fn track(
     }
     let obstructed =
         (best..last).any(|i| costs.segment_cost(points[i], points[i + 1], 0.0).is_none());
+    let lookahead_m = line_of_sight_lookahead(p, costs, q, points, (best, last));
     Tracking {
         deviation_m,
         obstructed,
         goal_distance_m,
         segments: (best, last),
+        lookahead_m,
     }
+}
+
+/// The step's lookahead (see [`DwaParams::min_lookahead_m`]): `lookahead_m`, shortened in
+/// quarter steps towards `min_lookahead_m` while the line from `q` to the point that far
+/// past `q`'s projection on the path is not clear.
+fn line_of_sight_lookahead(
+    p: &DwaParams,
+    costs: &CostGrid,
+    q: [f64; 2],
+    points: &[[f64; 2]],
+    segments: (usize, usize),
+) -> f64 {
+    let (far, near) = (p.lookahead_m.max(0.0), p.min_lookahead_m.max(0.0));
+    if near >= far {
+        return far;
+    }
+    let (_, seg, t) = project(points, q, segments);
+    let step = 0.25 * (far - near);
+    let mut d = far;
+    while d > near + 1e-9 {
+        let target = point_ahead(costs, points, seg, t, d);
+        if line_is_clear(costs, q, target) {
+            return d;
+        }
+        d -= step;
+    }
+    near
+}
+
+/// Whether the straight line `a -> b`, sampled every half cell, meets no cell the robot's
+/// centre cannot enter once it has left the cells it starts in (the robot may start in
+/// an inscribed cell, pressed against an obstacle, and leave it).
+fn line_is_clear(costs: &CostGrid, a: [f64; 2], b: [f64; 2]) -> bool {
+    let g = costs.geometry();
+    let length = (b[0] - a[0]).hypot(b[1] - a[1]);
+    let n = (2.0 * length / g.resolution_m).ceil().max(1.0) as usize;
+    let mut left_start = false;
+    for i in 0..=n {
+        let u = i as f64 / n as f64;
+        let point = [a[0] + u * (b[0] - a[0]), a[1] + u * (b[1] - a[1])];
+        let free = g
+            .world_to_cell(point)
+            .is_some_and(|c| costs.is_traversable(c));
+        if free {
+            left_start = true;
+        } else if left_start {
+            return false;
+        }
+    }
+    true
 }
 
 /// Fraction of in-grid cells within `radius_m` of `q` that hold an obstacle.
@@ -173,6 +225,7 @@ pub(super) fn adapt(
         let ramp = (tracking.goal_distance_m / p.goal_slowdown_m).clamp(0.1, 1.0);
         out.max_speed_mps = out.max_speed_mps.min(p.max_speed_mps * ramp);
     }
+    out.lookahead_m = tracking.lookahead_m;
     out.crowding = crowding;
     out.path_deviation_m = tracking.deviation_m;
 }
@@ -183,7 +236,7 @@ impl Scoring<'_> {
         let p = self.params;
         let end = trajectory[trajectory.len() - 1];
         let (d, seg, t) = project(self.points, [end.x, end.y], self.tracking.segments);
-        let target = point_ahead(self.costs, self.points, seg, t, p.lookahead_m);
+        let target = point_ahead(self.costs, self.points, seg, t, self.tracking.lookahead_m);
         let (tx, ty) = (target[0] - end.x, target[1] - end.y);
         let heading = if tx.hypot(ty) < 1e-6 {
             1.0

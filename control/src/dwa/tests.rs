@@ -306,3 +306,54 @@ fn within_agrees_with_hypot_everywhere() {
         }
     }
 }
+
+#[test]
+fn the_lookahead_shortens_until_the_robot_can_see_its_target() {
+    // A path east, then south round a corner; a block inside the bend whose inflation
+    // crosses the straight line from the robot to the point 2 m along the path, but not
+    // the path.
+    let path = Path {
+        points_m: vec![[1.0, 2.0], [2.5, 2.0], [2.5, 0.5]],
+    };
+    let params = DwaParams {
+        lookahead_m: 2.0,
+        min_lookahead_m: 0.5,
+        ..DwaParams::default()
+    };
+    let step = |costs: &CostGrid, params: &DwaParams| {
+        let mut dwa = DwaPlanner::new(params.clone());
+        let input = DwaInput {
+            pose: Pose2::new(1.0, 2.0, 0.0),
+            velocity: VelocityCommand::default(),
+            path: &path,
+            costs,
+        };
+        dwa.step(&mut DwaState::default(), &input)
+    };
+    assert_eq!(
+        step(&free_costs(), &params).lookahead_m,
+        2.0,
+        "clear: the full lookahead"
+    );
+    let mut map = GridMap::new([0.0, 0.0], 0.05, 100, 100).expect("valid grid");
+    map.set_obstacle_rect_m([1.9, 1.3], [2.1, 1.5]);
+    let costs = map.inflate(&InflationParams::default());
+    let on_path = |q: [f64; 2]| {
+        let cell = costs.geometry().world_to_cell(q).expect("inside");
+        costs.is_traversable(cell)
+    };
+    assert!(
+        (0..=60).all(|i| on_path([1.0 + 0.025 * i as f64, 2.0])),
+        "the first leg is clear"
+    );
+    assert!(!on_path([2.0, 1.66]), "the chord to the 2 m point is not");
+    // One quarter step back (1.625 m: the point (2.5, 1.875)) the line is clear.
+    let out = step(&costs, &params);
+    assert!((out.lookahead_m - 1.625).abs() < 1e-9, "{out:?}");
+    // min_lookahead_m at lookahead_m keeps it fixed.
+    let fixed = DwaParams {
+        min_lookahead_m: 2.0,
+        ..params.clone()
+    };
+    assert_eq!(step(&costs, &fixed).lookahead_m, 2.0);
+}
