@@ -11,11 +11,10 @@
 //! `G = alpha heading + beta dist + gamma velocity + delta path` (Fox et al. Eq. 8 plus a
 //! path-distance term, as ROS `dwa_local_planner`). Terms, each in [0, 1]:
 //! - heading: `1 - |angle from the trajectory's end heading to its target| / pi`; the target
-//!   lies a lookahead along the path past the end point's projection on the path (`lookahead_m`,
-//!   shortened towards `min_lookahead_m` while the line from the robot to the point that far
-//!   along the path is not clear), moved
-//!   further on while it falls in an inscribed cell (a path through a new obstacle aims the
-//!   robot past it);
+//!   lies a lookahead along the path past the end point's projection on the path
+//!   (`lookahead_m`, shortened towards `min_lookahead_m` while the line from the robot to
+//!   the point that far along the path is not clear), moved further on while it falls in
+//!   an inscribed cell (a path through a new obstacle aims the robot past it);
 //! - dist (Fox's clearance term): free travel along the sample's curvature before the disc
 //!   would touch an obstacle, from the distance transform, saturating at
 //!   `obstacle_distance_cap_m`, or at the distance to the goal when that is shorter (the

@@ -173,10 +173,11 @@ impl Default for DwaParams {
 }
 
 /// The rotation shim, as nav2's `RotationShimController`: when the path ahead (the point
-/// the step's lookahead along it from the robot, see [`DwaParams::min_lookahead_m`]) lies more than `start_rad` off the heading, the
-/// robot brakes and turns in place towards it until it lies within `stop_rad`; only then
-/// does the window search take over again. A path through an obstacle is A*'s to replace:
-/// the shim would turn the robot back towards it.
+/// the step's lookahead along it from the robot, see [`DwaParams::min_lookahead_m`]) lies
+/// more than `start_rad` off the heading, the robot brakes and turns in place towards it
+/// until it lies within `stop_rad`; only then does the window search take over again. A
+/// path through an obstacle is A*'s to replace: the shim would turn the robot back towards
+/// it.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RotationParams {
