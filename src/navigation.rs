@@ -82,9 +82,9 @@ pub struct NavScratch {
     projector: BevProjector,
     bev: BevGrid,
     /// Per view cell (row-major, like `bev.cells`): its centre in the robot's floor frame,
-    /// and whether an obstacle seen there is beyond `obstacle_range_m` (pose-independent,
-    /// so computed once).
-    view_cells: Vec<([f64; 2], bool)>,
+    /// and the occupancy an obstacle boundary seen there gives it, by its range from the
+    /// camera (`None` beyond `obstacle_range_m`; pose-independent, so computed once).
+    view_cells: Vec<([f64; 2], Option<f32>)>,
     morphology: Morphology,
     closed: Mask,
     observation: Vec<f32>,
@@ -93,6 +93,8 @@ pub struct NavScratch {
     costs_version: Option<u64>,
     raw_path: Path,
     pruned_path: Path,
+    /// A replan's smoothed path, before [`plan`] decides whether it replaces the current.
+    candidate: Path,
     astar: AStarPlanner,
     smoother: PathSmoother,
     dwa: DwaPlanner,
@@ -150,8 +152,16 @@ impl NavScratch {
             .flat_map(|iy| (0..spec.cells_x).map(move |ix| (ix, iy)))
             .map(|(ix, iy)| {
                 let c = spec.cell_center(ix, iy);
-                let too_far = (c - spec.viewpoint_m).norm() > nav.tuning.obstacle_range_m;
-                ([c.x, c.y], too_far)
+                let range = (c - spec.viewpoint_m).norm();
+                let t = &nav.tuning;
+                let occupied = if range <= t.confident_range_m {
+                    Some(t.occupied_probability)
+                } else if range <= t.obstacle_range_m {
+                    Some(t.far_occupied_probability)
+                } else {
+                    None
+                };
+                ([c.x, c.y], occupied)
             })
             .collect();
         Ok(Self {
@@ -171,6 +181,7 @@ impl NavScratch {
             costs_version: None,
             raw_path: Path::default(),
             pruned_path: Path::default(),
+            candidate: Path::default(),
             astar: AStarPlanner::new(nav.tuning.astar.clone()),
             smoother: PathSmoother::new(nav.tuning.smoothing.clone()),
             dwa: DwaPlanner::new(nav.tuning.dwa.clone()),
@@ -205,10 +216,10 @@ pub fn map_frame(
     }
     s.touched.clear();
     let (sin, cos) = pose.yaw.sin_cos();
-    for (&seen, &(c, too_far)) in s.bev.cells.iter().zip(&s.view_cells) {
-        let p = match seen {
-            CellObservation::Free => nav.tuning.free_probability,
-            CellObservation::Obstacle if !too_far => nav.tuning.occupied_probability,
+    for (&seen, &(c, occupied)) in s.bev.cells.iter().zip(&s.view_cells) {
+        let p = match (seen, occupied) {
+            (CellObservation::Free, _) => nav.tuning.free_probability,
+            (CellObservation::Obstacle, Some(p)) => p,
             _ => continue,
         };
         let world = [
@@ -272,8 +283,25 @@ pub fn plan(
         s.smoother
             .prune_into(&s.costs, &s.raw_path, &mut s.pruned_path);
         s.smoother
-            .smooth_into(&s.costs, &s.pruned_path, &mut state.path);
-        state.dwa = DwaState::default();
+            .smooth_into(&s.costs, &s.pruned_path, &mut s.candidate);
+        // A periodic replan keeps the current path unless the new one is cheaper by more
+        // than the hysteresis; a replan DWA asked for (the way blocked) always takes it.
+        let h = nav.tuning.replan_hysteresis;
+        let w = nav.tuning.astar.safety_weight;
+        let at = [pose.x, pose.y];
+        let keep = !state.replan
+            && h > 0.0
+            && match (
+                state.path.remaining_cost(&s.costs, at, w),
+                s.candidate.remaining_cost(&s.costs, at, w),
+            ) {
+                (Some(old), Some(new)) => old <= new * (1.0 + h),
+                _ => false,
+            };
+        if !keep {
+            std::mem::swap(&mut state.path, &mut s.candidate);
+            state.dwa = DwaState::default();
+        }
         state.replan = false;
     } else {
         state.failed_plans += 1;
@@ -312,4 +340,96 @@ pub fn control(
         .command_steering
         .push_change(out.command.angular_radps * period);
     out.command
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::Controller;
+
+    /// `mr_scenario2.ron`'s rover and navigation, with `edit` applied to its tuning.
+    fn rover(edit: impl Fn(&mut NavigationModel)) -> RobotModel {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/mr_scenario2.ron");
+        let scenario = crate::scenario::load(&path).expect("the shipped scenario loads");
+        let model = crate::model::compile(scenario, &path).expect("and compiles");
+        let mut robot = model.robots[0].clone();
+        if let Controller::Navigation(n) = &mut robot.controller {
+            edit(n);
+        }
+        robot
+    }
+
+    /// Map cells that are obstacles after `frames` frames of a floor mask whose floor ends
+    /// `ahead_m` in front of the camera's foot (everything above that image row non-floor),
+    /// the robot standing still at its start.
+    fn obstacles_after(robot: &RobotModel, ahead_m: f64, frames: usize) -> usize {
+        let Controller::Navigation(nav) = &robot.controller else {
+            panic!("the rover navigates");
+        };
+        let mut state = NavState::new(nav).expect("map");
+        let mut scratch = NavScratch::new(robot, nav, &state).expect("scratch");
+        let camera = &robot.camera.as_ref().expect("camera").spec;
+        let (w, h) = (camera.width_px, camera.height_px);
+        let foot = camera.mount_position_m[0];
+        let row = ground_homography(robot)
+            .expect("homography")
+            .apply(&Point2::new(foot + ahead_m, 0.0))
+            .expect("in front")
+            .y;
+        let mut mask = Mask::new(w, h);
+        for (i, m) in mask.data.iter_mut().enumerate() {
+            *m = u8::from((i / w as usize) as f64 >= row);
+        }
+        for _ in 0..frames {
+            map_frame(nav, &mut state, &mut scratch, &mask, robot.start).expect("fuses");
+        }
+        let geometry = *state.map.geometry();
+        (0..geometry.len())
+            .filter(|&i| state.map.is_occupied(geometry.cell(i)))
+            .count()
+    }
+
+    #[test]
+    fn a_periodic_replan_keeps_a_path_within_the_hysteresis() {
+        // On an empty map the straight path to the goal is 2.45 m; the current path bends
+        // through (0, 0.3): 2.52 m, 3 % dearer.
+        let detour = vec![[-1.25, 0.0], [0.0, 0.3], [1.2, 0.0]];
+        let after = |hysteresis: f64, blocked: bool| {
+            let robot = rover(|n| n.tuning.replan_hysteresis = hysteresis);
+            let Controller::Navigation(nav) = &robot.controller else {
+                panic!("the rover navigates");
+            };
+            let mut state = NavState::new(nav).expect("map");
+            let mut scratch = NavScratch::new(&robot, nav, &state).expect("scratch");
+            state.path.points_m = detour.clone();
+            state.replan = blocked;
+            plan(nav, [1.2, 0.0], 0.0, &mut state, &mut scratch, robot.start);
+            assert!(!state.replan);
+            state.path.points_m
+        };
+        assert_eq!(after(0.25, false), detour, "kept: within 25 %");
+        assert_ne!(after(0.02, false), detour, "replaced: more than 2 % dearer");
+        assert_ne!(
+            after(0.25, true),
+            detour,
+            "replaced: DWA found the way blocked"
+        );
+        assert_ne!(after(0.0, false), detour, "replaced: no hysteresis");
+    }
+
+    #[test]
+    fn a_far_boundary_needs_two_frames_and_a_near_one_needs_one() {
+        let defaults = rover(|_| {});
+        // 0.9 m ahead: every boundary cell beyond `confident_range_m` (0.6 m).
+        assert_eq!(obstacles_after(&defaults, 0.9, 1), 0, "one far frame");
+        let far = obstacles_after(&defaults, 0.9, 2);
+        assert!(far > 20, "two far frames mark the boundary: {far} cells");
+        // 0.4 m ahead: the boundary's middle lies within it.
+        let near = obstacles_after(&defaults, 0.4, 1);
+        assert!(near > 10, "one near frame marks the boundary: {near} cells");
+        // Far hits as strong as near ones: one frame is enough.
+        let strong = rover(|n| n.tuning.far_occupied_probability = n.tuning.occupied_probability);
+        let one = obstacles_after(&strong, 0.9, 1);
+        assert!(one > 20, "one frame at full strength: {one} cells");
+    }
 }

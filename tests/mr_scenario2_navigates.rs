@@ -24,8 +24,8 @@ fn reaches_the_goal_on_the_camera_alone_over_seeds() {
             report.reason
         );
         assert_eq!(metric("collisions"), 0.0, "seed {seed}");
-        // Without circling: over seeds 0..50 on the labels a run takes 15-37 s (these four
-        // 17-25 s); a robot that circles or stalls beside a box takes 40 s or times out.
+        // Without circling: over seeds 0..50 on the labels a run takes 15-36 s (these four
+        // 15-24 s); a robot that circles or stalls beside a box takes 40 s or times out.
         assert!(
             metric("time_to_goal_secs") < 30.0,
             "seed {seed}: {}",

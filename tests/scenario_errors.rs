@@ -237,3 +237,31 @@ fn cli_errors_name_each_cause_once() {
     );
     assert!(!std::path::Path::new("no/such/out").exists());
 }
+
+#[test]
+fn map_fusion_and_replanning_parameters_are_checked() {
+    let path = Path::new("scenes/mr_scenario2.ron");
+    let src = std::fs::read_to_string(path).expect("scene").replacen(
+        "planner_rate_hz: 2.0,",
+        "planner_rate_hz: 2.0, confident_range_m: -1.0, far_occupied_probability: 1.5, \
+         replan_hysteresis: -0.1,",
+        1,
+    );
+    let errs = match roboloop::scenario::parse_str(&src, path) {
+        Err(Error::Scenario(list)) => list.iter().map(ToString::to_string).collect::<Vec<_>>(),
+        other => panic!("expected located errors, got {other:?}"),
+    };
+    let line = line_of(&src, "confident_range_m");
+    for tail in [
+        "robots[0].controller.confident_range_m: -1 must not be negative",
+        "robots[0].controller.far_occupied_probability: 1.5 is out of range (0.5, 1)",
+        "robots[0].controller.replan_hysteresis: -0.1 must not be negative",
+    ] {
+        assert!(
+            errs.iter().any(
+                |e| e.starts_with(&format!("scenes/mr_scenario2.ron:{line}:")) && e.ends_with(tail)
+            ),
+            "{tail} not in {errs:#?}"
+        );
+    }
+}

@@ -33,6 +33,43 @@ pub struct Path {
 }
 
 impl Path {
+    /// The cost of the path's remainder on `grid`, from the point of the path nearest
+    /// `point_m` to its end (each segment as [`CostGrid::segment_cost`] integrates it);
+    /// `None` for fewer than two points or when the remainder touches a cell the robot's
+    /// centre must not enter.
+    pub fn remaining_cost(
+        &self,
+        grid: &CostGrid,
+        point_m: [f64; 2],
+        safety_weight: f64,
+    ) -> Option<f64> {
+        let p = &self.points_m;
+        if p.len() < 2 {
+            return None;
+        }
+        let mut best = (f64::INFINITY, 0, p[0]);
+        for (k, w) in p.windows(2).enumerate() {
+            let (dx, dy) = (w[1][0] - w[0][0], w[1][1] - w[0][1]);
+            let len2 = dx * dx + dy * dy;
+            let t = if len2 > 0.0 {
+                (((point_m[0] - w[0][0]) * dx + (point_m[1] - w[0][1]) * dy) / len2).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            let q = [w[0][0] + t * dx, w[0][1] + t * dy];
+            let d2 = (q[0] - point_m[0]).powi(2) + (q[1] - point_m[1]).powi(2);
+            if d2 < best.0 {
+                best = (d2, k, q);
+            }
+        }
+        let (_, k, q) = best;
+        let mut total = grid.segment_cost(q, p[k + 1], safety_weight)?;
+        for w in p[k + 1..].windows(2) {
+            total += grid.segment_cost(w[0], w[1], safety_weight)?;
+        }
+        Some(total)
+    }
+
     /// Sum of segment lengths, metres.
     pub fn length_m(&self) -> f64 {
         self.points_m
@@ -376,6 +413,34 @@ mod tests {
         }
         let order: Vec<u32> = std::iter::from_fn(|| heap.pop().map(|o| o.index)).collect();
         assert_eq!(order, vec![3, 9, 7, 1]);
+    }
+
+    #[test]
+    fn remaining_cost_runs_from_the_nearest_point_to_the_end() {
+        let costs = empty(40).inflate(&InflationParams::default());
+        let path = Path {
+            points_m: vec![[0.5, 0.5], [2.5, 0.5], [2.5, 3.5]],
+        };
+        // Free floor costs its length: from the foot of (1.0, 0.9) on the first segment,
+        // 1.5 m to the corner and 3 m up.
+        let c = path.remaining_cost(&costs, [1.0, 0.9], 0.0).expect("free");
+        assert!((c - 4.5).abs() < 1e-9, "{c}");
+        // Nearest the second segment: only its part above the foot counts.
+        let c = path.remaining_cost(&costs, [2.9, 3.0], 0.0).expect("free");
+        assert!((c - 0.5).abs() < 1e-9, "{c}");
+        // An obstacle on the remainder makes it impassable; one behind the robot does not.
+        let mut map = empty(40);
+        map.set_obstacle(Cell { ix: 25, iy: 30 });
+        let costs = map.inflate(&InflationParams::default());
+        assert_eq!(path.remaining_cost(&costs, [1.0, 0.5], 0.0), None);
+        let mut map = empty(40);
+        map.set_obstacle(Cell { ix: 8, iy: 5 });
+        let costs = map.inflate(&InflationParams::default());
+        assert!(path.remaining_cost(&costs, [2.5, 2.0], 0.0).is_some());
+        assert_eq!(
+            Path::default().remaining_cost(&costs, [0.0, 0.0], 0.0),
+            None
+        );
     }
 
     #[test]

@@ -419,8 +419,27 @@ pub struct NavigationSpec {
     pub mask_closing_px: u32,
     /// Occupancy probability given to a cell seen as floor.
     pub free_probability: f32,
-    /// Occupancy probability given to a cell seen as an obstacle boundary.
+    /// Occupancy probability given to a cell seen as an obstacle boundary within
+    /// `confident_range_m` of the camera.
     pub occupied_probability: f32,
+    /// Obstacle boundaries up to this far from the camera are marked with
+    /// `occupied_probability`, those beyond it (out to `obstacle_range_m`) with
+    /// `far_occupied_probability`, metres. Far boundaries are where a learned mask errs:
+    /// one image row spans ever more floor with range, and a pixel's error there puts a
+    /// boundary cell on open floor in one frame and not the next.
+    pub confident_range_m: f64,
+    /// Occupancy probability given to a cell seen as an obstacle boundary beyond
+    /// `confident_range_m`. The default, 0.62, lies below the map's 0.65 obstacle
+    /// threshold: one such frame alone does not make an obstacle, two in a row do
+    /// (log-odds 0.49 each against the threshold's 0.62), so a one-frame error cannot
+    /// close a gap. With the floor model on `mr_scenario2.ron` such errors had closed the
+    /// passages in the perceived map, and A* found no path in up to 90 % of its plans.
+    pub far_occupied_probability: f32,
+    /// A periodic replan keeps the current path unless the new path's cost (A*'s safety
+    /// cost, from the robot to the goal) is lower by more than this fraction of it (as
+    /// TEB's `selection_cost_hysteresis`); a replan after DWA found the way blocked always
+    /// takes the new path. 0 takes every new path.
+    pub replan_hysteresis: f64,
     /// Risk areas around obstacles.
     pub inflation: roboloop_control::InflationParams,
     /// A* safety weight.
@@ -443,6 +462,9 @@ impl Default for NavigationSpec {
             mask_closing_px: 2,
             free_probability: 0.35,
             occupied_probability: 0.85,
+            confident_range_m: 0.6,
+            far_occupied_probability: 0.62,
+            replan_hysteresis: 0.25,
             inflation: roboloop_control::InflationParams::default(),
             astar: roboloop_control::AStarParams::default(),
             smoothing: roboloop_control::SmoothingParams::default(),

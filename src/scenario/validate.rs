@@ -459,6 +459,14 @@ fn check_robot(c: &mut Checker, p: &str, r: &RobotSpec, base: &Path) {
                 0.5,
                 1.0,
             );
+            c.non_negative(&format!("{q}.confident_range_m"), n.confident_range_m);
+            c.non_negative(&format!("{q}.replan_hysteresis"), n.replan_hysteresis);
+            c.open_range(
+                &format!("{q}.far_occupied_probability"),
+                n.far_occupied_probability as f64,
+                0.5,
+                1.0,
+            );
             c.positive(
                 &format!("{q}.inflation.robot_radius_m"),
                 n.inflation.robot_radius_m,
