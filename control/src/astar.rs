@@ -47,22 +47,9 @@ impl Path {
         if p.len() < 2 {
             return None;
         }
-        let mut best = (f64::INFINITY, 0, p[0]);
-        for (k, w) in p.windows(2).enumerate() {
-            let (dx, dy) = (w[1][0] - w[0][0], w[1][1] - w[0][1]);
-            let len2 = dx * dx + dy * dy;
-            let t = if len2 > 0.0 {
-                (((point_m[0] - w[0][0]) * dx + (point_m[1] - w[0][1]) * dy) / len2).clamp(0.0, 1.0)
-            } else {
-                0.0
-            };
-            let q = [w[0][0] + t * dx, w[0][1] + t * dy];
-            let d2 = (q[0] - point_m[0]).powi(2) + (q[1] - point_m[1]).powi(2);
-            if d2 < best.0 {
-                best = (d2, k, q);
-            }
-        }
-        let (_, k, q) = best;
+        let (_, k, t) = crate::dwa::project(p, point_m, (0, p.len() - 1));
+        let (a, b) = (p[k], p[k + 1]);
+        let q = [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])];
         let mut total = grid.segment_cost(q, p[k + 1], safety_weight)?;
         for w in p[k + 1..].windows(2) {
             total += grid.segment_cost(w[0], w[1], safety_weight)?;

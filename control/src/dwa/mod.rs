@@ -61,4 +61,5 @@ mod tests;
 pub use params::*;
 pub use planner::*;
 use rollout::*;
+pub(crate) use scoring::project;
 use scoring::*;

@@ -6,7 +6,7 @@ use crate::messages::{Pose2, VelocityCommand, wrap_angle};
 use super::*;
 
 /// Distance from `q` to segment `a b` and the parameter of the closest point.
-pub(super) fn segment_distance(q: [f64; 2], a: [f64; 2], b: [f64; 2]) -> (f64, f64) {
+pub(crate) fn segment_distance(q: [f64; 2], a: [f64; 2], b: [f64; 2]) -> (f64, f64) {
     let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
     let len2 = dx * dx + dy * dy;
     let t = if len2 > 0.0 {
@@ -22,7 +22,7 @@ pub(super) fn seg_len(points: &[[f64; 2]], i: usize) -> f64 {
 }
 
 /// Closest point of segments `[first, last)` to `q`: `(distance, segment, parameter)`.
-pub(super) fn project(
+pub(crate) fn project(
     points: &[[f64; 2]],
     q: [f64; 2],
     (first, last): (usize, usize),
