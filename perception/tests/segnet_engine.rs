@@ -54,6 +54,9 @@ fn engine_matches_the_reference_bit_for_bit_on_every_path() {
             33,
         ),
         (ModelConfig::real_segnet(4), 38, 30),
+        // A stem of 6 channels (4 + 2 per pass) over 101 output columns (80 + 21 per row)
+        // of an odd-width frame.
+        (ModelConfig::binary_segnet(6), 203, 30),
     ];
     let mut ran = Vec::new();
     for (i, (config, w, h)) in cases.into_iter().enumerate() {

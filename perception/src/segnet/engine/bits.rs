@@ -15,9 +15,12 @@
 //! every `acc`, bit for bit: batch norm folded into per-channel sign thresholds.
 
 use super::fold::{FoldedConv, FoldedKind};
-use super::simd::{Fields, KernelPath, pack_signs_row, threshold_bits, xor_popcount_fields};
+use super::simd::{
+    Fields, KernelPath, RowEpilogue, affine_row, pack_signs_row, threshold_row, xor_popcount_fields,
+};
 
 /// `scale * acc + bias` (the epilogue both the engine and the reference use).
+#[inline]
 pub fn affine(acc: i32, scale: f32, bias: f32) -> f32 {
     scale * acc as f32 + bias
 }
@@ -429,6 +432,17 @@ impl BinConv {
         }
     }
 
+    /// The popcounts of the row [`BinConv::row`] just computed, with the patterns of
+    /// output row `oy`.
+    fn epilogue(&self, oy: usize) -> RowEpilogue<'_> {
+        RowEpilogue {
+            pops: &self.pops,
+            cout_pad: self.cout_pad,
+            cout: self.cout,
+            patterns: &self.pattern[oy * self.wo..(oy + 1) * self.wo],
+        }
+    }
+
     /// Convolves `x` into bits: `out` gets sign(scale acc + bias) per channel.
     pub fn run_bits(&mut self, path: KernelPath, x: &Packed, out: &mut Packed) {
         self.prepare(x);
@@ -437,17 +451,14 @@ impl BinConv {
             (self.cout, self.ho, self.wo),
             "binary conv output"
         );
-        let cp = self.cout_pad;
+        let wo = self.wo;
         for oy in 0..self.ho {
             self.row(path, x, oy);
-            for ox in 0..self.wo {
-                let pat = usize::from(self.pattern[oy * self.wo + ox]);
-                let lim = &self.limits[pat * cp..(pat + 1) * cp];
-                let pop = &self.pops[ox * cp..(ox + 1) * cp];
-                let base = out.offset(oy, ox);
-                let words = &mut out.data[base..base + out.words];
-                threshold_bits(&pop[..self.cout], &lim[..self.cout], &self.flips, words);
-            }
+            let e = self.epilogue(oy);
+            // A row of output pixels is contiguous inside the border.
+            let base = out.offset(oy, 0);
+            let words = &mut out.data[base..base + wo * out.words];
+            threshold_row(e, &self.limits, &self.flips, words);
         }
     }
 
@@ -471,26 +482,15 @@ impl BinConv {
 
     fn hwc(&mut self, path: KernelPath, x: &Packed, residual: Option<&[f32]>, out: &mut [f32]) {
         self.prepare(x);
-        let (wo, cout, cp) = (self.wo, self.cout, self.cout_pad);
+        let (wo, cout) = (self.wo, self.cout);
         assert_eq!(out.len(), cout * self.ho * wo, "binary conv output size");
+        let row = wo * cout;
         for oy in 0..self.ho {
             self.row(path, x, oy);
-            let (scale, bias) = (&self.scale[..cout], &self.bias[..cout]);
-            for ox in 0..wo {
-                let p = oy * wo + ox;
-                let pat = usize::from(self.pattern[p]);
-                let off = &self.offsets[pat * cp..pat * cp + cout];
-                let pop = &self.pops[ox * cp..ox * cp + cout];
-                let dst = &mut out[p * cout..(p + 1) * cout];
-                for i in 0..cout {
-                    dst[i] = affine(off[i] - 2 * pop[i] as i32, scale[i], bias[i]);
-                }
-                if let Some(r) = residual {
-                    for (d, &r) in dst.iter_mut().zip(&r[p * cout..(p + 1) * cout]) {
-                        *d += r;
-                    }
-                }
-            }
+            let e = self.epilogue(oy);
+            let dst = &mut out[oy * row..(oy + 1) * row];
+            let residual = residual.map(|r| &r[oy * row..(oy + 1) * row]);
+            affine_row(e, &self.offsets, &self.scale, &self.bias, residual, dst);
         }
     }
 

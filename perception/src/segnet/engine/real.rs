@@ -12,7 +12,7 @@
 use super::super::layers::ConvGeom;
 use super::super::layers::conv::{im2col, valid_cols};
 use super::super::matmul::matmul;
-use super::dense::dense;
+use super::dense::{PaddedPlanes, conv3x3_s2_available, dense};
 use super::fold::{FoldedConv, FoldedKind};
 
 /// How a [`RealConv`] multiplies (see the module docs).
@@ -35,6 +35,9 @@ pub struct RealConv {
     cols: Vec<f32>,
     /// Parity-split normalised planes for [`RealConv::run_rgb`].
     phases: Vec<f32>,
+    /// The same planes with a zero border, for the direct 3x3 / 2 product
+    /// ([`super::dense::conv3x3_s2`]); empty unless that kernel runs.
+    padded: Vec<f32>,
 }
 
 impl RealConv {
@@ -80,6 +83,7 @@ impl RealConv {
             } else {
                 Vec::new()
             },
+            padded: Vec::new(),
         }
     }
 
@@ -126,6 +130,10 @@ impl RealConv {
             "real conv rgb input size"
         );
         assert!(!g.is_pointwise(), "run_rgb needs an im2col convolution");
+        if self.backend == Backend::Direct && conv3x3_s2_available(&g) {
+            self.run_rgb_direct(rgb, bpp, lut, out);
+            return;
+        }
         // Normalise into per-channel planes split by column parity: with stride 2 every tap
         // row of im2col is then a contiguous slice of one parity plane.
         let half = g.w.div_ceil(2);
@@ -181,6 +189,55 @@ impl RealConv {
         self.product(&cols, out);
         self.cols = cols;
         self.phases = phases;
+    }
+
+    /// [`RealConv::run_rgb`] for a 3x3 / 2 convolution with padding 1 without the im2col
+    /// matrix: the normalised planes, split by column parity, get a zero border, so that
+    /// every tap of an output row reads a contiguous run of one plane, and
+    /// [`super::dense::conv3x3_s2`] multiplies straight from them. Same products, same
+    /// order, same zeros where a tap falls outside the image: the same bits as the im2col
+    /// path.
+    fn run_rgb_direct(&mut self, rgb: &[u8], bpp: usize, lut: &[f32; 256], out: &mut [f32]) {
+        let g = self.geom;
+        let layout = PaddedPlanes::new(g.h, g.w);
+        let mut padded = std::mem::take(&mut self.padded);
+        // The border is never written, so zeroing once per size is enough.
+        if padded.len() != layout.len() {
+            padded.clear();
+            padded.resize(layout.len(), 0.0);
+        }
+        for (y, src) in rgb.chunks_exact(bpp * g.w).enumerate() {
+            // Whole groups of 16 RGBA pixels through AVX-512 gathers from `lut` where it
+            // can; the rest one value at a time. Either way `lut[v]` lands in place.
+            let done = if bpp == 4 {
+                super::dense::normalize_rgba_row(src, lut, &mut padded, layout, y)
+            } else {
+                0
+            };
+            for ci in 0..3 {
+                for parity in 0..2 {
+                    let start = layout.start(ci, parity, y + 1) + 1 + done / 2;
+                    let n = (g.w - done + 1 - parity) / 2;
+                    let dst = &mut padded[start..start + n];
+                    let px = src.get(bpp * (done + parity) + ci..).unwrap_or(&[]);
+                    let px = px.iter().step_by(2 * bpp);
+                    for (d, &v) in dst.iter_mut().zip(px) {
+                        *d = lut[usize::from(v)];
+                    }
+                }
+            }
+        }
+        let plane = g.ho() * g.wo();
+        assert_eq!(out.len(), self.cout * plane, "real conv output size");
+        super::dense::conv3x3_s2(
+            &self.weight,
+            &self.bias,
+            &padded,
+            layout,
+            (g.ho(), g.wo()),
+            out,
+        );
+        self.padded = padded;
     }
 
     fn product(&self, cols: &[f32], out: &mut [f32]) {

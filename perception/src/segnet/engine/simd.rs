@@ -167,6 +167,124 @@ pub fn threshold_bits(pop: &[u32], lim: &[i32], flips: &[u64], out: &mut [u64]) 
     }
 }
 
+/// Where a row of output pixels finds its epilogue constants: pixel `ox` has the
+/// popcounts `pops[ox * cout_pad..][..cout]` and the border pattern `patterns[ox]`, whose
+/// per-channel constants are `table[pattern * cout_pad..][..cout]`.
+#[derive(Clone, Copy, Debug)]
+pub struct RowEpilogue<'a> {
+    /// `patterns.len() * cout_pad` popcounts, pixel by pixel.
+    pub pops: &'a [u32],
+    /// Padded channels per pixel in `pops` and `table` (a multiple of 8).
+    pub cout_pad: usize,
+    /// Output channels.
+    pub cout: usize,
+    /// The border pattern of each pixel of the row.
+    pub patterns: &'a [u16],
+}
+
+impl RowEpilogue<'_> {
+    fn check(&self, table: &[i32]) {
+        let max_pattern = self.patterns.iter().copied().max().map_or(0, usize::from);
+        assert!(self.cout <= self.cout_pad, "epilogue: channels");
+        assert!(
+            self.pops.len() >= self.patterns.len() * self.cout_pad,
+            "epilogue: popcounts"
+        );
+        assert!(
+            self.patterns.is_empty() || table.len() >= (max_pattern + 1) * self.cout_pad,
+            "epilogue: pattern table"
+        );
+    }
+}
+
+/// [`threshold_bits`] for every pixel of a row, one dispatch for the row: pixel `ox` gets
+/// `out[ox * words..][..words]` (`words = ceil(cout / 64)`) from its popcounts and its
+/// pattern's `limits`. The bits are those of calling [`threshold_bits`] pixel by pixel.
+pub fn threshold_row(e: RowEpilogue, limits: &[i32], flips: &[u64], out: &mut [u64]) {
+    e.check(limits);
+    let words = e.cout.div_ceil(64);
+    assert!(flips.len() >= words, "threshold: flips");
+    assert!(
+        out.len() >= e.patterns.len() * words,
+        "threshold: output row"
+    );
+    if x86::has_avx512f() {
+        x86::threshold_row_avx512(e, limits, flips, out);
+    } else {
+        threshold_row_portable(e, limits, flips, out);
+    }
+}
+
+fn threshold_row_portable(e: RowEpilogue, limits: &[i32], flips: &[u64], out: &mut [u64]) {
+    let (cp, cout, words) = (e.cout_pad, e.cout, e.cout.div_ceil(64));
+    for (ox, &pat) in e.patterns.iter().enumerate() {
+        let pat = usize::from(pat);
+        threshold_scalar(
+            &e.pops[ox * cp..ox * cp + cout],
+            &limits[pat * cp..pat * cp + cout],
+            flips,
+            &mut out[ox * words..(ox + 1) * words],
+        );
+    }
+}
+
+/// The f32 epilogue of a row, pixel-major: `out[ox * cout + i] = scale[i] * (offset - 2
+/// pop) as f32 + bias[i]`, plus `residual[ox * cout + i]` when given, added after (the
+/// bits of [`affine`](super::bits::affine) followed by a separate residual addition).
+/// Compiled for AVX-512F where the CPU has it; the same expression in every lane.
+pub fn affine_row(
+    e: RowEpilogue,
+    offsets: &[i32],
+    scale: &[f32],
+    bias: &[f32],
+    residual: Option<&[f32]>,
+    out: &mut [f32],
+) {
+    e.check(offsets);
+    let n = e.patterns.len() * e.cout;
+    assert!(
+        scale.len() >= e.cout && bias.len() >= e.cout,
+        "affine: constants"
+    );
+    assert!(out.len() >= n, "affine: output row");
+    assert!(
+        residual.is_none_or(|r| r.len() >= n),
+        "affine: residual row"
+    );
+    if x86::has_avx512f() {
+        x86::affine_row_avx512(e, offsets, scale, bias, residual, out);
+    } else {
+        affine_row_portable(e, offsets, scale, bias, residual, out);
+    }
+}
+
+#[inline]
+fn affine_row_portable(
+    e: RowEpilogue,
+    offsets: &[i32],
+    scale: &[f32],
+    bias: &[f32],
+    residual: Option<&[f32]>,
+    out: &mut [f32],
+) {
+    let (cp, cout) = (e.cout_pad, e.cout);
+    let (scale, bias) = (&scale[..cout], &bias[..cout]);
+    for (ox, &pat) in e.patterns.iter().enumerate() {
+        let pat = usize::from(pat);
+        let off = &offsets[pat * cp..pat * cp + cout];
+        let pop = &e.pops[ox * cp..ox * cp + cout];
+        let dst = &mut out[ox * cout..(ox + 1) * cout];
+        for i in 0..cout {
+            dst[i] = super::bits::affine(off[i] - 2 * pop[i] as i32, scale[i], bias[i]);
+        }
+        if let Some(r) = residual {
+            for (d, &r) in dst.iter_mut().zip(&r[ox * cout..(ox + 1) * cout]) {
+                *d += r;
+            }
+        }
+    }
+}
+
 /// [`tanh_fast`] of every element in place, compiled for AVX-512F where the CPU has it
 /// (16 lanes instead of the baseline's 4). Each lane evaluates the same expression as
 /// [`layers::act::tanh_in_place`](super::super::layers::act::tanh_in_place) (no FMA
@@ -266,7 +384,7 @@ mod x86 {
         is_x86_feature_detected!("avx512f") && is_x86_feature_detected!("avx512vpopcntdq")
     }
 
-    use super::Fields;
+    use super::{Fields, RowEpilogue};
 
     pub fn has_avx512f() -> bool {
         is_x86_feature_detected!("avx512f")
@@ -313,6 +431,90 @@ mod x86 {
         unsafe { threshold_avx512_impl(pop, lim, flips, out) }
     }
 
+    pub fn threshold_row_avx512(e: RowEpilogue, limits: &[i32], flips: &[u64], out: &mut [u64]) {
+        assert!(has_avx512f(), "AVX-512F not available");
+        // SAFETY: feature checked just above; bounds asserted by the caller.
+        unsafe { threshold_row_avx512_impl(e, limits, flips, out) }
+    }
+
+    #[target_feature(enable = "avx512f")]
+    unsafe fn threshold_row_avx512_impl(
+        e: RowEpilogue,
+        limits: &[i32],
+        flips: &[u64],
+        out: &mut [u64],
+    ) {
+        let (cp, cout, words) = (e.cout_pad, e.cout, e.cout.div_ceil(64));
+        for (ox, &pat) in e.patterns.iter().enumerate() {
+            let pat = usize::from(pat);
+            // SAFETY: this function has the caller's features.
+            unsafe {
+                threshold_avx512_impl(
+                    &e.pops[ox * cp..ox * cp + cout],
+                    &limits[pat * cp..pat * cp + cout],
+                    flips,
+                    &mut out[ox * words..(ox + 1) * words],
+                )
+            };
+        }
+    }
+
+    pub fn affine_row_avx512(
+        e: RowEpilogue,
+        offsets: &[i32],
+        scale: &[f32],
+        bias: &[f32],
+        residual: Option<&[f32]>,
+        out: &mut [f32],
+    ) {
+        assert!(has_avx512f(), "AVX-512F not available");
+        // SAFETY: feature checked just above; bounds asserted by the caller.
+        unsafe { affine_row_avx512_impl(e, offsets, scale, bias, residual, out) }
+    }
+
+    /// With whole registers of channels (`cout` a multiple of 16), one register of 16
+    /// channels at a time: `off - 2 pop` in i32, converted, times scale, plus bias, plus
+    /// the residual, each a separate rounding as in the portable code; otherwise the
+    /// portable code compiled for AVX-512F.
+    #[target_feature(enable = "avx512f")]
+    unsafe fn affine_row_avx512_impl(
+        e: RowEpilogue,
+        offsets: &[i32],
+        scale: &[f32],
+        bias: &[f32],
+        residual: Option<&[f32]>,
+        out: &mut [f32],
+    ) {
+        let (cp, cout) = (e.cout_pad, e.cout);
+        if !cout.is_multiple_of(16) {
+            super::affine_row_portable(e, offsets, scale, bias, residual, out);
+            return;
+        }
+        for (ox, &pat) in e.patterns.iter().enumerate() {
+            let pat = usize::from(pat);
+            let off = &offsets[pat * cp..pat * cp + cout];
+            let pop = &e.pops[ox * cp..ox * cp + cout];
+            let dst = &mut out[ox * cout..(ox + 1) * cout];
+            let res = residual.map(|r| &r[ox * cout..(ox + 1) * cout]);
+            for k in (0..cout).step_by(16) {
+                // SAFETY: k + 16 <= cout, the length of every slice read or written.
+                unsafe {
+                    let o = _mm512_loadu_si512(off.as_ptr().add(k).cast());
+                    let p = _mm512_loadu_si512(pop.as_ptr().add(k).cast());
+                    let acc = _mm512_sub_epi32(o, _mm512_add_epi32(p, p));
+                    let sc = _mm512_loadu_ps(scale.as_ptr().add(k));
+                    let bi = _mm512_loadu_ps(bias.as_ptr().add(k));
+                    let mut v = _mm512_add_ps(_mm512_mul_ps(sc, _mm512_cvtepi32_ps(acc)), bi);
+                    if let Some(r) = res {
+                        v = _mm512_add_ps(v, _mm512_loadu_ps(r.as_ptr().add(k)));
+                    }
+                    _mm512_storeu_ps(dst.as_mut_ptr().add(k), v);
+                }
+            }
+        }
+    }
+
+    #[inline]
     #[target_feature(enable = "avx512f")]
     unsafe fn threshold_avx512_impl(pop: &[u32], lim: &[i32], flips: &[u64], out: &mut [u64]) {
         for (((p, l), &f), word) in pop.chunks(64).zip(lim.chunks(64)).zip(flips).zip(out) {
@@ -499,6 +701,19 @@ mod x86 {
     pub fn threshold_avx512(pop: &[u32], lim: &[i32], flips: &[u64], out: &mut [u64]) {
         super::threshold_scalar(pop, lim, flips, out)
     }
+    pub fn threshold_row_avx512(e: super::RowEpilogue, l: &[i32], f: &[u64], out: &mut [u64]) {
+        super::threshold_row_portable(e, l, f, out)
+    }
+    pub fn affine_row_avx512(
+        e: super::RowEpilogue,
+        offsets: &[i32],
+        scale: &[f32],
+        bias: &[f32],
+        residual: Option<&[f32]>,
+        out: &mut [f32],
+    ) {
+        super::affine_row_portable(e, offsets, scale, bias, residual, out)
+    }
     pub fn has_avx2() -> bool {
         false
     }
@@ -529,6 +744,57 @@ mod tests {
             threshold_bits(&pop, &lim, &flips, &mut a);
             threshold_scalar(&pop, &lim, &flips, &mut b);
             assert_eq!(a, b, "cout = {cout}");
+        }
+    }
+
+    #[test]
+    fn row_epilogue_paths_agree() {
+        for (cout, cout_pad) in [(16usize, 16usize), (32, 32), (12, 16), (70, 72), (128, 128)] {
+            let n = 5;
+            let pops: Vec<u32> = (0..n * cout_pad).map(|i| (i * 37 % 41) as u32).collect();
+            let patterns: Vec<u16> = (0..n).map(|i| (i % 3) as u16).collect();
+            let table: Vec<i32> = (0..3 * cout_pad)
+                .map(|i| (i * 13 % 50) as i32 - 5)
+                .collect();
+            let scale: Vec<f32> = (0..cout).map(|i| 0.37 - 0.05 * i as f32).collect();
+            let bias: Vec<f32> = (0..cout).map(|i| (i as f32 * 0.7).sin()).collect();
+            let residual: Vec<f32> = (0..n * cout).map(|i| (i as f32 * 0.3).cos()).collect();
+            let flips: Vec<u64> = (0..cout.div_ceil(64)).map(|i| 0x0ff0_33cc << i).collect();
+            let e = RowEpilogue {
+                pops: &pops,
+                cout_pad,
+                cout,
+                patterns: &patterns,
+            };
+            let words = cout.div_ceil(64);
+            let (mut a, mut b) = (vec![0; n * words], vec![0; n * words]);
+            threshold_row(e, &table, &flips, &mut a);
+            threshold_row_portable(e, &table, &flips, &mut b);
+            assert_eq!(a, b, "threshold, cout = {cout}");
+            // Pixel by pixel, as before the row version.
+            for ox in 0..n {
+                let pat = usize::from(patterns[ox]);
+                let mut word = vec![0; words];
+                threshold_scalar(
+                    &pops[ox * cout_pad..][..cout],
+                    &table[pat * cout_pad..][..cout],
+                    &flips,
+                    &mut word,
+                );
+                assert_eq!(word, a[ox * words..(ox + 1) * words]);
+            }
+            for r in [None, Some(&residual[..])] {
+                let (mut x, mut y) = (vec![0.0; n * cout], vec![0.0; n * cout]);
+                affine_row(e, &table, &scale, &bias, r, &mut x);
+                affine_row_portable(e, &table, &scale, &bias, r, &mut y);
+                let bits = |v: &[f32]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&x), bits(&y), "affine, cout = {cout}");
+                let (ox, i) = (n - 1, cout - 1);
+                let pat = usize::from(patterns[ox]);
+                let acc = table[pat * cout_pad + i] - 2 * pops[ox * cout_pad + i] as i32;
+                let want = scale[i] * acc as f32 + bias[i] + r.map_or(0.0, |r| r[ox * cout + i]);
+                assert_eq!(x[ox * cout + i].to_bits(), want.to_bits());
+            }
         }
     }
 
