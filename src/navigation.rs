@@ -216,7 +216,10 @@ pub fn map_frame(
     }
     s.touched.clear();
     let (sin, cos) = pose.yaw.sin_cos();
-    for (&seen, &(c, occupied)) in s.bev.cells.iter().zip(&s.view_cells) {
+    // Only cells the camera can see hold anything but `Unknown`; in increasing order, as
+    // a walk over the whole grid would meet them.
+    for &i in s.projector.visible_cells() {
+        let (seen, (c, occupied)) = (s.bev.cells[i as usize], s.view_cells[i as usize]);
         let p = match (seen, occupied) {
             (CellObservation::Free, _) => nav.tuning.free_probability,
             (CellObservation::Obstacle, Some(p)) => p,

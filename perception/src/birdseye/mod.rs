@@ -200,6 +200,9 @@ pub struct BevProjector {
     lookup: Vec<u32>,
     /// The rays of [`ObstacleMode::NearestBoundary`].
     rays: Rays,
+    /// The cells [`BevProjector::project`] can mark other than unknown, in increasing
+    /// order: those with a pixel (and, for [`ObstacleMode::NearestBoundary`], a ray).
+    visible: Vec<u32>,
 }
 
 impl BevProjector {
@@ -231,18 +234,32 @@ impl BevProjector {
             }
         }
         let rays = Rays::new(&spec, &lookup, image_width, image_height, ground_to_pixel);
+        let visible = (0..lookup.len())
+            .filter(|&i| {
+                lookup[i] != NO_PIXEL
+                    && (spec.obstacles == ObstacleMode::Footprint || rays.cell_ray[i] != NO_RAY)
+            })
+            .map(|i| i as u32)
+            .collect();
         Ok(Self {
             spec,
             image_width,
             image_height,
             lookup,
             rays,
+            visible,
         })
     }
 
     /// The grid geometry and rules.
     pub fn spec(&self) -> &BevSpec {
         &self.spec
+    }
+
+    /// The indices of the cells [`BevProjector::project`] can observe (every other cell
+    /// is always [`CellObservation::Unknown`]), in increasing order.
+    pub fn visible_cells(&self) -> &[u32] {
+        &self.visible
     }
 
     /// A grid of the right size for [`BevProjector::project`].
@@ -272,12 +289,13 @@ impl BevProjector {
         out.spec = self.spec;
         out.cells
             .resize(self.spec.cell_count(), CellObservation::Unknown);
+        // Cells out of view stay unknown; only the visible ones are looked at.
+        out.cells.fill(CellObservation::Unknown);
         match self.spec.obstacles {
             ObstacleMode::Footprint => {
-                for (cell, &p) in out.cells.iter_mut().zip(&self.lookup) {
-                    *cell = if p == NO_PIXEL {
-                        CellObservation::Unknown
-                    } else if floor.data[p as usize] == 0 {
+                for &i in &self.visible {
+                    let p = self.lookup[i as usize];
+                    out.cells[i as usize] = if floor.data[p as usize] == 0 {
                         CellObservation::Obstacle
                     } else {
                         CellObservation::Free
@@ -339,23 +357,16 @@ impl BevProjector {
                     };
                 }
                 let half = 0.5 * self.spec.cell_m;
-                for ((cell, &ray), (&p, &range)) in out
-                    .cells
-                    .iter_mut()
-                    .zip(&rays.cell_ray)
-                    .zip(self.lookup.iter().zip(&rays.cell_range_m))
-                {
-                    *cell = if p == NO_PIXEL || ray == NO_RAY {
-                        CellObservation::Unknown
+                for &i in &self.visible {
+                    let i = i as usize;
+                    let (ray, range) = (rays.cell_ray[i], rays.cell_range_m[i]);
+                    let boundary = rays.boundary_m[ray as usize];
+                    out.cells[i] = if range + half < boundary {
+                        CellObservation::Free
+                    } else if range - half <= boundary {
+                        CellObservation::Obstacle
                     } else {
-                        let boundary = rays.boundary_m[ray as usize];
-                        if range + half < boundary {
-                            CellObservation::Free
-                        } else if range - half <= boundary {
-                            CellObservation::Obstacle
-                        } else {
-                            CellObservation::Unknown
-                        }
+                        CellObservation::Unknown
                     };
                 }
             }

@@ -228,3 +228,41 @@ fn projection_reuses_buffers_and_checks_sizes() {
     };
     assert!(BevProjector::new(bad, 160, 120, &h).is_err());
 }
+
+#[test]
+fn only_visible_cells_are_observed_and_a_stale_grid_is_reset() {
+    let (_, _, h) = robot_camera(160, 120);
+    let mask = Mask::from_fn(160, 120, |i, j| (i + j) % 7 != 0);
+    for mode in [ObstacleMode::Footprint, ObstacleMode::NearestBoundary] {
+        let mut projector = BevProjector::new(spec(mode), 160, 120, &h).expect("valid");
+        let visible = projector.visible_cells().to_vec();
+        assert!(visible.windows(2).all(|w| w[0] < w[1]), "increasing");
+        assert!(!visible.is_empty() && visible.len() < projector.spec().cell_count());
+        let mut fresh = projector.new_grid();
+        projector.project(&mask, &mut fresh).expect("sizes agree");
+        // A grid left with other observations gets the same result.
+        let mut stale = projector.new_grid();
+        stale.cells.fill(CellObservation::Obstacle);
+        projector.project(&mask, &mut stale).expect("sizes agree");
+        assert_eq!(stale, fresh);
+        let mut in_view = vec![false; fresh.cells.len()];
+        for &i in &visible {
+            in_view[i as usize] = true;
+        }
+        for (i, &cell) in fresh.cells.iter().enumerate() {
+            if !in_view[i] {
+                assert_eq!(cell, CellObservation::Unknown, "{mode:?} cell {i}");
+            }
+        }
+        assert!(fresh.count(CellObservation::Free) > 0, "{mode:?}");
+        assert!(fresh.count(CellObservation::Obstacle) > 0, "{mode:?}");
+        // Every cell with a pixel is visible in footprint mode.
+        if mode == ObstacleMode::Footprint {
+            let with_pixel = (0..fresh.spec.cells_y)
+                .flat_map(|iy| (0..fresh.spec.cells_x).map(move |ix| (ix, iy)))
+                .filter(|&(ix, iy)| projector.sampled_pixel(ix, iy).is_some())
+                .count();
+            assert_eq!(with_pixel, visible.len());
+        }
+    }
+}
