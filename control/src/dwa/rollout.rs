@@ -78,12 +78,20 @@ pub(super) fn simulate(
     w: f64,
     out: &mut Vec<Pose2>,
 ) -> Option<f64> {
-    let limit = clearance_limit(p, costs.clearance_m([pose.x, pose.y]));
+    let start = costs.clearance_m([pose.x, pose.y]);
+    let limit = clearance_limit(p, start);
     let steps = horizon_steps(p);
     let dt = p.sim_step_secs;
     out.clear();
     out.push(pose);
     let mut s = pose;
+    // Each step moves the disc by |v| dt; a point within the last checked point's safe
+    // radius (`CostGrid::clearance_safe_radius_m`) needs no check of its own.
+    let step_m = (v * dt).abs();
+    let (mut travelled, mut safe_m) = (
+        0.0,
+        costs.clearance_safe_radius_m([pose.x, pose.y], start, limit),
+    );
     for _ in 0..steps {
         let mid = s.yaw + 0.5 * w * dt;
         s = Pose2::new(
@@ -91,8 +99,13 @@ pub(super) fn simulate(
             s.y + v * dt * mid.sin(),
             wrap_angle(s.yaw + w * dt),
         );
-        if costs.clearance_m([s.x, s.y]) < limit {
-            return None;
+        travelled += step_m;
+        if travelled >= safe_m {
+            let c = costs.clearance_m([s.x, s.y]);
+            if c < limit {
+                return None;
+            }
+            safe_m = travelled + costs.clearance_safe_radius_m([s.x, s.y], c, limit);
         }
         out.push(s);
         if within(s.x - goal[0], s.y - goal[1], p.goal_reached_m) {
@@ -130,16 +143,25 @@ pub(super) fn free_travel(
     cmd: VelocityCommand,
     travelled_m: f64,
 ) -> f64 {
-    let limit = clearance_limit(p, costs.clearance_m([s.x, s.y]));
+    let start = costs.clearance_m([s.x, s.y]);
+    let limit = clearance_limit(p, start);
     let cap = p.obstacle_distance_cap_m.max(p.min_check_distance_m);
     let (v, w) = (cmd.linear_mps, cmd.angular_radps);
     let kappa = if v > 1e-9 { w / v } else { 0.0 };
     let ds = costs.geometry().resolution_m;
-    let (mut s, mut free) = (s, travelled_m);
+    // As in `simulate`: each step moves ds; points within the safe radius of the last
+    // checked one need no check.
+    let mut safe_m = costs.clearance_safe_radius_m([s.x, s.y], start, limit);
+    let (mut s, mut free, mut along) = (s, travelled_m, 0.0);
     while free < cap {
         s = arc_step(s, kappa, ds);
-        if costs.clearance_m([s.x, s.y]) < limit {
-            break;
+        along += ds;
+        if along >= safe_m {
+            let c = costs.clearance_m([s.x, s.y]);
+            if c < limit {
+                break;
+            }
+            safe_m = along + costs.clearance_safe_radius_m([s.x, s.y], c, limit);
         }
         free += ds;
     }

@@ -42,6 +42,10 @@ pub struct CostGrid {
     /// Distances beyond this are not needed (see [`CostGrid::with_distance_horizon`]).
     #[serde(skip)]
     horizon_m: Option<f64>,
+    /// [`CostGrid::clearance_m`] is exact below this and at least this elsewhere: the
+    /// horizon the last update used minus two cells (infinite without a horizon).
+    #[serde(skip)]
+    exact_below_m: f64,
 }
 
 /// Per-metre step weight of a cell: `1 + safety_weight * cost / 252`. A* and the path
@@ -77,6 +81,7 @@ impl CostGrid {
             edt: IncrementalEdt::default(),
             inflation: None,
             horizon_m: None,
+            exact_below_m: f64::INFINITY,
         }
     }
 
@@ -117,6 +122,8 @@ impl CostGrid {
             |i| log_odds[i] > threshold,
             &mut self.distance_m,
         );
+        self.exact_below_m =
+            horizon_m.map_or(f64::INFINITY, |h| h - 2.0 * self.geometry.resolution_m);
         let w = self.geometry.width;
         self.costs.resize(self.geometry.len(), 0);
         if self.inflation.as_ref() != Some(params) {
@@ -197,6 +204,33 @@ impl CostGrid {
         let top = d00 + (d10 - d00) * tx;
         let bottom = d01 + (d11 - d01) * tx;
         (top + (bottom - top) * ty - 0.5 * g.resolution_m).max(0.0)
+    }
+
+    /// A radius around `point_m` within which [`CostGrid::clearance_m`] is at least
+    /// `limit_m` everywhere, given `clearance = self.clearance_m(point_m)`: 0 when there
+    /// is none. The DWA's rollouts skip the clearance checks of points closer than this
+    /// to the last one checked.
+    ///
+    /// Why it holds: the obstacle distances at cell centres are 1-Lipschitz, so their
+    /// bilinear interpolation is sqrt(2)-Lipschitz (each partial derivative is at most 1);
+    /// beyond the horizon the clearance is only known to be at least `exact_below`, so
+    /// `clearance(q) >= min(exact(q), exact_below)` and `exact(point) >= min(clearance,
+    /// exact_below)`. The radius is `(min(clearance, exact_below) - limit) / 1.5` (1.5 >
+    /// sqrt(2), a margin for rounding), and no farther than the grid's edge, outside of
+    /// which the clearance is 0.
+    pub fn clearance_safe_radius_m(&self, point_m: [f64; 2], clearance: f64, limit_m: f64) -> f64 {
+        let g = &self.geometry;
+        let qx = (point_m[0] - g.origin_m[0]) / g.resolution_m;
+        let qy = (point_m[1] - g.origin_m[1]) / g.resolution_m;
+        let edge_cells = qx
+            .min(g.width as f64 - qx)
+            .min(qy)
+            .min(g.height as f64 - qy);
+        let edge_m = edge_cells * g.resolution_m - 1e-9;
+        let reach_m = (clearance.min(self.exact_below_m) - limit_m) / 1.5 - 1e-9;
+        // NaN anywhere gives 0: every comparison with it fails.
+        let r = reach_m.min(edge_m);
+        if r > 0.0 { r } else { 0.0 }
     }
 
     /// Integrated cost of the straight segment `a -> b`: the sum over every cell it passes

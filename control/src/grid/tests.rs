@@ -377,3 +377,66 @@ fn windowed_cost_updates_equal_full_transforms_within_the_horizon() {
         "most cells lie beyond the horizon: {beyond}"
     );
 }
+
+#[test]
+fn the_clearance_stays_above_the_limit_within_the_safe_radius() {
+    let mut state = 0x2545_f491_4f6c_dd1du64;
+    let mut next = move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let mut m = GridMap::new([-0.7, 0.3], 0.05, 40, 30).expect("valid grid");
+    for _ in 0..25 {
+        let (ix, iy) = ((next() * 40.0) as usize, (next() * 30.0) as usize);
+        m.set_obstacle(Cell { ix, iy });
+    }
+    m.set_obstacle_rect_m([0.1, 0.8], [0.4, 1.1]);
+    let small = InflationParams {
+        robot_radius_m: 0.05,
+        inflation_radius_m: 0.1,
+        cost_scaling_per_m: 5.0,
+    };
+    let mut horizon = CostGrid::with_distance_horizon(*m.geometry(), 0.3);
+    horizon.update(&m, &small);
+    let (mut checked, mut wide) = (0, 0);
+    for costs in [m.inflate(&small), horizon] {
+        for _ in 0..3000 {
+            let p = [-0.75 + 2.1 * next(), 0.25 + 1.6 * next()];
+            let c = costs.clearance_m(p);
+            for limit in [0.0, 0.02, 0.05, 0.1, 0.2] {
+                let r = costs.clearance_safe_radius_m(p, c, limit);
+                assert!(r >= 0.0);
+                if c < limit {
+                    assert_eq!(r, 0.0, "{p:?}");
+                }
+                if r == 0.0 {
+                    continue;
+                }
+                wide += usize::from(r > 0.1);
+                for k in 0..24 {
+                    let a = std::f64::consts::TAU * next();
+                    // Half the samples on the circle itself.
+                    let d = if k % 2 == 0 { r } else { r * next() };
+                    let q = [p[0] + d * a.cos(), p[1] + d * a.sin()];
+                    let cq = costs.clearance_m(q);
+                    assert!(
+                        cq >= limit,
+                        "{q:?}: {cq} < {limit} within {r} of {p:?} ({c})"
+                    );
+                    checked += 1;
+                }
+            }
+        }
+    }
+    assert!(
+        checked > 100_000 && wide > 1000,
+        "checked {checked}, wide {wide}"
+    );
+    let free = CostGrid::new(*m.geometry());
+    assert_eq!(free.clearance_safe_radius_m([f64::NAN, 0.5], 0.0, 0.0), 0.0);
+    // Nothing to hit: the radius reaches the grid's edge and no farther.
+    let r = free.clearance_safe_radius_m([0.3, 1.05], f64::INFINITY, 0.1);
+    assert!((r - 0.75).abs() < 1e-6, "{r}");
+}
