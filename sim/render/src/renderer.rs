@@ -3,10 +3,11 @@
 //!
 //! Inputs: a [`RenderScene`] (world frame) and a [`CameraSpec`]. Output: the frame's colour,
 //! class id, instance id and metric depth, all from one render pass, so labels match colour
-//! pixel for pixel. Per call: one uniform write, one instance-buffer write, one submit,
-//! one map of one staging buffer. Nothing is allocated on our side in steady state (the
-//! scratch vectors and targets are reused; wgpu's GL backend itself makes ~137 small
-//! allocations per frame, independent of the instance count: `tests/steady_state_allocations.rs`).
+//! pixel for pixel. Per call: one buffer write (globals and instances together: wgpu's GL
+//! backend creates, maps and deletes a staging buffer per write), one submit, one map of
+//! one staging buffer. Nothing is allocated on our side in steady state (the scratch
+//! vectors and targets are reused; wgpu's GL backend itself makes ~130 small allocations
+//! per frame, independent of the instance count: `tests/steady_state_allocations.rs`).
 
 use std::sync::Arc;
 use std::sync::atomic::AtomicU8;
@@ -38,11 +39,14 @@ type DrawKey = (u32, u32, u32, u32);
 pub struct Renderer {
     gpu: Gpu,
     pipelines: Pipelines,
-    globals: wgpu::Buffer,
+    /// This frame's data in one buffer, uploaded with one write: the globals uniform
+    /// block at offset 0, the instances from [`INSTANCES_OFFSET`].
+    frame_data: wgpu::Buffer,
     bind_group: wgpu::BindGroup,
     meshes: Vec<GpuMesh>,
-    instances: wgpu::Buffer,
     instance_capacity: usize,
+    /// The bytes of the next upload (globals, padding, instances).
+    upload: Vec<u8>,
     targets: TargetCache,
     map_state: Arc<AtomicU8>,
     /// Draw order of this frame's instances.
@@ -59,31 +63,17 @@ impl Renderer {
         let gpu = Gpu::open(backend)?;
         let device = &gpu.device;
         let pipelines = Pipelines::new(device);
-        let globals = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("globals"),
-            size: size_of::<Globals>() as u64,
-            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("globals"),
-            layout: &pipelines.globals_layout,
-            entries: &[wgpu::BindGroupEntry {
-                binding: 0,
-                resource: globals.as_entire_binding(),
-            }],
-        });
         let instance_capacity = 64;
-        let instances = create_instance_buffer(device, instance_capacity);
+        let (frame_data, bind_group) = create_frame_data(device, &pipelines, instance_capacity);
         gpu.take_error()?;
         Ok(Self {
             gpu,
             pipelines,
-            globals,
+            frame_data,
             bind_group,
             meshes: Vec::new(),
-            instances,
             instance_capacity,
+            upload: Vec::new(),
             targets: TargetCache::default(),
             map_state: Arc::new(AtomicU8::new(0)),
             order: Vec::new(),
@@ -164,10 +154,14 @@ impl Renderer {
         self.prepare_instances(scene, camera, &camera_from_world)?;
 
         let queue = &self.gpu.queue;
-        queue.write_buffer(&self.globals, 0, bytemuck::bytes_of(&globals));
-        if !self.raw.is_empty() {
-            queue.write_buffer(&self.instances, 0, bytemuck::cast_slice(&self.raw));
-        }
+        // One write, so one staging buffer per frame (wgpu's GL backend creates, maps and
+        // deletes one per write).
+        self.upload.clear();
+        self.upload.extend_from_slice(bytemuck::bytes_of(&globals));
+        self.upload.resize(INSTANCES_OFFSET as usize, 0);
+        self.upload
+            .extend_from_slice(bytemuck::cast_slice(&self.raw));
+        queue.write_buffer(&self.frame_data, 0, &self.upload);
         let device = &self.gpu.device;
         let targets = self.targets.get(device, camera.width, camera.height);
         let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
@@ -216,7 +210,7 @@ impl Renderer {
             });
             let lights = scene.lighting.directional.len();
             pass.set_bind_group(0, &self.bind_group, &[]);
-            pass.set_vertex_buffer(1, self.instances.slice(..));
+            pass.set_vertex_buffer(1, self.frame_data.slice(INSTANCES_OFFSET..));
             let mut start = 0;
             while start < self.order.len() {
                 let (rank, mesh_index, _, first) = self.order[start];
@@ -289,7 +283,8 @@ impl Renderer {
         }
         if self.raw.len() > self.instance_capacity {
             self.instance_capacity = self.raw.len().next_power_of_two();
-            self.instances = create_instance_buffer(&self.gpu.device, self.instance_capacity);
+            (self.frame_data, self.bind_group) =
+                create_frame_data(&self.gpu.device, &self.pipelines, self.instance_capacity);
         }
         Ok(())
     }
@@ -404,11 +399,35 @@ fn globals_for(
     Ok(globals)
 }
 
-fn create_instance_buffer(device: &wgpu::Device, capacity: usize) -> wgpu::Buffer {
-    device.create_buffer(&wgpu::BufferDescriptor {
-        label: Some("instances"),
-        size: (capacity * size_of::<InstanceRaw>()) as u64,
-        usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
+/// Where the instances start in the frame-data buffer: past the globals, at a multiple of
+/// 256 bytes (wgpu's largest uniform and vertex offset alignment).
+const INSTANCES_OFFSET: u64 = size_of::<Globals>().next_multiple_of(256) as u64;
+
+/// The frame-data buffer for `capacity` instances and the bind group of its globals.
+fn create_frame_data(
+    device: &wgpu::Device,
+    pipelines: &Pipelines,
+    capacity: usize,
+) -> (wgpu::Buffer, wgpu::BindGroup) {
+    let buffer = device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("frame data"),
+        size: INSTANCES_OFFSET + (capacity * size_of::<InstanceRaw>()) as u64,
+        usage: wgpu::BufferUsages::UNIFORM
+            | wgpu::BufferUsages::VERTEX
+            | wgpu::BufferUsages::COPY_DST,
         mapped_at_creation: false,
-    })
+    });
+    let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some("globals"),
+        layout: &pipelines.globals_layout,
+        entries: &[wgpu::BindGroupEntry {
+            binding: 0,
+            resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                buffer: &buffer,
+                offset: 0,
+                size: wgpu::BufferSize::new(size_of::<Globals>() as u64),
+            }),
+        }],
+    });
+    (buffer, bind_group)
 }

@@ -190,3 +190,42 @@ fn frustum_culling_changes_no_pixel() {
         "culling skipped only {skipped} instances in 8 views"
     );
 }
+
+#[test]
+fn a_scene_outgrowing_the_instance_buffer_renders_the_same_pixels() {
+    let (mut r, sample) = fresh();
+    let scene = sample.scene(0.5);
+    let first = sample.camera(160, 120).expect("camera");
+    let mut second = first.clone();
+    let eye = nalgebra::Point3::new(0.3, -0.2, 1.2);
+    let target = eye + nalgebra::Vector3::new(0.8, 0.3, -0.35);
+    second.world_from_camera =
+        roboloop_render::look_at(&eye, &target, &nalgebra::Vector3::z()).expect("pose");
+    let mut want = Frame::new();
+    {
+        let (mut other, _) = fresh();
+        other.set_frustum_culling(false);
+        other.render(&scene, &second, &mut want).expect("render");
+    }
+    r.set_frustum_culling(false);
+    let mut frame = Frame::new();
+    r.render(&scene, &first, &mut frame).expect("render");
+    assert_ne!(digest(&frame), digest(&want), "the two views differ");
+    // 150 more instances, drawn (culling is off) but 50 m behind the second camera: the
+    // frame data buffer outgrows its 64 instances (a new buffer and globals bind group),
+    // and the frame is that of the scene alone, seen from the second camera (a stale bind
+    // group would still show the first camera's view).
+    let behind = second.world_from_camera * nalgebra::Point3::new(0.0, 0.0, -50.0);
+    let mut crowded = scene.clone();
+    for k in 0..150 {
+        let mut extra = scene.instances[k % scene.instances.len()].clone();
+        extra.world_from_mesh.translation.vector = behind.coords.cast::<f32>();
+        crowded.instances.push(extra);
+    }
+    r.render(&crowded, &second, &mut frame).expect("render");
+    assert_eq!(r.drawn_instances(), crowded.instances.len());
+    assert_eq!(digest(&frame), digest(&want));
+    // And the grown buffer still serves the small scene.
+    r.render(&scene, &second, &mut frame).expect("render");
+    assert_eq!(digest(&frame), digest(&want));
+}
