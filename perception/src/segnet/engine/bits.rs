@@ -16,7 +16,8 @@
 
 use super::fold::{FoldedConv, FoldedKind};
 use super::simd::{
-    Fields, KernelPath, RowEpilogue, affine_row, pack_signs_row, threshold_row, xor_popcount_fields,
+    Fields, KernelPath, Narrow, RowEpilogue, affine_row, fused_affine_row, fused_threshold_row,
+    pack_signs_row, threshold_row, xor_popcount_fields,
 };
 
 /// `scale * acc + bias` (the epilogue both the engine and the reference use).
@@ -386,9 +387,9 @@ impl BinConv {
         (self.ho, self.wo)
     }
 
-    /// Runs the kernel over output row `oy`, reading the receptive fields straight from
-    /// the bordered input, leaving the popcounts in `pops`.
-    fn row(&mut self, path: KernelPath, x: &Packed, oy: usize) {
+    /// Where the receptive fields of output row `oy` lie: the source words (the
+    /// row-concatenated input of a narrow layer, or the bordered input) and their layout.
+    fn fields<'a>(&'a self, x: &'a Packed, oy: usize) -> (&'a [u64], Fields) {
         if let Some(hc) = &self.hcat {
             let fields = Fields {
                 n: self.wo,
@@ -398,9 +399,7 @@ impl BinConv {
                 seg_len: hc.words,
             };
             let start = oy * self.stride * self.w * hc.words;
-            let (w, cp) = (&self.weights, self.cout_pad);
-            xor_popcount_fields(path, &hc.data[start..], fields, w, cp, &mut self.pops);
-            return;
+            return (&hc.data[start..], fields);
         }
         let d = x.pad - self.pad;
         let row_words = (x.w + 2 * x.pad) * self.words;
@@ -412,14 +411,16 @@ impl BinConv {
             seg_stride: row_words,
             seg_len: self.k * self.words,
         };
-        xor_popcount_fields(
-            path,
-            &x.data[start..],
-            fields,
-            &self.weights,
-            self.cout_pad,
-            &mut self.pops,
-        );
+        (&x.data[start..], fields)
+    }
+
+    /// Runs the kernel over output row `oy`, reading the receptive fields straight from
+    /// the bordered input, leaving the popcounts in `pops`.
+    fn row(&mut self, path: KernelPath, x: &Packed, oy: usize) {
+        let mut pops = std::mem::take(&mut self.pops);
+        let (src, fields) = self.fields(x, oy);
+        xor_popcount_fields(path, src, fields, &self.weights, self.cout_pad, &mut pops);
+        self.pops = pops;
     }
 
     /// Checks `x` against the layer and, for a narrow layer, concatenates its rows.
@@ -453,11 +454,20 @@ impl BinConv {
         );
         let wo = self.wo;
         for oy in 0..self.ho {
-            self.row(path, x, oy);
-            let e = self.epilogue(oy);
             // A row of output pixels is contiguous inside the border.
             let base = out.offset(oy, 0);
             let words = &mut out.data[base..base + wo * out.words];
+            let (src, fields) = self.fields(x, oy);
+            let narrow = Narrow {
+                weights: &self.weights,
+                cout: self.cout,
+                patterns: &self.pattern[oy * wo..(oy + 1) * wo],
+            };
+            if fused_threshold_row(path, src, fields, narrow, &self.limits, &self.flips, words) {
+                continue;
+            }
+            self.row(path, x, oy);
+            let e = self.epilogue(oy);
             threshold_row(e, &self.limits, &self.flips, words);
         }
     }
@@ -486,10 +496,20 @@ impl BinConv {
         assert_eq!(out.len(), cout * self.ho * wo, "binary conv output size");
         let row = wo * cout;
         for oy in 0..self.ho {
-            self.row(path, x, oy);
-            let e = self.epilogue(oy);
             let dst = &mut out[oy * row..(oy + 1) * row];
             let residual = residual.map(|r| &r[oy * row..(oy + 1) * row]);
+            let (src, fields) = self.fields(x, oy);
+            let narrow = Narrow {
+                weights: &self.weights,
+                cout,
+                patterns: &self.pattern[oy * wo..(oy + 1) * wo],
+            };
+            let affine = (&self.offsets[..], &self.scale[..], &self.bias[..]);
+            if fused_affine_row(path, src, fields, narrow, affine, residual, dst) {
+                continue;
+            }
+            self.row(path, x, oy);
+            let e = self.epilogue(oy);
             affine_row(e, &self.offsets, &self.scale, &self.bias, residual, dst);
         }
     }

@@ -285,6 +285,91 @@ fn affine_row_portable(
     }
 }
 
+/// A narrow binary layer's weights and one output row's border patterns, for the fused
+/// kernels ([`fused_threshold_row`], [`fused_affine_row`]): `cout` output channels, which
+/// is also the padded count (16 or 32), weights `[j][cout]`.
+#[derive(Clone, Copy, Debug)]
+pub struct Narrow<'a> {
+    /// `kw * cout` weight words (`kw = segs * seg_len` of the fields).
+    pub weights: &'a [u64],
+    /// Output channels (= the padded count).
+    pub cout: usize,
+    /// The border pattern of each pixel of the row.
+    pub patterns: &'a [u16],
+}
+
+/// Whether the fused kernels take a layer of `cout` output channels padded to
+/// `cout_pad` on `path`: AVX-512 with 16 or 32 channels, no padding.
+fn fused_fits(path: KernelPath, cout: usize, cout_pad: usize) -> bool {
+    path == KernelPath::Avx512 && cout == cout_pad && (cout == 16 || cout == 32)
+}
+
+fn check_fused(src: &[u64], f: Fields, l: &Narrow, table: &[i32]) {
+    let kw = f.segs * f.seg_len;
+    assert!(f.n == l.patterns.len(), "fused: one pattern per pixel");
+    assert!(
+        f.n == 0
+            || (f.n - 1) * f.px_stride + (f.segs.max(1) - 1) * f.seg_stride + f.seg_len
+                <= src.len(),
+        "fields outside the source"
+    );
+    assert!(l.weights.len() >= kw * l.cout, "weights too short");
+    let max_pattern = l.patterns.iter().copied().max().map_or(0, usize::from);
+    assert!(table.len() >= (max_pattern + 1) * l.cout, "pattern table");
+}
+
+/// [`xor_popcount_fields`] and [`threshold_row`] in one pass for a narrow layer (see
+/// [`Narrow`]): each pixel's popcounts stay in registers and become its output word
+/// directly. Returns `false`, doing nothing, where no fused kernel fits (another path, or
+/// other channel counts); the bits are those of the two steps.
+pub fn fused_threshold_row(
+    path: KernelPath,
+    src: &[u64],
+    f: Fields,
+    layer: Narrow,
+    limits: &[i32],
+    flips: &[u64],
+    out: &mut [u64],
+) -> bool {
+    if !fused_fits(path, layer.cout, layer.cout) || !path.is_available() {
+        return false;
+    }
+    check_fused(src, f, &layer, limits);
+    assert!(out.len() >= f.n && !flips.is_empty(), "fused: output row");
+    x86::fused_threshold_avx512(src, f, layer, limits, flips[0], out);
+    true
+}
+
+/// [`xor_popcount_fields`] and [`affine_row`] in one pass for a narrow layer: `affine` is
+/// `(offsets, scale, bias)`. Returns `false`, doing nothing, where no fused kernel fits;
+/// the values are those of the two steps.
+pub fn fused_affine_row(
+    path: KernelPath,
+    src: &[u64],
+    f: Fields,
+    layer: Narrow,
+    (offsets, scale, bias): (&[i32], &[f32], &[f32]),
+    residual: Option<&[f32]>,
+    out: &mut [f32],
+) -> bool {
+    if !fused_fits(path, layer.cout, layer.cout) || !path.is_available() {
+        return false;
+    }
+    check_fused(src, f, &layer, offsets);
+    let n = f.n * layer.cout;
+    assert!(
+        scale.len() >= layer.cout && bias.len() >= layer.cout,
+        "affine: constants"
+    );
+    assert!(out.len() >= n, "affine: output row");
+    assert!(
+        residual.is_none_or(|r| r.len() >= n),
+        "affine: residual row"
+    );
+    x86::fused_affine_avx512(src, f, layer, (offsets, scale, bias), residual, out);
+    true
+}
+
 /// [`tanh_fast`] of every element in place, compiled for AVX-512F where the CPU has it
 /// (16 lanes instead of the baseline's 4). Each lane evaluates the same expression as
 /// [`layers::act::tanh_in_place`](super::super::layers::act::tanh_in_place) (no FMA
@@ -384,7 +469,7 @@ mod x86 {
         is_x86_feature_detected!("avx512f") && is_x86_feature_detected!("avx512vpopcntdq")
     }
 
-    use super::{Fields, RowEpilogue};
+    use super::{Fields, Narrow, RowEpilogue};
 
     pub fn has_avx512f() -> bool {
         is_x86_feature_detected!("avx512f")
@@ -549,6 +634,15 @@ mod x86 {
     #[target_feature(enable = "avx512f")]
     unsafe fn pack_avx512_impl(x: &[f32], c: usize, words: usize, out: &mut [u64]) {
         let zero = _mm512_setzero_ps();
+        if c == 16 {
+            // One register per pixel, no lane masks (the 16-channel stage, 1200 pixels).
+            for (px, o) in x.chunks_exact(16).zip(out.iter_mut()) {
+                // SAFETY: `px` holds 16 floats.
+                let v = unsafe { _mm512_loadu_ps(px.as_ptr()) };
+                *o = u64::from(_mm512_cmp_ps_mask::<_CMP_GE_OQ>(v, zero));
+            }
+            return;
+        }
         for (px, o) in x.chunks_exact(c).zip(out.chunks_exact_mut(words)) {
             for (chunk, word) in px.chunks(64).zip(o.iter_mut()) {
                 let mut bits = 0u64;
@@ -618,6 +712,137 @@ mod x86 {
                     }
                 }
                 co += 8 * regs;
+            }
+        }
+    }
+
+    pub fn fused_threshold_avx512(
+        src: &[u64],
+        f: Fields,
+        layer: Narrow,
+        limits: &[i32],
+        flip: u64,
+        out: &mut [u64],
+    ) {
+        assert!(has_avx512_popcnt(), "AVX-512 VPOPCNTDQ not available");
+        // SAFETY: features checked just above; bounds asserted by the caller.
+        unsafe {
+            match layer.cout {
+                16 => fused_threshold_impl::<2>(src, f, layer, limits, flip, out),
+                32 => fused_threshold_impl::<4>(src, f, layer, limits, flip, out),
+                _ => unreachable!("fused kernels take 16 or 32 channels"),
+            }
+        }
+    }
+
+    pub fn fused_affine_avx512(
+        src: &[u64],
+        f: Fields,
+        layer: Narrow,
+        affine: (&[i32], &[f32], &[f32]),
+        residual: Option<&[f32]>,
+        out: &mut [f32],
+    ) {
+        assert!(has_avx512_popcnt(), "AVX-512 VPOPCNTDQ not available");
+        // SAFETY: features checked just above; bounds asserted by the caller.
+        unsafe {
+            match layer.cout {
+                16 => fused_affine_impl::<2>(src, f, layer, affine, residual, out),
+                32 => fused_affine_impl::<4>(src, f, layer, affine, residual, out),
+                _ => unreachable!("fused kernels take 16 or 32 channels"),
+            }
+        }
+    }
+
+    /// The popcounts of pixel `i`'s field against `R` registers of 8 channels, as 32-bit
+    /// counts, 16 channels per register (`R / 2` registers).
+    #[inline]
+    #[target_feature(enable = "avx512f,avx512vpopcntdq")]
+    unsafe fn field_pops<const R: usize>(
+        src: &[u64],
+        f: Fields,
+        weights: &[u64],
+        i: usize,
+    ) -> [__m512i; 2] {
+        let cout = 8 * R;
+        let w = weights.as_ptr();
+        let mut acc = [_mm512_setzero_si512(); R];
+        for s in 0..f.segs {
+            let seg = &src[i * f.px_stride + s * f.seg_stride..][..f.seg_len];
+            for (jj, &a) in seg.iter().enumerate() {
+                let a = _mm512_set1_epi64(a as i64);
+                let row = (s * f.seg_len + jj) * cout;
+                for (r, acc) in acc.iter_mut().enumerate() {
+                    // SAFETY: row + 8 r + 8 <= kw * cout <= weights.len() (checked).
+                    let v = unsafe { _mm512_loadu_si512(w.add(row + 8 * r).cast()) };
+                    *acc = _mm512_add_epi64(*acc, _mm512_popcnt_epi64(_mm512_xor_si512(a, v)));
+                }
+            }
+        }
+        let mut pops = [_mm512_setzero_si512(); 2];
+        for (q, p) in pops.iter_mut().enumerate().take(R / 2) {
+            let lo = _mm512_cvtepi64_epi32(acc[2 * q]);
+            let hi = _mm512_cvtepi64_epi32(acc[2 * q + 1]);
+            *p = _mm512_inserti64x4::<1>(_mm512_castsi256_si512(lo), hi);
+        }
+        pops
+    }
+
+    #[target_feature(enable = "avx512f,avx512vpopcntdq")]
+    unsafe fn fused_threshold_impl<const R: usize>(
+        src: &[u64],
+        f: Fields,
+        layer: Narrow,
+        limits: &[i32],
+        flip: u64,
+        out: &mut [u64],
+    ) {
+        let cout = 8 * R;
+        for (i, (&pat, word)) in layer.patterns.iter().zip(out.iter_mut()).enumerate() {
+            // SAFETY: this function's features; bounds checked by the caller.
+            let pops = unsafe { field_pops::<R>(src, f, layer.weights, i) };
+            let lim = &limits[usize::from(pat) * cout..][..cout];
+            let mut bits = 0u64;
+            for (q, p) in pops.iter().enumerate().take(R / 2) {
+                // SAFETY: 16 q + 16 <= cout = lim.len().
+                let l = unsafe { _mm512_loadu_si512(lim.as_ptr().add(16 * q).cast()) };
+                // pop fits in i31, so a signed compare is exact.
+                bits |= u64::from(_mm512_cmple_epi32_mask(*p, l)) << (16 * q);
+            }
+            *word = bits ^ flip;
+        }
+    }
+
+    #[target_feature(enable = "avx512f,avx512vpopcntdq")]
+    unsafe fn fused_affine_impl<const R: usize>(
+        src: &[u64],
+        f: Fields,
+        layer: Narrow,
+        (offsets, scale, bias): (&[i32], &[f32], &[f32]),
+        residual: Option<&[f32]>,
+        out: &mut [f32],
+    ) {
+        let cout = 8 * R;
+        for (i, &pat) in layer.patterns.iter().enumerate() {
+            // SAFETY: this function's features; bounds checked by the caller.
+            let pops = unsafe { field_pops::<R>(src, f, layer.weights, i) };
+            let off = &offsets[usize::from(pat) * cout..][..cout];
+            let dst = &mut out[i * cout..(i + 1) * cout];
+            let res = residual.map(|r| &r[i * cout..(i + 1) * cout]);
+            for (q, p) in pops.iter().enumerate().take(R / 2) {
+                let k = 16 * q;
+                // SAFETY: k + 16 <= cout, the length of every slice read or written.
+                unsafe {
+                    let o = _mm512_loadu_si512(off.as_ptr().add(k).cast());
+                    let acc = _mm512_sub_epi32(o, _mm512_add_epi32(*p, *p));
+                    let sc = _mm512_loadu_ps(scale.as_ptr().add(k));
+                    let bi = _mm512_loadu_ps(bias.as_ptr().add(k));
+                    let mut v = _mm512_add_ps(_mm512_mul_ps(sc, _mm512_cvtepi32_ps(acc)), bi);
+                    if let Some(r) = res {
+                        v = _mm512_add_ps(v, _mm512_loadu_ps(r.as_ptr().add(k)));
+                    }
+                    _mm512_storeu_ps(dst.as_mut_ptr().add(k), v);
+                }
             }
         }
     }
@@ -719,6 +944,26 @@ mod x86 {
     }
     pub fn has_avx512_popcnt() -> bool {
         false
+    }
+    pub fn fused_threshold_avx512(
+        _: &[u64],
+        _: super::Fields,
+        _: super::Narrow,
+        _: &[i32],
+        _: u64,
+        _: &mut [u64],
+    ) {
+        unreachable!("only offered on the AVX-512 path")
+    }
+    pub fn fused_affine_avx512(
+        _: &[u64],
+        _: super::Fields,
+        _: super::Narrow,
+        _: (&[i32], &[f32], &[f32]),
+        _: Option<&[f32]>,
+        _: &mut [f32],
+    ) {
+        unreachable!("only offered on the AVX-512 path")
     }
     pub fn avx512(src: &[u64], f: super::Fields, w: &[u64], cout_pad: usize, pops: &mut [u32]) {
         super::scalar_fields(src, f, w, cout_pad, pops)
