@@ -311,15 +311,19 @@ impl BevProjector {
                     .zip(&mut rays.first_hit_m)
                     .zip(&mut rays.hit_row)
                 {
-                    let samples = &rays.samples[r.first as usize..(r.first + r.len) as usize];
-                    let k = samples.iter().position(|&p| floor.data[p as usize] == 0);
+                    // The first non-floor sample is the first sample of the first run
+                    // whose pixel is not floor (a run's samples share its pixel).
+                    let runs = r.first as usize..(r.first + r.len) as usize;
+                    let pixels = &rays.run_pixel[runs.clone()];
+                    let run = pixels.iter().position(|&p| floor.data[p as usize] == 0);
+                    let k = run.map(|i| rays.run_start[runs.start + i] as usize);
                     // The first sample in the first obstacle pixel: the near edge of that
                     // pixel's floor footprint, so the obstacle is placed at most that
                     // footprint short of its base (never beyond it).
                     *hit = k.map_or(f64::INFINITY, |k| {
                         f64::from(r.start + k as u32) * rays.step_m
                     });
-                    *row = k.map_or(NO_PIXEL, |k| samples[k] / w);
+                    *row = run.map_or(NO_PIXEL, |i| pixels[i] / w);
                 }
                 // A ray samples the pixel nearest its image, up to half a pixel off, so one
                 // that grazes an obstacle's silhouette edge (itself the image of a vertical

@@ -22,10 +22,14 @@ use crate::homography::Homography;
 pub(super) struct Rays {
     /// Sample spacing along a ray, metres.
     pub(super) step_m: f64,
-    /// Per ray, where its visible samples lie in `samples`.
+    /// Per ray, where its runs of visible samples lie in `run_pixel` and `run_start`.
     pub(super) spans: Vec<RaySpan>,
-    /// Pixel indices of the visible samples, ray after ray.
-    pub(super) samples: Vec<u32>,
+    /// The visible samples, ray after ray, as runs of consecutive samples that fall in
+    /// one pixel (far from the camera a pixel's footprint holds several samples): the
+    /// run's pixel index.
+    pub(super) run_pixel: Vec<u32>,
+    /// The run's first sample, counted from the ray's first visible one.
+    pub(super) run_start: Vec<u32>,
     /// Per cell, the ray nearest its centre's azimuth, or [`NO_RAY`].
     pub(super) cell_ray: Vec<u32>,
     /// Per cell, its centre's distance from the viewpoint, metres.
@@ -44,8 +48,9 @@ pub(super) struct Rays {
     pub(super) rays_per_pixel: usize,
 }
 
-/// One ray's visible samples: sample `start + k` (at range `(start + k) * step_m`) is
-/// `samples[first + k]` for `k < len`.
+/// One ray's visible samples: sample `start + k` is at range `(start + k) * step_m`; its
+/// runs are `first..first + len` of [`Rays::run_pixel`] and [`Rays::run_start`] (run `i`
+/// covers samples `start + run_start[i]` up to the next run's).
 #[derive(Clone, Copy, Debug, Default)]
 pub(super) struct RaySpan {
     pub(super) start: u32,
@@ -82,7 +87,8 @@ impl Rays {
         let count = ((hi - lo) / spacing).ceil() as usize + 1;
         let step_m = 0.5 * spec.cell_m;
         let steps = (max_range / step_m).ceil() as u32;
-        let (mut spans, mut samples) = (Vec::with_capacity(count), Vec::new());
+        let mut spans = Vec::with_capacity(count);
+        let (mut run_pixel, mut run_start, mut samples) = (Vec::new(), Vec::new(), Vec::new());
         for k in 0..count {
             let azimuth = lo + k as f64 * spacing;
             let dir = nalgebra::Vector2::new(azimuth.cos(), azimuth.sin());
@@ -94,13 +100,20 @@ impl Rays {
             };
             // The visible stretch: from the first sample in the image to the last one
             // before it leaves the image again.
-            let first = samples.len() as u32;
+            let first = run_pixel.len() as u32;
             let start = (0..steps).find(|&j| pixel(j).is_some()).unwrap_or(steps);
+            samples.clear();
             samples.extend((start..steps).map_while(pixel));
+            for (k, &p) in samples.iter().enumerate() {
+                if k == 0 || samples[k - 1] != p {
+                    run_pixel.push(p);
+                    run_start.push(k as u32);
+                }
+            }
             spans.push(RaySpan {
                 start,
                 first,
-                len: samples.len() as u32 - first,
+                len: run_pixel.len() as u32 - first,
             });
         }
         // Pixels per ray: the image distance between neighbouring rays at their first
@@ -143,7 +156,8 @@ impl Rays {
             boundary_m: vec![f64::INFINITY; spans.len()],
             rays_per_pixel,
             spans,
-            samples,
+            run_pixel,
+            run_start,
             cell_ray,
             cell_range_m,
         }
