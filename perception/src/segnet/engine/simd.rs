@@ -285,9 +285,9 @@ fn affine_row_portable(
     }
 }
 
-/// A narrow binary layer's weights and one output row's border patterns, for the fused
-/// kernels ([`fused_threshold_row`], [`fused_affine_row`]): `cout` output channels, which
-/// is also the padded count (16 or 32), weights `[j][cout]`.
+/// A binary layer's weights and one output row's border patterns, for the fused kernels
+/// ([`fused_threshold_row`], [`fused_affine_row`]): `cout` output channels, which is also
+/// the padded count (16, 32, 64 or 128), weights `[j][cout]`.
 #[derive(Clone, Copy, Debug)]
 pub struct Narrow<'a> {
     /// `kw * cout` weight words (`kw = segs * seg_len` of the fields).
@@ -299,9 +299,9 @@ pub struct Narrow<'a> {
 }
 
 /// Whether the fused kernels take a layer of `cout` output channels padded to
-/// `cout_pad` on `path`: AVX-512 with 16 or 32 channels, no padding.
+/// `cout_pad` on `path`: AVX-512 with 16, 32, 64 or 128 channels, no padding.
 fn fused_fits(path: KernelPath, cout: usize, cout_pad: usize) -> bool {
-    path == KernelPath::Avx512 && cout == cout_pad && (cout == 16 || cout == 32)
+    path == KernelPath::Avx512 && cout == cout_pad && matches!(cout, 16 | 32 | 64 | 128)
 }
 
 fn check_fused(src: &[u64], f: Fields, l: &Narrow, table: &[i32]) {
@@ -318,10 +318,10 @@ fn check_fused(src: &[u64], f: Fields, l: &Narrow, table: &[i32]) {
     assert!(table.len() >= (max_pattern + 1) * l.cout, "pattern table");
 }
 
-/// [`xor_popcount_fields`] and [`threshold_row`] in one pass for a narrow layer (see
-/// [`Narrow`]): each pixel's popcounts stay in registers and become its output word
-/// directly. Returns `false`, doing nothing, where no fused kernel fits (another path, or
-/// other channel counts); the bits are those of the two steps.
+/// [`xor_popcount_fields`] and [`threshold_row`] in one pass for a layer of 16 to 128
+/// channels (see [`Narrow`]): each pixel's popcounts stay in registers and become its
+/// output words directly. Returns `false`, doing nothing, where no fused kernel fits
+/// (another path, or other channel counts); the bits are those of the two steps.
 pub fn fused_threshold_row(
     path: KernelPath,
     src: &[u64],
@@ -335,14 +335,18 @@ pub fn fused_threshold_row(
         return false;
     }
     check_fused(src, f, &layer, limits);
-    assert!(out.len() >= f.n && !flips.is_empty(), "fused: output row");
-    x86::fused_threshold_avx512(src, f, layer, limits, flips[0], out);
+    let words = layer.cout.div_ceil(64);
+    assert!(
+        out.len() >= f.n * words && flips.len() >= words,
+        "fused: output row"
+    );
+    x86::fused_threshold_avx512(src, f, layer, limits, &flips[..words], out);
     true
 }
 
-/// [`xor_popcount_fields`] and [`affine_row`] in one pass for a narrow layer: `affine` is
-/// `(offsets, scale, bias)`. Returns `false`, doing nothing, where no fused kernel fits;
-/// the values are those of the two steps.
+/// [`xor_popcount_fields`] and [`affine_row`] in one pass for a layer of 16 to 128
+/// channels: `affine` is `(offsets, scale, bias)`. Returns `false`, doing nothing, where no
+/// fused kernel fits; the values are those of the two steps.
 pub fn fused_affine_row(
     path: KernelPath,
     src: &[u64],
@@ -721,16 +725,18 @@ mod x86 {
         f: Fields,
         layer: Narrow,
         limits: &[i32],
-        flip: u64,
+        flips: &[u64],
         out: &mut [u64],
     ) {
         assert!(has_avx512_popcnt(), "AVX-512 VPOPCNTDQ not available");
         // SAFETY: features checked just above; bounds asserted by the caller.
         unsafe {
             match layer.cout {
-                16 => fused_threshold_impl::<2>(src, f, layer, limits, flip, out),
-                32 => fused_threshold_impl::<4>(src, f, layer, limits, flip, out),
-                _ => unreachable!("fused kernels take 16 or 32 channels"),
+                16 => fused_threshold_impl::<2>(src, f, layer, limits, flips, out),
+                32 => fused_threshold_impl::<4>(src, f, layer, limits, flips, out),
+                64 => fused_threshold_impl::<8>(src, f, layer, limits, flips, out),
+                128 => fused_threshold_impl::<16>(src, f, layer, limits, flips, out),
+                _ => unreachable!("fused kernels take 16, 32, 64 or 128 channels"),
             }
         }
     }
@@ -749,13 +755,15 @@ mod x86 {
             match layer.cout {
                 16 => fused_affine_impl::<2>(src, f, layer, affine, residual, out),
                 32 => fused_affine_impl::<4>(src, f, layer, affine, residual, out),
-                _ => unreachable!("fused kernels take 16 or 32 channels"),
+                64 => fused_affine_impl::<8>(src, f, layer, affine, residual, out),
+                128 => fused_affine_impl::<16>(src, f, layer, affine, residual, out),
+                _ => unreachable!("fused kernels take 16, 32, 64 or 128 channels"),
             }
         }
     }
 
-    /// The popcounts of pixel `i`'s field against `R` registers of 8 channels, as 32-bit
-    /// counts, 16 channels per register (`R / 2` registers).
+    /// The popcounts of pixel `i`'s field against `R` registers of 8 channels (R even, at
+    /// most 16), as 32-bit counts, 16 channels per register (the first `R / 2`).
     #[inline]
     #[target_feature(enable = "avx512f,avx512vpopcntdq")]
     unsafe fn field_pops<const R: usize>(
@@ -763,7 +771,7 @@ mod x86 {
         f: Fields,
         weights: &[u64],
         i: usize,
-    ) -> [__m512i; 2] {
+    ) -> [__m512i; 8] {
         let cout = 8 * R;
         let w = weights.as_ptr();
         let mut acc = [_mm512_setzero_si512(); R];
@@ -779,7 +787,7 @@ mod x86 {
                 }
             }
         }
-        let mut pops = [_mm512_setzero_si512(); 2];
+        let mut pops = [_mm512_setzero_si512(); 8];
         for (q, p) in pops.iter_mut().enumerate().take(R / 2) {
             let lo = _mm512_cvtepi64_epi32(acc[2 * q]);
             let hi = _mm512_cvtepi64_epi32(acc[2 * q + 1]);
@@ -794,22 +802,30 @@ mod x86 {
         f: Fields,
         layer: Narrow,
         limits: &[i32],
-        flip: u64,
+        flips: &[u64],
         out: &mut [u64],
     ) {
         let cout = 8 * R;
-        for (i, (&pat, word)) in layer.patterns.iter().zip(out.iter_mut()).enumerate() {
+        let words = cout.div_ceil(64);
+        for (i, (&pat, px)) in layer
+            .patterns
+            .iter()
+            .zip(out.chunks_exact_mut(words))
+            .enumerate()
+        {
             // SAFETY: this function's features; bounds checked by the caller.
             let pops = unsafe { field_pops::<R>(src, f, layer.weights, i) };
             let lim = &limits[usize::from(pat) * cout..][..cout];
-            let mut bits = 0u64;
+            let mut bits = [0u64; 2];
             for (q, p) in pops.iter().enumerate().take(R / 2) {
                 // SAFETY: 16 q + 16 <= cout = lim.len().
                 let l = unsafe { _mm512_loadu_si512(lim.as_ptr().add(16 * q).cast()) };
                 // pop fits in i31, so a signed compare is exact.
-                bits |= u64::from(_mm512_cmple_epi32_mask(*p, l)) << (16 * q);
+                bits[q / 4] |= u64::from(_mm512_cmple_epi32_mask(*p, l)) << (16 * (q % 4));
             }
-            *word = bits ^ flip;
+            for ((word, &b), &flip) in px.iter_mut().zip(&bits).zip(flips) {
+                *word = b ^ flip;
+            }
         }
     }
 
@@ -950,7 +966,7 @@ mod x86 {
         _: super::Fields,
         _: super::Narrow,
         _: &[i32],
-        _: u64,
+        _: &[u64],
         _: &mut [u64],
     ) {
         unreachable!("only offered on the AVX-512 path")
