@@ -10,7 +10,7 @@ use super::super::models::{Model, normalize_value};
 use super::bits::{BinConv, Packed};
 use super::fold::{self, FoldedConv, FoldedKind, FoldedNet};
 use super::real::{Backend, RealConv};
-use super::simd::{KernelPath, add_in_place as add, max_pool_pairs, tanh_in_place};
+use super::simd::{KernelPath, add_in_place as add, max_pool_pairs, tanh_in_place, transpose16};
 use crate::mask::Mask;
 
 /// Fails unless `rgb` holds `width * height * 3` bytes.
@@ -210,7 +210,9 @@ fn maxpool2_tanh_hwc(x: &[f32], c: usize, h: usize, w: usize, row: &mut [f32], o
             max_pool_pairs(top, bot, r);
         }
         tanh_in_place(row);
-        transpose(row, c, wo, dst);
+        if c != 16 || !transpose16(row, wo, dst) {
+            transpose(row, c, wo, dst);
+        }
     }
 }
 

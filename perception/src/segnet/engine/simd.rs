@@ -395,6 +395,25 @@ pub fn add_in_place(a: &mut [f32], b: &[f32]) {
     }
 }
 
+/// `dst[j * 16 + i] = src[i * cols + j]` for a `16 x cols` row-major `src` (16 channels
+/// of one row to pixel-major), one AVX-512 gather per pixel where the CPU has it. Returns
+/// `false`, doing nothing, without AVX-512F.
+pub fn transpose16(src: &[f32], cols: usize, dst: &mut [f32]) -> bool {
+    assert!(
+        src.len() >= 16 * cols && dst.len() >= 16 * cols,
+        "transpose16: sizes"
+    );
+    assert!(
+        16 * cols <= i32::MAX as usize,
+        "transpose16: gather offsets"
+    );
+    if !x86::has_avx512f() {
+        return false;
+    }
+    x86::transpose16_avx512(src, cols, dst);
+    true
+}
+
 /// One output row of 2x2 max pooling: `out[i] = max(max(top[2i], top[2i+1]),
 /// max(bot[2i], bot[2i+1]))` with `f32::max`, in that order (the bits of
 /// [`maxpool2_image`](super::super::layers::resample::maxpool2_image)), compiled for
@@ -489,6 +508,42 @@ mod x86 {
     unsafe fn tanh_avx512_impl(v: &mut [f32]) {
         for x in v {
             *x = super::super::super::layers::act::tanh_fast(*x);
+        }
+    }
+
+    pub fn transpose16_avx512(src: &[f32], cols: usize, dst: &mut [f32]) {
+        assert!(has_avx512f(), "AVX-512F not available");
+        // SAFETY: feature checked just above; sizes asserted by the caller.
+        unsafe { transpose16_avx512_impl(src, cols, dst) }
+    }
+
+    #[target_feature(enable = "avx512f")]
+    unsafe fn transpose16_avx512_impl(src: &[f32], cols: usize, dst: &mut [f32]) {
+        let c = cols as i32;
+        let offsets = _mm512_setr_epi32(
+            0,
+            c,
+            2 * c,
+            3 * c,
+            4 * c,
+            5 * c,
+            6 * c,
+            7 * c,
+            8 * c,
+            9 * c,
+            10 * c,
+            11 * c,
+            12 * c,
+            13 * c,
+            14 * c,
+            15 * c,
+        );
+        for (j, d) in dst.chunks_exact_mut(16).take(cols).enumerate() {
+            // SAFETY: lane i reads src[j + i cols] < 16 cols <= src.len().
+            unsafe {
+                let v = _mm512_i32gather_ps::<4>(offsets, src.as_ptr().add(j));
+                _mm512_storeu_ps(d.as_mut_ptr(), v);
+            }
         }
     }
 
@@ -935,6 +990,9 @@ mod x86 {
     }
     pub fn max_pool_pairs_avx512(top: &[f32], bot: &[f32], out: &mut [f32]) {
         super::max_pool_pairs_portable(top, bot, out)
+    }
+    pub fn transpose16_avx512(_: &[f32], _: usize, _: &mut [f32]) {
+        unreachable!("only offered with AVX-512F")
     }
     pub fn pack_avx512(x: &[f32], c: usize, words: usize, out: &mut [u64]) {
         super::pack_scalar(x, c, words, out)

@@ -135,8 +135,12 @@ pub fn adaptive_avg_pool_hwc(
                 }
             }
             let n = ((y1 - y0) * (x1 - x0)) as f32;
+            // The divisions over the contiguous sums (vectorised), then the strided stores.
+            for a in acc.iter_mut() {
+                *a /= n;
+            }
             for (ch, &a) in acc.iter().enumerate() {
-                out[(ch * bins + by) * bins + bx] = a / n;
+                out[(ch * bins + by) * bins + bx] = a;
             }
         }
     }
