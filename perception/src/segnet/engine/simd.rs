@@ -197,32 +197,23 @@ impl RowEpilogue<'_> {
     }
 }
 
-/// [`threshold_bits`] for every pixel of a row, one dispatch for the row: pixel `ox` gets
-/// `out[ox * words..][..words]` (`words = ceil(cout / 64)`) from its popcounts and its
-/// pattern's `limits`. The bits are those of calling [`threshold_bits`] pixel by pixel.
+/// [`threshold_bits`] for every pixel of a row: pixel `ox` gets `out[ox * words..][..words]`
+/// (`words = ceil(cout / 64)`) from its popcounts and its pattern's `limits`. (Layers of 16
+/// to 128 channels on the AVX-512 path use [`fused_threshold_row`] instead.)
 pub fn threshold_row(e: RowEpilogue, limits: &[i32], flips: &[u64], out: &mut [u64]) {
     e.check(limits);
-    let words = e.cout.div_ceil(64);
+    let (cp, cout, words) = (e.cout_pad, e.cout, e.cout.div_ceil(64));
     assert!(flips.len() >= words, "threshold: flips");
     assert!(
         out.len() >= e.patterns.len() * words,
         "threshold: output row"
     );
-    if x86::has_avx512f() {
-        x86::threshold_row_avx512(e, limits, flips, out);
-    } else {
-        threshold_row_portable(e, limits, flips, out);
-    }
-}
-
-fn threshold_row_portable(e: RowEpilogue, limits: &[i32], flips: &[u64], out: &mut [u64]) {
-    let (cp, cout, words) = (e.cout_pad, e.cout, e.cout.div_ceil(64));
     for (ox, &pat) in e.patterns.iter().enumerate() {
         let pat = usize::from(pat);
-        threshold_scalar(
+        threshold_bits(
             &e.pops[ox * cp..ox * cp + cout],
             &limits[pat * cp..pat * cp + cout],
-            flips,
+            &flips[..words],
             &mut out[ox * words..(ox + 1) * words],
         );
     }
@@ -573,34 +564,6 @@ mod x86 {
         assert!(has_avx512f(), "AVX-512F not available");
         // SAFETY: feature checked just above; bounds asserted by the caller.
         unsafe { threshold_avx512_impl(pop, lim, flips, out) }
-    }
-
-    pub fn threshold_row_avx512(e: RowEpilogue, limits: &[i32], flips: &[u64], out: &mut [u64]) {
-        assert!(has_avx512f(), "AVX-512F not available");
-        // SAFETY: feature checked just above; bounds asserted by the caller.
-        unsafe { threshold_row_avx512_impl(e, limits, flips, out) }
-    }
-
-    #[target_feature(enable = "avx512f")]
-    unsafe fn threshold_row_avx512_impl(
-        e: RowEpilogue,
-        limits: &[i32],
-        flips: &[u64],
-        out: &mut [u64],
-    ) {
-        let (cp, cout, words) = (e.cout_pad, e.cout, e.cout.div_ceil(64));
-        for (ox, &pat) in e.patterns.iter().enumerate() {
-            let pat = usize::from(pat);
-            // SAFETY: this function has the caller's features.
-            unsafe {
-                threshold_avx512_impl(
-                    &e.pops[ox * cp..ox * cp + cout],
-                    &limits[pat * cp..pat * cp + cout],
-                    flips,
-                    &mut out[ox * words..(ox + 1) * words],
-                )
-            };
-        }
     }
 
     pub fn affine_row_avx512(
@@ -1000,9 +963,6 @@ mod x86 {
     pub fn threshold_avx512(pop: &[u32], lim: &[i32], flips: &[u64], out: &mut [u64]) {
         super::threshold_scalar(pop, lim, flips, out)
     }
-    pub fn threshold_row_avx512(e: super::RowEpilogue, l: &[i32], f: &[u64], out: &mut [u64]) {
-        super::threshold_row_portable(e, l, f, out)
-    }
     pub fn affine_row_avx512(
         e: super::RowEpilogue,
         offsets: &[i32],
@@ -1086,10 +1046,8 @@ mod tests {
                 patterns: &patterns,
             };
             let words = cout.div_ceil(64);
-            let (mut a, mut b) = (vec![0; n * words], vec![0; n * words]);
+            let mut a = vec![0; n * words];
             threshold_row(e, &table, &flips, &mut a);
-            threshold_row_portable(e, &table, &flips, &mut b);
-            assert_eq!(a, b, "threshold, cout = {cout}");
             // Pixel by pixel, as before the row version.
             for ox in 0..n {
                 let pat = usize::from(patterns[ox]);
