@@ -16,7 +16,7 @@
 
 use super::fold::{FoldedConv, FoldedKind};
 use super::simd::{
-    Fields, KernelPath, Narrow, RowEpilogue, affine_row, fused_affine_row, fused_threshold_row,
+    Fields, FusedLayer, KernelPath, RowEpilogue, affine_row, fused_affine_row, fused_threshold_row,
     pack_signs_row, threshold_row, xor_popcount_fields,
 };
 
@@ -458,12 +458,12 @@ impl BinConv {
             let base = out.offset(oy, 0);
             let words = &mut out.data[base..base + wo * out.words];
             let (src, fields) = self.fields(x, oy);
-            let narrow = Narrow {
+            let layer = FusedLayer {
                 weights: &self.weights,
                 cout: self.cout,
                 patterns: &self.pattern[oy * wo..(oy + 1) * wo],
             };
-            if fused_threshold_row(path, src, fields, narrow, &self.limits, &self.flips, words) {
+            if fused_threshold_row(path, src, fields, layer, &self.limits, &self.flips, words) {
                 continue;
             }
             self.row(path, x, oy);
@@ -499,13 +499,13 @@ impl BinConv {
             let dst = &mut out[oy * row..(oy + 1) * row];
             let residual = residual.map(|r| &r[oy * row..(oy + 1) * row]);
             let (src, fields) = self.fields(x, oy);
-            let narrow = Narrow {
+            let layer = FusedLayer {
                 weights: &self.weights,
                 cout,
                 patterns: &self.pattern[oy * wo..(oy + 1) * wo],
             };
             let affine = (&self.offsets[..], &self.scale[..], &self.bias[..]);
-            if fused_affine_row(path, src, fields, narrow, affine, residual, dst) {
+            if fused_affine_row(path, src, fields, layer, affine, residual, dst) {
                 continue;
             }
             self.row(path, x, oy);

@@ -280,7 +280,7 @@ fn affine_row_portable(
 /// ([`fused_threshold_row`], [`fused_affine_row`]): `cout` output channels, which is also
 /// the padded count (16, 32, 64 or 128), weights `[j][cout]`.
 #[derive(Clone, Copy, Debug)]
-pub struct Narrow<'a> {
+pub struct FusedLayer<'a> {
     /// `kw * cout` weight words (`kw = segs * seg_len` of the fields).
     pub weights: &'a [u64],
     /// Output channels (= the padded count).
@@ -295,7 +295,7 @@ fn fused_fits(path: KernelPath, cout: usize, cout_pad: usize) -> bool {
     path == KernelPath::Avx512 && cout == cout_pad && matches!(cout, 16 | 32 | 64 | 128)
 }
 
-fn check_fused(src: &[u64], f: Fields, l: &Narrow, table: &[i32]) {
+fn check_fused(src: &[u64], f: Fields, l: &FusedLayer, table: &[i32]) {
     let kw = f.segs * f.seg_len;
     assert!(f.n == l.patterns.len(), "fused: one pattern per pixel");
     assert!(
@@ -310,14 +310,14 @@ fn check_fused(src: &[u64], f: Fields, l: &Narrow, table: &[i32]) {
 }
 
 /// [`xor_popcount_fields`] and [`threshold_row`] in one pass for a layer of 16 to 128
-/// channels (see [`Narrow`]): each pixel's popcounts stay in registers and become its
+/// channels (see [`FusedLayer`]): each pixel's popcounts stay in registers and become its
 /// output words directly. Returns `false`, doing nothing, where no fused kernel fits
 /// (another path, or other channel counts); the bits are those of the two steps.
 pub fn fused_threshold_row(
     path: KernelPath,
     src: &[u64],
     f: Fields,
-    layer: Narrow,
+    layer: FusedLayer,
     limits: &[i32],
     flips: &[u64],
     out: &mut [u64],
@@ -342,7 +342,7 @@ pub fn fused_affine_row(
     path: KernelPath,
     src: &[u64],
     f: Fields,
-    layer: Narrow,
+    layer: FusedLayer,
     (offsets, scale, bias): (&[i32], &[f32], &[f32]),
     residual: Option<&[f32]>,
     out: &mut [f32],
@@ -483,7 +483,7 @@ mod x86 {
         is_x86_feature_detected!("avx512f") && is_x86_feature_detected!("avx512vpopcntdq")
     }
 
-    use super::{Fields, Narrow, RowEpilogue};
+    use super::{Fields, FusedLayer, RowEpilogue};
 
     pub fn has_avx512f() -> bool {
         is_x86_feature_detected!("avx512f")
@@ -741,7 +741,7 @@ mod x86 {
     pub fn fused_threshold_avx512(
         src: &[u64],
         f: Fields,
-        layer: Narrow,
+        layer: FusedLayer,
         limits: &[i32],
         flips: &[u64],
         out: &mut [u64],
@@ -762,7 +762,7 @@ mod x86 {
     pub fn fused_affine_avx512(
         src: &[u64],
         f: Fields,
-        layer: Narrow,
+        layer: FusedLayer,
         affine: (&[i32], &[f32], &[f32]),
         residual: Option<&[f32]>,
         out: &mut [f32],
@@ -818,7 +818,7 @@ mod x86 {
     unsafe fn fused_threshold_impl<const R: usize>(
         src: &[u64],
         f: Fields,
-        layer: Narrow,
+        layer: FusedLayer,
         limits: &[i32],
         flips: &[u64],
         out: &mut [u64],
@@ -851,7 +851,7 @@ mod x86 {
     unsafe fn fused_affine_impl<const R: usize>(
         src: &[u64],
         f: Fields,
-        layer: Narrow,
+        layer: FusedLayer,
         (offsets, scale, bias): (&[i32], &[f32], &[f32]),
         residual: Option<&[f32]>,
         out: &mut [f32],
@@ -982,7 +982,7 @@ mod x86 {
     pub fn fused_threshold_avx512(
         _: &[u64],
         _: super::Fields,
-        _: super::Narrow,
+        _: super::FusedLayer,
         _: &[i32],
         _: &[u64],
         _: &mut [u64],
@@ -992,7 +992,7 @@ mod x86 {
     pub fn fused_affine_avx512(
         _: &[u64],
         _: super::Fields,
-        _: super::Narrow,
+        _: super::FusedLayer,
         _: (&[i32], &[f32], &[f32]),
         _: Option<&[f32]>,
         _: &mut [f32],
