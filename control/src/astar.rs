@@ -17,6 +17,14 @@
 //! Determinism: the open list is a `BinaryHeap` ordered by `(f, g, index)` (smallest `f`,
 //! then largest `g`, then smallest index), neighbours are visited in a fixed order and all
 //! bookkeeping lives in `Vec`s indexed by cell: no hash map iteration order anywhere.
+//!
+//! Why `AStarPlanner::plan_to_region_into` plans to a goal region: a learned mask that puts
+//! a wall's foot a few centimetres short lets the inflation cover a goal cell 0.28 m from
+//! the wall, and A* to that cell alone finds no path (in `mr_scenario2` seed 35, with an
+//! earlier floor model, 462 of 577 plans failed). Ending in the traversable cell nearest
+//! the goal within the goal radius less DWA's `goal_reached_m`, as ROS `navfn`'s
+//! `default_tolerance` does, keeps a robot that stops within `goal_reached_m` of the path's
+//! end inside the goal region (docs/logs/2026-12-navigation-tuning.md).
 
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;

@@ -50,6 +50,14 @@
 //! the window's top speed, when that is lower): the caller should replan or rotate in place.
 //! Allocation-free after the first step: samples are enumerated, trajectories swap between
 //! two preallocated buffers.
+//!
+//! Why the lookahead is cut to what the robot can see: with a fixed 0.6 m lookahead, where
+//! the path bends round an obstacle's corner the target lies past the corner, where the
+//! robot cannot drive straight; the window search turned it towards open floor and the
+//! rotation shim turned it back, for tens of seconds. Cutting it towards `min_lookahead_m`
+//! (0.2 m) while the line to it is not clear took `mr_scenario2` (seeds 0..50) from 48 and
+//! 47 of 50 to 50 and 50 with the real-valued twin and the IRDC-like baseline (measured
+//! 2026-12-15; docs/logs/2026-12-navigation-tuning.md).
 
 mod params;
 mod planner;

@@ -1,4 +1,12 @@
 //! The occupancy grid: fused log-odds per cell.
+//!
+//! Why `GridMap::decay_unseen` exists: obstacle cells that leave the camera's view before a
+//! moving obstacle vacates them are never observed free again, so without it they stay for
+//! the rest of the run (in `mr_moving_obstacle` seed 1, 6 cells were left in the
+//! intersection at the end, and six runs drove a loop there after the walker passed). With
+//! a 2 s time constant a certain obstacle unseen turns free after about 3.5 s. It is off by
+//! default, as in nav2's obstacle layer, because static obstacles out of view fade too and
+//! are remapped when seen again (docs/logs/2026-12-navigation-tuning.md).
 
 use serde::{Deserialize, Serialize};
 
