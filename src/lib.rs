@@ -1,38 +1,32 @@
 //! roboloop: a closed-loop robotics simulator.
 //!
-//! This package wires the workspace together: the scenario schema ([`scenario`]), its
-//! compilation into an immutable [`model::Model`], the mutable [`state::RunState`], the
-//! tick ([`tick`]), and the outputs ([`report`], [`trace`]). The binary adds the CLI.
+//! This package wires the workspace together. Its folders follow the loop:
+//!
+//! - [`scenario`]: the RON schema, loading with located errors, validation;
+//! - [`engine`]: the compiled [`Model`], the mutable [`engine::state::RunState`], the
+//!   sensor rig and the tick;
+//! - [`robots`]: the robot kinds (rover, quadrotor, arm), each behind the
+//!   [`robots::Robot`] trait;
+//! - [`outputs`]: `report.json`, `trace.csv` and MCAP recordings;
+//! - [`run`]: one run from t = 0 to its end, writing the outputs;
+//! - [`tools`]: batches and sweeps, datasets and training, benchmarks, the camera study,
+//!   frame rendering and figures.
 //!
 //! Data flows one way each tick: sense -> perceive -> plan -> control -> actuate ->
-//! physics step (see [`tick`]).
+//! physics step -> evaluate (see [`engine::tick`]). Dependencies point one way too:
+//! `tools -> run -> outputs -> engine -> robots -> scenario`.
 
-pub mod arm;
-pub mod batch;
-pub mod bench;
-pub mod camera_study;
-pub mod dataset;
+pub mod engine;
 pub mod error;
-pub mod learn;
-pub mod model;
-pub mod navigation;
-pub mod optimal;
-pub mod plot;
-pub mod quadrotor;
-pub mod record;
-pub mod render_frames;
-pub mod report;
-pub mod rig;
+pub mod outputs;
 pub mod rng;
+pub mod robots;
 pub mod run;
 pub mod scenario;
-pub mod segmentation;
-pub mod state;
-pub mod tick;
-pub mod trace;
+pub mod tools;
 
+pub use engine::model::Model;
+pub use engine::tick::Outcome;
 pub use error::{Error, ScenarioError};
-pub use model::Model;
-pub use report::Report;
+pub use outputs::report::Report;
 pub use run::{prepare, run_to_dir, simulate};
-pub use tick::Outcome;

@@ -7,22 +7,33 @@ use std::time::Instant;
 use crate::error::Error;
 use roboloop_sim::render::BackendChoice;
 
-use crate::model::{Model, compile};
-use crate::record::Recorder;
-use crate::report::{Report, temp_path, write_atomic};
-use crate::rig::SensorRig;
-use crate::scenario;
-use crate::state::RunState;
-use crate::tick::{StageTimers, tick};
-use crate::trace::TraceWriter;
+use crate::engine::model::{Model, compile};
+use crate::engine::rig::SensorRig;
+use crate::engine::state::RunState;
+use crate::engine::tick::{StageTimers, tick};
+use crate::outputs::record::Recorder;
+use crate::outputs::report::{Report, temp_path, write_atomic};
+use crate::outputs::trace::TraceWriter;
+use crate::scenario::{self, overrides, overrides::Assignment};
 
 /// Loads, validates and compiles a scenario file, with an optional seed override.
 pub fn prepare(path: &Path, seed: Option<u64>) -> Result<Model, Error> {
-    let mut scenario = scenario::load(path)?;
+    prepare_with(path, seed, &[])
+}
+
+/// [`prepare`] with `--set` assignments applied (and validated) before the seed override.
+pub fn prepare_with(path: &Path, seed: Option<u64>, sets: &[Assignment]) -> Result<Model, Error> {
+    let mut scenario = load_with(path, sets)?;
     if let Some(seed) = seed {
         scenario.seed = seed;
     }
     compile(scenario, path)
+}
+
+/// Loads and validates a scenario file with `--set` assignments applied.
+pub fn load_with(path: &Path, sets: &[Assignment]) -> Result<scenario::Scenario, Error> {
+    let scenario = scenario::load(path)?;
+    overrides::apply(&scenario, &overrides::pairs(sets), path)
 }
 
 /// Runs `model` to its end on the default render backend (`WGPU_BACKEND` or the best

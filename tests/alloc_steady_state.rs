@@ -1,7 +1,7 @@
 //! No heap allocation per tick in steady state (issue #9): a counting global allocator
 //! wraps the system one, each shipped loop runs past its warm-up (first frames, first
 //! plans, buffers grown to size), and the allocations of the next ticks are counted and
-//! attributed to the tick's stages ([`roboloop::tick::current_stage`]).
+//! attributed to the tick's stages ([`roboloop::engine::tick::current_stage`]).
 //!
 //! What is asserted (measured in the test build, which has debug assertions on):
 //! - perceive (masks, segmentation, mapping, fusion), plan (A*, pruning, smoothing into
@@ -46,9 +46,9 @@ use std::path::Path;
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
-use roboloop::rig::SensorRig;
-use roboloop::state::RunState;
-use roboloop::tick::{Stage, StageTimers, current_stage, tick};
+use roboloop::engine::rig::SensorRig;
+use roboloop::engine::state::RunState;
+use roboloop::engine::tick::{Stage, StageTimers, current_stage, tick};
 use roboloop_sim::render::BackendChoice;
 
 /// Counts every allocation (alloc, alloc_zeroed, realloc) while armed.
@@ -169,10 +169,18 @@ fn frames_and_guidance(state: &RunState) -> (u64, u64) {
     let frames = state
         .robots
         .iter()
-        .map(|r| r.metrics.camera_frames)
-        .chain(state.quadrotors.iter().map(|q| q.metrics.camera_frames))
+        .map(|r| match (r.as_rover(), r.as_quadrotor()) {
+            (Some(rover), _) => rover.metrics.camera_frames,
+            (_, Some(quad)) => quad.metrics.camera_frames,
+            _ => 0,
+        })
         .sum();
-    let guidance = state.quadrotors.iter().map(|q| q.metrics.frames).sum();
+    let guidance = state
+        .robots
+        .iter()
+        .filter_map(|r| r.as_quadrotor())
+        .map(|q| q.metrics.frames)
+        .sum();
     (frames, guidance)
 }
 

@@ -3,14 +3,14 @@
 
 use std::path::Path;
 
+use roboloop::engine::state::RunState;
 use roboloop::run::simulate_from;
-use roboloop::state::RunState;
 use roboloop_sim::render::BackendChoice;
 
 fn run(src: &str) -> (roboloop::Report, Vec<u8>) {
     let path = Path::new("scenes/arm_peg_in_hole.ron");
     let scenario = roboloop::scenario::parse_str(src, path).expect("valid");
-    let model = roboloop::model::compile(scenario, path).expect("compiles");
+    let model = roboloop::engine::model::compile(scenario, path).expect("compiles");
     let state = RunState::initial(&model).expect("state");
     simulate_from(&model, state, BackendChoice::Gl, Vec::new()).expect("runs")
 }
@@ -53,7 +53,7 @@ fn physics_that_cannot_insert_is_refused_by_name() {
     let src = scene().replace("contact_recycling: false", "contact_recycling: true");
     let path = Path::new("scenes/arm_peg_in_hole.ron");
     let scenario = roboloop::scenario::parse_str(&src, path).expect("valid");
-    let err = roboloop::model::compile(scenario, path)
+    let err = roboloop::engine::model::compile(scenario, path)
         .expect_err("refused")
         .to_string();
     assert!(err.contains("contact_recycling"), "{err}");

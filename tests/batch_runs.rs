@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use roboloop::batch::{RunRecord, Summary};
+use roboloop::tools::batch::{RunRecord, Summary};
 
 const BIN: &str = env!("CARGO_BIN_EXE_roboloop");
 const SCENE: &str = "scenes/mr_go_to_goal.ron";
@@ -189,7 +189,7 @@ fn a_sweep_makes_one_row_per_configuration_and_errors_are_isolated() {
     };
     let (slow, fast, bad) = (row("0.2", "70"), row("0.35", "70"), row("0.35", "190"));
     assert_eq!((slow.successes, fast.successes, bad.errors), (2, 2, 2));
-    let t = |g: &roboloop::batch::GroupSummary| g.metrics["time_to_goal_secs"].mean;
+    let t = |g: &roboloop::tools::batch::GroupSummary| g.metrics["time_to_goal_secs"].mean;
     assert!(
         t(&slow) > t(&fast) + 1.0,
         "slower cruise must take longer: {} vs {}",

@@ -4,9 +4,9 @@
 use std::path::Path;
 use std::process::Command;
 
-use roboloop::rig::SensorRig;
-use roboloop::state::RunState;
-use roboloop::tick::{StageTimers, tick};
+use roboloop::engine::rig::SensorRig;
+use roboloop::engine::state::RunState;
+use roboloop::engine::tick::{StageTimers, tick};
 use roboloop_sim::SemanticClass;
 use roboloop_sim::render::BackendChoice;
 
@@ -14,7 +14,7 @@ fn model(src_edit: impl Fn(String) -> String) -> roboloop::Model {
     let path = Path::new("scenes/mr_go_to_goal.ron");
     let src = src_edit(std::fs::read_to_string(path).expect("scene"));
     let scenario = roboloop::scenario::parse_str(&src, path).expect("valid");
-    roboloop::model::compile(scenario, path).expect("compiles")
+    roboloop::engine::model::compile(scenario, path).expect("compiles")
 }
 
 /// Runs `steps` ticks with a GL rig; returns the state and the rig.
@@ -35,8 +35,15 @@ fn the_camera_renders_at_its_rate_from_its_mount() {
     let m = model(|s| s);
     // 241 steps at 240 Hz: the camera (30 Hz, period 8) fires at steps 0, 8, ..., 240.
     let (state, rig) = run(&m, 241);
-    assert_eq!(state.robots[0].metrics.camera_frames, 31);
-    let out = rig.outputs[0].as_ref().expect("camera output");
+    assert_eq!(
+        state.robots[0]
+            .as_rover()
+            .expect("rover")
+            .metrics
+            .camera_frames,
+        31
+    );
+    let out = rig.camera_output(0).expect("camera output");
     let f = &out.frame;
     assert_eq!((f.width, f.height), (160, 120));
     assert_eq!(f.class_id.len(), 160 * 120);
@@ -68,8 +75,7 @@ fn noisy_frames_repeat_for_a_seed_and_change_with_it() {
     };
     let colour = |m: &roboloop::Model| {
         let (_, rig) = run(m, 17);
-        rig.outputs[0]
-            .as_ref()
+        rig.camera_output(0)
             .map(|o| o.frame.color_rgba.clone())
             .unwrap_or_default()
     };

@@ -9,12 +9,12 @@
 
 use std::path::Path;
 
-use roboloop::camera_study::{
+use roboloop::engine::rig::SensorRig;
+use roboloop::engine::state::RunState;
+use roboloop::engine::tick::{StageTimers, tick};
+use roboloop::tools::camera_study::{
     Axis, StudyCamera, StudyOptions, nominal_camera, run_study, world_with_robot,
 };
-use roboloop::rig::SensorRig;
-use roboloop::state::RunState;
-use roboloop::tick::{StageTimers, tick};
 
 const GL: roboloop_sim::render::BackendChoice = roboloop_sim::render::BackendChoice::Gl;
 
@@ -74,12 +74,8 @@ fn rotation_costs_accuracy_and_zero_rotation_is_the_pipeline() {
         .expect("a camera");
     let ending = tick(&m, &mut state, Some(&mut rig), &mut StageTimers::default());
     assert!(ending.is_none());
-    let pipeline = rig.outputs[0]
-        .as_ref()
-        .expect("rover's camera")
-        .floor
-        .clone();
-    let robot = &m.robots[0];
+    let pipeline = rig.camera_output(0).expect("rover's camera").floor.clone();
+    let robot = m.robots[0].as_rover().expect("rover");
     let camera = robot.camera.as_ref().expect("camera");
     let (world, world_from_body) = world_with_robot(&m, 0, robot.start).expect("world");
     let mut study = StudyCamera::new(&m, robot, camera, GL).expect("renderer");

@@ -14,7 +14,7 @@
 use std::path::Path;
 use std::process::Command;
 
-use roboloop::state::RunState;
+use roboloop::engine::state::RunState;
 
 const GL: roboloop_sim::render::BackendChoice = roboloop_sim::render::BackendChoice::Gl;
 
@@ -87,9 +87,9 @@ fn two_processes_write_identical_traces() {
 fn snapshot_restore_mid_run_continues_identically() {
     let m = model("scenes/mr_go_to_goal.ron", None);
     let mut state = RunState::initial(&m).expect("initial state");
-    let mut timers = roboloop::tick::StageTimers::default();
+    let mut timers = roboloop::engine::tick::StageTimers::default();
     for _ in 0..700 {
-        assert!(roboloop::tick::tick(&m, &mut state, None, &mut timers).is_none());
+        assert!(roboloop::engine::tick::tick(&m, &mut state, None, &mut timers).is_none());
     }
     let bytes = state.snapshot().expect("snapshot");
     let restored = RunState::restore(&bytes).expect("restore");

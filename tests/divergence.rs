@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use roboloop::Outcome;
-use roboloop::state::RunState;
+use roboloop::engine::state::RunState;
 
 const GL: roboloop_sim::render::BackendChoice = roboloop_sim::render::BackendChoice::Gl;
 
@@ -12,11 +12,11 @@ const GL: roboloop_sim::render::BackendChoice = roboloop_sim::render::BackendCho
 fn nan_velocity_ends_the_run_with_a_named_reason() {
     let m = roboloop::prepare(Path::new("scenes/mr_go_to_goal.ron"), None).expect("loads");
     let mut state = RunState::initial(&m).expect("state");
-    let mut timers = roboloop::tick::StageTimers::default();
+    let mut timers = roboloop::engine::tick::StageTimers::default();
     for _ in 0..240 {
-        assert!(roboloop::tick::tick(&m, &mut state, None, &mut timers).is_none());
+        assert!(roboloop::engine::tick::tick(&m, &mut state, None, &mut timers).is_none());
     }
-    let chassis = state.robots[0].body.chassis;
+    let chassis = state.robots[0].as_rover().expect("rover").body.chassis;
     if let Some(body) = state.world.physics.bodies.get_mut(chassis) {
         body.set_linvel(rapier3d::math::Vector::new(f32::NAN, 0.0, 0.0), true);
     }

@@ -6,10 +6,10 @@
 use std::path::Path;
 
 use nalgebra::{Isometry2, Point2, Vector2};
-use roboloop::navigation::ground_homography;
-use roboloop::rig::SensorRig;
-use roboloop::state::RunState;
-use roboloop::tick::{StageTimers, tick};
+use roboloop::engine::rig::SensorRig;
+use roboloop::engine::state::RunState;
+use roboloop::engine::tick::{StageTimers, tick};
+use roboloop::robots::rover::navigation::ground_homography;
 use roboloop_perception::{CheckerboardSpec, CornerParams, GrayImage, calibrate_ground_homography};
 use roboloop_sim::render::BackendChoice;
 
@@ -22,7 +22,7 @@ fn dlt_from_a_rendered_checkerboard_matches_the_analytic_homography() {
         .expect("renderer")
         .expect("camera");
     tick(&m, &mut state, Some(&mut rig), &mut StageTimers::default());
-    let frame = &rig.outputs[0].as_ref().expect("camera output").frame;
+    let frame = &rig.camera_output(0).expect("camera output").frame;
     let image = GrayImage::from_rgba8(frame.width, frame.height, &frame.color_rgba).expect("grey");
 
     // The robot's floor frame is the world frame at t = 0 (robot at the origin, facing +x).
@@ -34,7 +34,7 @@ fn dlt_from_a_rendered_checkerboard_matches_the_analytic_homography() {
         square_m: 0.1,
         ground_from_board: Isometry2::new(Vector2::new(0.3, -0.2), 0.0),
     };
-    let analytic = ground_homography(&m.robots[0]).expect("analytic H");
+    let analytic = ground_homography(m.robots[0].as_rover().expect("rover")).expect("analytic H");
     let calibration =
         calibrate_ground_homography(&image, &board, &analytic, &CornerParams::default())
             .expect("calibration");

@@ -12,9 +12,10 @@ use std::path::Path;
 
 use nalgebra::Point3;
 use roboloop::Outcome;
-use roboloop::rig::SensorRig;
-use roboloop::state::{RunState, TaskStatus};
-use roboloop::tick::{StageTimers, tick};
+use roboloop::engine::rig::SensorRig;
+use roboloop::engine::state::RunState;
+use roboloop::engine::tick::{StageTimers, tick};
+use roboloop::robots::TaskStatus;
 use roboloop_sim::SemanticClass;
 
 const GL: roboloop_sim::render::BackendChoice = roboloop_sim::render::BackendChoice::Gl;
@@ -47,7 +48,13 @@ struct Observed {
 /// centre: cells that only the walker's passage can have left behind (none appear in a
 /// run without the walker).
 fn phantoms(state: &RunState, walker_xy: [f64; 2], half_width_m: f64) -> usize {
-    let map = &state.robots[0].nav.as_ref().expect("navigation").map;
+    let map = &state.robots[0]
+        .as_rover()
+        .expect("rover")
+        .nav
+        .as_ref()
+        .expect("navigation")
+        .map;
     let g = *map.geometry();
     (0..g.len())
         .map(|i| g.cell(i))
@@ -82,8 +89,8 @@ fn drive(scene: &str) -> Observed {
         .find(|t| t.name == "walker")
         .map(|t| t.body)
         .expect("a walker");
-    let chassis = state.robots[0].body.colliders[0];
-    let period = m.robots[0].control_period;
+    let chassis = state.robots[0].as_rover().expect("rover").body.colliders[0];
+    let period = m.robots[0].as_rover().expect("rover").control_period;
     let mut seen = Observed {
         min_walker_clearance_m: f64::INFINITY,
         min_speed_near_walker_mps: f64::INFINITY,
@@ -98,7 +105,7 @@ fn drive(scene: &str) -> Observed {
             .body_pose(walker_body)
             .expect("walker pose")
             .translation;
-        let robot = &state.robots[0];
+        let robot = state.robots[0].as_rover().expect("rover");
         if last_walker_y < 0.0 && walker.y >= 0.0 && seen.crossed_secs.is_none() {
             seen.crossed_secs = Some(state.step as f64 * m.dt_secs);
             seen.walker_ahead_at_crossing_m = walker.x - robot.ground_truth.x;
@@ -129,7 +136,11 @@ fn drive(scene: &str) -> Observed {
     };
     seen.outcome = Some(ending.outcome);
     seen.reason = ending.reason;
-    seen.collisions = state.robots[0].metrics.collisions;
+    seen.collisions = state.robots[0]
+        .as_rover()
+        .expect("rover")
+        .metrics
+        .collisions;
     seen
 }
 

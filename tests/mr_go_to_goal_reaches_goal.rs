@@ -41,7 +41,7 @@ fn driving_into_a_box_counts_a_collision_and_can_fail_the_task() {
         .replace("fail_on_collision: false,", "fail_on_collision: true,");
     let path = Path::new("scenes/mr_go_to_goal.ron");
     let scenario = roboloop::scenario::parse_str(&src, path).expect("valid variant");
-    let m = roboloop::model::compile(scenario, path).expect("compiles");
+    let m = roboloop::engine::model::compile(scenario, path).expect("compiles");
     let (report, _) = roboloop::simulate(&m, std::io::sink()).expect("runs");
     assert_eq!(report.outcome, Outcome::Failure);
     assert!(

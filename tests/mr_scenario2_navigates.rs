@@ -56,7 +56,7 @@ fn without_obstacle_boundaries_in_the_map_it_collides() {
         "planner_rate_hz: 2.0, mask_closing_px: 32, occupied_probability: 0.51, free_probability: 0.49,",
     );
     let scenario = roboloop::scenario::parse_str(&src, path).expect("valid");
-    let m = roboloop::model::compile(scenario, path).expect("compiles");
+    let m = roboloop::engine::model::compile(scenario, path).expect("compiles");
     let (report, _) = roboloop::simulate(&m, std::io::sink()).expect("runs");
     assert!(report.metrics["collisions"] >= 1.0, "{:?}", report.metrics);
 }

@@ -4,8 +4,8 @@
 
 use std::path::Path;
 
+use roboloop::engine::state::RunState;
 use roboloop::run::simulate_from;
-use roboloop::state::RunState;
 use roboloop_sim::render::BackendChoice;
 
 const SCENE: &str = "scenes/peg_in_hole.ron";
@@ -13,7 +13,7 @@ const SCENE: &str = "scenes/peg_in_hole.ron";
 fn run(src: &str) -> roboloop::Report {
     let path = Path::new(SCENE);
     let scenario = roboloop::scenario::parse_str(src, path).expect("valid");
-    let model = roboloop::model::compile(scenario, path).expect("compiles");
+    let model = roboloop::engine::model::compile(scenario, path).expect("compiles");
     let state = RunState::initial(&model).expect("state");
     simulate_from(&model, state, BackendChoice::Gl, Vec::new())
         .expect("runs")
@@ -67,7 +67,7 @@ fn a_scan_without_a_camera_or_with_bad_numbers_is_refused_by_name() {
     let path = Path::new(SCENE);
     let compile = |src: &str| {
         let scenario = roboloop::scenario::parse_str(src, path).expect("valid");
-        roboloop::model::compile(scenario, path)
+        roboloop::engine::model::compile(scenario, path)
             .expect_err("refused")
             .to_string()
     };

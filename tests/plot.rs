@@ -6,7 +6,7 @@
 
 use std::path::{Path, PathBuf};
 
-use roboloop::plot::canvas::TRAJECTORY;
+use roboloop::tools::plot::canvas::TRAJECTORY;
 use roboloop_sim::render::BackendChoice;
 
 fn temp(name: &str) -> PathBuf {
@@ -23,7 +23,7 @@ fn run(scene: &str, duration: &str, secs: f64, dir: &Path, record: bool) -> robo
         .expect("scene")
         .replace(duration, &format!("duration_secs: {secs:.1}"));
     let scenario = roboloop::scenario::parse_str(&src, path).expect("valid");
-    let model = roboloop::model::compile(scenario, path).expect("compiles");
+    let model = roboloop::engine::model::compile(scenario, path).expect("compiles");
     roboloop::run_to_dir(&model, BackendChoice::Gl, dir, record).expect("runs")
 }
 
@@ -55,7 +55,7 @@ fn assert_svg_draws(path: &Path) {
 
 fn error_of(dir: &Path) -> String {
     let out = dir.join("figures");
-    match roboloop::plot::plot(dir, &out) {
+    match roboloop::tools::plot::plot(dir, &out) {
         Ok(p) => panic!("{} plotted {:?}", dir.display(), p.files),
         Err(e) => e.to_string(),
     }
@@ -72,7 +72,7 @@ fn a_wheeled_run_gets_its_trajectory_over_the_map_and_its_steering_changes() {
         true,
     );
     let out = dir.join("figures");
-    let plotted = roboloop::plot::plot(&dir, &out).expect("plots");
+    let plotted = roboloop::tools::plot::plot(&dir, &out).expect("plots");
     for stem in ["rover_trajectory", "rover_steering"] {
         let png = out.join(format!("{stem}.png"));
         assert!(plotted.files.contains(&png), "{stem}.png not listed");
@@ -98,9 +98,9 @@ fn a_wheeled_run_gets_its_trajectory_over_the_map_and_its_steering_changes() {
     );
 
     // The figure's delta_k are the metric's: same samples, same wrap.
-    let folder = roboloop::plot::inputs::read_run(&dir).expect("reads");
+    let folder = roboloop::tools::plot::inputs::read_run(&dir).expect("reads");
     let (steering, rate_hz) =
-        roboloop::plot::folder::steering_samples(&folder, "rover").expect("steering");
+        roboloop::tools::plot::folder::steering_samples(&folder, "rover").expect("steering");
     assert!(
         rate_hz.is_some_and(|hz| (hz - 10.0).abs() < 1e-9),
         "{rate_hz:?}"
@@ -119,7 +119,7 @@ fn a_wheeled_run_gets_its_trajectory_over_the_map_and_its_steering_changes() {
 
     // Without the recording, the figures still come, with a note on the plans.
     std::fs::remove_file(dir.join("run.mcap")).expect("rm");
-    let plotted = roboloop::plot::plot(&dir, &out).expect("plots");
+    let plotted = roboloop::tools::plot::plot(&dir, &out).expect("plots");
     assert!(
         plotted.notes.iter().any(|n| n.contains("--record")),
         "{:?}",
@@ -139,7 +139,7 @@ fn a_quadrotor_run_gets_its_ground_track_over_the_road() {
         false,
     );
     let out = dir.join("figs");
-    let plotted = roboloop::plot::plot(&dir, &out).expect("plots");
+    let plotted = roboloop::tools::plot::plot(&dir, &out).expect("plots");
     assert!(plotted.notes.is_empty(), "{:?}", plotted.notes);
     for stem in ["uav_road", "uav_cross_track"] {
         let png = out.join(format!("{stem}.png"));
@@ -166,7 +166,7 @@ fn a_batch_summary_gets_success_rates_with_their_intervals() {
     let dir = temp("batch");
     std::fs::write(dir.join("summary.json"), SUMMARY).expect("write");
     let out = dir.join("figures");
-    let plotted = roboloop::plot::plot(&dir, &out).expect("plots");
+    let plotted = roboloop::tools::plot::plot(&dir, &out).expect("plots");
     let png = out.join("success_rate.png");
     assert_eq!(
         plotted.files,

@@ -41,7 +41,7 @@ fn a_recording_has_every_channel_with_its_schema_and_count() {
         .expect("scene")
         .replace("duration_secs: 60.0", "duration_secs: 1.0");
     let scenario = roboloop::scenario::parse_str(&src, scene).expect("valid");
-    let model = roboloop::model::compile(scenario, scene).expect("compiles");
+    let model = roboloop::engine::model::compile(scenario, scene).expect("compiles");
     let dir = std::env::temp_dir().join(format!("roboloop-mcap-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let report = roboloop::run_to_dir(&model, BackendChoice::Gl, &dir, true).expect("runs");

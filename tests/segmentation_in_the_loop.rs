@@ -5,8 +5,8 @@
 
 use std::path::{Path, PathBuf};
 
-use roboloop::dataset::{DatasetOptions, generate, load};
-use roboloop::learn::{EvalRow, TrainOptions, run_eval, run_train};
+use roboloop::tools::dataset::{DatasetOptions, generate, load};
+use roboloop::tools::learn::{EvalRow, TrainOptions, run_eval, run_train};
 use roboloop_perception::segnet::Arch;
 use roboloop_sim::render::BackendChoice;
 
@@ -77,7 +77,7 @@ fn a_trained_model_runs_in_the_loop_deterministically() {
     };
     let trained = run_train(&options).expect("trains");
     assert_eq!(trained.history.len(), 2);
-    assert!(roboloop::learn::checkpoint_path(&out).exists());
+    assert!(roboloop::tools::learn::checkpoint_path(&out).exists());
     let rows = run_eval(std::slice::from_ref(&out), &dir).expect("eval");
     assert!(rows[0].iou > 0.0 && rows[0].iou <= 1.0, "{:?}", rows[0]);
     assert!(rows[0].size_bytes > 0 && rows[0].parameters > 0);
@@ -93,8 +93,8 @@ fn a_trained_model_runs_in_the_loop_deterministically() {
         );
     let run = || {
         let scenario = roboloop::scenario::parse_str(&src, scene).expect("valid");
-        let model = roboloop::model::compile(scenario, scene).expect("compiles");
-        let state = roboloop::state::RunState::initial(&model).expect("state");
+        let model = roboloop::engine::model::compile(scenario, scene).expect("compiles");
+        let state = roboloop::engine::state::RunState::initial(&model).expect("state");
         roboloop::run::simulate_from(&model, state, BackendChoice::Gl, Vec::new()).expect("runs")
     };
     let (a, trace_a) = run();
@@ -109,8 +109,8 @@ fn a_trained_model_runs_in_the_loop_deterministically() {
             .expect("scene")
             .replace("duration_secs: 60.0", "duration_secs: 4.0");
         let scenario = roboloop::scenario::parse_str(&src, scene).expect("valid");
-        let model = roboloop::model::compile(scenario, scene).expect("compiles");
-        let state = roboloop::state::RunState::initial(&model).expect("state");
+        let model = roboloop::engine::model::compile(scenario, scene).expect("compiles");
+        let state = roboloop::engine::state::RunState::initial(&model).expect("state");
         roboloop::run::simulate_from(&model, state, BackendChoice::Gl, Vec::new())
             .expect("runs")
             .0
@@ -137,7 +137,7 @@ fn a_missing_or_corrupt_model_file_is_a_clear_error() {
     std::fs::write(&bad, b"not a model").expect("write");
     let scenario =
         roboloop::scenario::parse_str(&with(bad.to_str().expect("utf-8")), scene).expect("valid");
-    let err = roboloop::model::compile(scenario, scene)
+    let err = roboloop::engine::model::compile(scenario, scene)
         .expect_err("corrupt file")
         .to_string();
     assert!(err.contains("bad.safetensors"), "{err}");

@@ -4,14 +4,14 @@
 
 use std::path::Path;
 
+use roboloop::engine::state::RunState;
 use roboloop::run::simulate_from;
-use roboloop::state::RunState;
 use roboloop_sim::render::BackendChoice;
 
 fn run(src: &str) -> (roboloop::Report, Vec<u8>) {
     let path = Path::new("scenes/uav_road.ron");
     let scenario = roboloop::scenario::parse_str(src, path).expect("valid");
-    let model = roboloop::model::compile(scenario, path).expect("compiles");
+    let model = roboloop::engine::model::compile(scenario, path).expect("compiles");
     let state = RunState::initial(&model).expect("state");
     simulate_from(&model, state, BackendChoice::Gl, Vec::new()).expect("runs")
 }

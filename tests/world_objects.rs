@@ -5,14 +5,14 @@
 use std::path::Path;
 
 use roboloop::Outcome;
-use roboloop::state::RunState;
+use roboloop::engine::state::RunState;
 
 const MINIMAL: &str = include_str!("data/scenarios/minimal.ron");
 const SCENE: &str = "tests/data/scenarios/minimal.ron";
 
 fn model_from(src: &str) -> roboloop::Model {
     let scenario = roboloop::scenario::parse_str(src, Path::new(SCENE)).expect("valid");
-    roboloop::model::compile(scenario, Path::new(SCENE)).expect("compiles")
+    roboloop::engine::model::compile(scenario, Path::new(SCENE)).expect("compiles")
 }
 
 #[test]
@@ -55,7 +55,7 @@ fn patrolling_obstacles_move_out_and_back() {
     );
     let m = model_from(&src);
     let mut state = RunState::initial(&m).expect("state");
-    let mut timers = roboloop::tick::StageTimers::default();
+    let mut timers = roboloop::engine::tick::StageTimers::default();
     let crate_body = state
         .world
         .tags()
@@ -65,7 +65,7 @@ fn patrolling_obstacles_move_out_and_back() {
     let crate_body = crate_body.expect("crate tagged");
     let mut xs = Vec::new();
     for step in 1..=240 * 4 {
-        roboloop::tick::tick(&m, &mut state, None, &mut timers);
+        roboloop::engine::tick::tick(&m, &mut state, None, &mut timers);
         if step % 240 == 0 {
             xs.push(
                 state

@@ -6,9 +6,9 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use roboloop::Model;
-use roboloop::rig::SensorRig;
-use roboloop::state::RunState;
-use roboloop::tick::{Stage, StageTimers, tick};
+use roboloop::engine::rig::SensorRig;
+use roboloop::engine::state::RunState;
+use roboloop::engine::tick::{Stage, StageTimers, tick};
 use roboloop_sim::render::BackendChoice;
 
 /// Every shipped scenario, `scenes/*.ron`, sorted by name.
@@ -54,7 +54,7 @@ impl Loop {
             rig,
             timers: StageTimers::default(),
         };
-        let warm_up_secs = if lp.model.quadrotors.is_empty() {
+        let warm_up_secs = if lp.model.robots.iter().all(|r| r.as_quadrotor().is_none()) {
             3.0
         } else {
             10.0

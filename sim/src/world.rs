@@ -41,6 +41,12 @@ pub struct PhysicsSettings {
     /// `m`: a 60 g peg pressed with 10 N sinks 1.2 mm at 60 Hz, more than a 0.5 mm
     /// clearance; 300 Hz makes that 0.05 mm.
     pub static_contact_hz: f64,
+    /// rapier's `length_unit`: the size of the world's typical dynamic object, metres
+    /// (rapier's default is 1). rapier scales its contact tolerances by it (prediction
+    /// distance, allowed penetration, push-out speed); 0.01 makes them millimetre-sized,
+    /// which a peg-in-hole insertion with sub-millimetre clearance needs. It is a setting
+    /// of the whole world: every body in it gets the same tolerances.
+    pub length_unit_m: f64,
 }
 
 impl Default for PhysicsSettings {
@@ -54,6 +60,9 @@ impl Default for PhysicsSettings {
                 rapier3d::prelude::IntegrationParameters::default()
                     .static_contact_softness
                     .natural_frequency,
+            ),
+            length_unit_m: f64::from(
+                rapier3d::prelude::IntegrationParameters::default().length_unit,
             ),
         }
     }
@@ -150,6 +159,7 @@ impl SimWorld {
         params.num_solver_iterations = settings.solver_iterations;
         params.contact_recycling = settings.contact_recycling;
         params.static_contact_softness.natural_frequency = settings.static_contact_hz as f32;
+        params.length_unit = settings.length_unit_m as f32;
         Self {
             physics,
             tags: Vec::new(),

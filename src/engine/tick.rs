@@ -15,13 +15,12 @@
 
 use std::time::Instant;
 
-use roboloop_sim::SemanticClass;
-
-use crate::model::{Controller, Model};
-use crate::navigation;
-use crate::quadrotor;
-use crate::rig::SensorRig;
-use crate::state::{RunState, TaskStatus};
+use crate::each_kind;
+use crate::engine::model::Model;
+use crate::engine::rig::SensorRig;
+use crate::engine::state::RunState;
+pub use crate::robots::Outcome;
+use crate::robots::{Robot, StepContext, TaskStatus, mismatch};
 
 /// The stages of a tick, in order.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -99,18 +98,6 @@ pub fn current_stage() -> Option<Stage> {
     CURRENT_STAGE.get()
 }
 
-/// How a run ended.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Outcome {
-    /// Every robot completed its task.
-    Success,
-    /// A task failed (a result, not an error).
-    Failure,
-    /// The simulation could not go on (divergence, bad numbers).
-    Error,
-}
-
 /// The end of a run: outcome and a named reason.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Ending {
@@ -121,7 +108,9 @@ pub struct Ending {
 }
 
 /// Advances the run by one physics step; returns the ending once the run is over.
-/// `rig` holds the renderer and camera outputs (`None` when no robot has a camera).
+/// `rig` holds the renderer and the robots' scratch (`None` when no robot takes frames).
+///
+/// Each stage runs on every robot in the model's order (rovers, quadrotors, arms).
 pub fn tick(
     model: &Model,
     state: &mut RunState,
@@ -129,298 +118,140 @@ pub fn tick(
     timers: &mut StageTimers,
 ) -> Option<Ending> {
     let n = state.step;
+    let t = state.time_secs(model);
+    if state.robots.len() != model.robots.len() {
+        return Some(error_ending(mismatch("(any)").to_string()));
+    }
+    let ctx = StepContext {
+        n,
+        dt_secs: model.dt_secs,
+        road: model.road.as_ref(),
+    };
     timers.time(Stage::Sense, || sense(model, state));
     let mut rig = rig;
     if let Some(rig) = rig.as_deref_mut() {
-        let t = state.time_secs(model);
         let captured = timers.time(Stage::Sense, || rig.capture(model, state, n));
         if let Err(e) = captured {
-            return Some(Ending {
-                outcome: Outcome::Error,
-                reason: format!("sensing failed at t={t:.3} s: {e}"),
-            });
+            return Some(error_ending(format!("sensing failed at t={t:.3} s: {e}")));
         }
-        if let Err(e) = timers.time(Stage::Perceive, || perceive(model, state, rig, n)) {
-            return Some(Ending {
-                outcome: Outcome::Error,
-                reason: format!("perception failed at t={t:.3} s: {e}"),
-            });
+        if let Err(e) = timers.time(Stage::Perceive, || perceive(model, state, rig, &ctx)) {
+            return Some(error_ending(format!(
+                "perception failed at t={t:.3} s: {e}"
+            )));
         }
-        timers.time(Stage::Plan, || plan(model, state, rig, n));
     }
-    if let Some(ending) = timers.time(Stage::Control, || control(model, state, rig, n)) {
-        return Some(ending);
+    timers.time(Stage::Plan, || plan(model, state, rig.as_deref_mut(), &ctx));
+    if let Err(why) = timers.time(Stage::Control, || control(model, state, rig, &ctx)) {
+        return Some(error_ending(why));
     }
-    timers.time(Stage::Actuate, || actuate(model, state));
+    timers.time(Stage::Actuate, || actuate(model, state, &ctx));
     timers.time(Stage::Physics, || {
         state.step += 1;
         let t_next = state.time_secs(model);
         state.world.drive_kinematics(t_next);
         state.world.step();
     });
-    timers.time(Stage::Evaluate, || {
-        measure_clearance(model, state, n);
-        evaluate(model, state)
-    })
+    timers.time(Stage::Evaluate, || evaluate(model, state, &ctx))
 }
 
-fn sense(model: &Model, state: &mut RunState) {
-    for (robot, r) in state.robots.iter_mut().zip(&model.robots) {
-        robot.encoders = robot.body.read_encoders(&state.world);
-        robot.odometry.update(&r.params.geometry(), robot.encoders);
-        robot.ground_truth = robot.body.pose2(&state.world);
+fn error_ending(reason: String) -> Ending {
+    Ending {
+        outcome: Outcome::Error,
+        reason,
     }
 }
 
-/// Perception: the mask of the robot's positive classes, from the labels or from its
-/// segmentation model (scored against the labels); robots running the navigation pipeline
-/// fuse it into their map.
+fn sense(model: &Model, state: &mut RunState) {
+    let world = &state.world;
+    for (r, s) in model.robots.iter().zip(&mut state.robots) {
+        each_kind!(r, s, |m, s| m.sense(s, world), else ());
+    }
+}
+
+/// Perception: each robot turns its latest frame into masks, maps and estimates.
 fn perceive(
     model: &Model,
     state: &mut RunState,
     rig: &mut SensorRig,
-    n: u64,
+    ctx: &StepContext<'_>,
 ) -> Result<(), crate::Error> {
-    for (i, r) in model.robots.iter().enumerate() {
-        let (Some(camera), Some(Some(out))) = (&r.camera, rig.outputs.get_mut(i)) else {
-            continue;
-        };
-        if !n.is_multiple_of(camera.period) {
-            continue;
-        }
-        let robot = &mut state.robots[i];
-        if let Some(iou) = out.segment(&r.positive_classes)? {
-            robot.metrics.mask_iou_sum += iou;
-            robot.metrics.mask_frames += 1;
-        }
-        if let (Controller::Navigation(nav), Some(nav_state), Some(Some(scratch))) =
-            (&r.controller, robot.nav.as_mut(), rig.nav.get_mut(i))
-        {
-            navigation::map_frame(nav, nav_state, scratch, &out.floor, robot.ground_truth)?;
-        }
-    }
-    for ((q, st), scratch) in model
-        .quadrotors
+    for ((r, s), x) in model
+        .robots
         .iter()
-        .zip(&mut state.quadrotors)
-        .zip(&mut rig.quads)
+        .zip(&mut state.robots)
+        .zip(&mut rig.scratch)
     {
-        if !n.is_multiple_of(q.camera.period) {
-            continue;
-        }
-        if let Some(iou) = scratch.out.segment(&q.positive_classes)? {
-            st.metrics.mask_iou_sum += iou;
-            st.metrics.mask_frames += 1;
-        }
-    }
-    for ((a, st), out) in model.arms.iter().zip(&mut state.arms).zip(&mut rig.arms) {
-        if let (Some(plan), Some(scan), Some(out)) = (&a.scan, st.scan.as_mut(), out.as_mut())
-            && scan.frame_ready
-        {
-            crate::arm::scan::take_frame(
-                plan,
-                scan,
-                out,
-                &a.positive_classes,
-                &st.truth,
-                &mut st.camera_rng,
-            )?;
-        }
+        each_kind!(r, s, x.as_mut(), |m, s, x| if let Some(x) = x {
+            m.perceive(s, x, ctx)?;
+        }, else return Err(mismatch(r.name())));
     }
     Ok(())
 }
 
-/// Global planning at the planner rate, and whenever the local planner asks.
-fn plan(model: &Model, state: &mut RunState, rig: &mut SensorRig, n: u64) {
-    for (i, r) in model.robots.iter().enumerate() {
-        let robot = &mut state.robots[i];
-        if let (Controller::Navigation(nav), Some(nav_state), Some(Some(scratch))) =
-            (&r.controller, robot.nav.as_mut(), rig.nav.get_mut(i))
-            && robot.status == TaskStatus::Running
-            && (n.is_multiple_of(nav.plan_period) || nav_state.replan)
-        {
-            navigation::plan(
-                nav,
-                r.goal_m,
-                r.goal_radius_m,
-                nav_state,
-                scratch,
-                robot.ground_truth,
-            );
-        }
+/// Global planning.
+fn plan(
+    model: &Model,
+    state: &mut RunState,
+    mut rig: Option<&mut SensorRig>,
+    ctx: &StepContext<'_>,
+) {
+    for (i, (r, s)) in model.robots.iter().zip(&mut state.robots).enumerate() {
+        let x = scratch_of(rig.as_deref_mut(), i);
+        each_kind!(r, s, x, |m, s, x| m.plan(s, x, ctx), else ());
     }
-    let t = state.time_secs(model);
-    for (a, st) in model.arms.iter().zip(&mut state.arms) {
-        crate::arm::plan(a, st, t);
-    }
+}
+
+/// Robot `i`'s scratch in the rig, if any.
+fn scratch_of(rig: Option<&mut SensorRig>, i: usize) -> Option<&mut crate::robots::RobotScratch> {
+    rig.and_then(|rig| rig.scratch.get_mut(i))
+        .and_then(Option::as_mut)
 }
 
 fn control(
     model: &Model,
     state: &mut RunState,
     mut rig: Option<&mut SensorRig>,
-    n: u64,
-) -> Option<Ending> {
-    let t = state.time_secs(model);
-    for (i, (robot, r)) in state.robots.iter_mut().zip(&model.robots).enumerate() {
-        if !n.is_multiple_of(r.control_period) {
-            continue;
-        }
-        let cmd = if robot.status != TaskStatus::Running {
-            Default::default()
-        } else {
-            match &r.controller {
-                Controller::GoToGoal(g) => g.command(&mut robot.controller, robot.ground_truth),
-                Controller::Navigation(nav) => {
-                    let scratch = rig
-                        .as_deref_mut()
-                        .and_then(|rig| rig.nav.get_mut(i))
-                        .and_then(Option::as_mut);
-                    match (robot.nav.as_mut(), scratch) {
-                        (Some(nav_state), Some(scratch)) => navigation::control(
-                            nav,
-                            nav_state,
-                            scratch,
-                            robot.ground_truth,
-                            robot.held_velocity,
-                        ),
-                        _ => Default::default(),
-                    }
-                }
-            }
-        };
-        if !(cmd.linear_mps.is_finite() && cmd.angular_radps.is_finite()) {
-            return Some(Ending {
-                outcome: Outcome::Error,
-                reason: format!(
-                    "diverged: robot '{}' controller output is not finite at t={t:.3} s",
-                    r.name
-                ),
-            });
-        }
-        robot.held_velocity = cmd;
-        robot.held_wheels = r.params.geometry().wheel_command(cmd);
+    ctx: &StepContext<'_>,
+) -> Result<(), String> {
+    let world = &state.world;
+    for (i, (r, s)) in model.robots.iter().zip(&mut state.robots).enumerate() {
+        let x = scratch_of(rig.as_deref_mut(), i);
+        each_kind!(r, s, x, |m, s, x| m.control(s, x, world, ctx)?,
+            else return Err(mismatch(r.name()).to_string()));
     }
-    for (a, st) in model.arms.iter().zip(&mut state.arms) {
-        crate::arm::control(a, st, &state.world, n, model.dt_secs);
-    }
-    if let Some(road) = &model.road {
-        for (k, (q, st)) in model
-            .quadrotors
-            .iter()
-            .zip(&mut state.quadrotors)
-            .enumerate()
-        {
-            let scratch = rig.as_deref_mut().and_then(|rig| rig.quads.get_mut(k));
-            quadrotor::control(q, st, scratch, &state.world, road, n, model.dt_secs);
-        }
-    }
-    None
+    Ok(())
 }
 
-/// Ground-truth clearance of each robot (any of its colliders), sampled at its controller
-/// rate.
-fn measure_clearance(model: &Model, state: &mut RunState, n: u64) {
-    for (i, (robot, r)) in state.robots.iter_mut().zip(&model.robots).enumerate() {
-        if !n.is_multiple_of(r.control_period) {
-            continue;
-        }
-        let chassis = robot.body.colliders[0];
-        let d = state.world.min_distance(chassis, |t| {
-            t.robot != Some(i) && t.class != SemanticClass::Floor
-        });
-        if let Some(d) = d {
-            let m = &mut robot.metrics.min_clearance_m;
-            *m = Some(m.map_or(d, |old| old.min(d)));
-        }
+fn actuate(model: &Model, state: &mut RunState, ctx: &StepContext<'_>) {
+    let world = &mut state.world;
+    for (r, s) in model.robots.iter().zip(&mut state.robots) {
+        each_kind!(r, s, |m, s| m.actuate(s, world, ctx), else ());
     }
 }
 
-fn actuate(model: &Model, state: &mut RunState) {
-    let t = state.time_secs(model);
-    for st in &mut state.quadrotors {
-        quadrotor::actuate(st, &mut state.world, t, model.dt_secs);
+/// After the physics step: each robot's measurements (at the tick's step `ctx.n`), the
+/// divergence check, then metrics and task conditions at the new step.
+fn evaluate(model: &Model, state: &mut RunState, ctx: &StepContext<'_>) -> Option<Ending> {
+    let world = &state.world;
+    for (r, s) in model.robots.iter().zip(&mut state.robots) {
+        each_kind!(r, s, |m, s| m.measure(s, world, ctx), else ());
     }
-    for st in &mut state.arms {
-        crate::arm::actuate(st, &mut state.world);
-    }
-    for (robot, r) in state.robots.iter_mut().zip(&model.robots) {
-        let wheels = robot.ramp.update(
-            robot.held_wheels,
-            r.params.max_wheel_accel_radps2,
-            model.dt_secs,
-        );
-        robot
-            .body
-            .set_wheel_speeds(&mut state.world, wheels, r.params.motor_gain);
-    }
-}
-
-fn evaluate(model: &Model, state: &mut RunState) -> Option<Ending> {
     let t = state.time_secs(model);
     if let Err(d) = state.world.check_finite() {
-        return Some(Ending {
-            outcome: Outcome::Error,
-            reason: format!("diverged: {d} at t={t:.3} s"),
-        });
+        return Some(error_ending(format!("diverged: {d} at t={t:.3} s")));
     }
-    for (i, (robot, r)) in state.robots.iter_mut().zip(&model.robots).enumerate() {
-        let pose = robot.body.pose2(&state.world);
-        let before = robot.ground_truth;
-        robot.metrics.path_length_m += pose.distance_to(&before);
-        robot.ground_truth = pose;
-
-        let mut touching: Vec<String> = robot
-            .body
-            .colliders
-            .iter()
-            .flat_map(|c| state.world.touching(*c))
-            .filter(|tag| tag.robot != Some(i) && tag.class != SemanticClass::Floor)
-            .map(|tag| tag.name.clone())
-            .collect();
-        touching.sort();
-        touching.dedup();
-        for name in &touching {
-            if robot.metrics.touching.binary_search(name).is_err() {
-                robot.metrics.collisions += 1;
-                robot
-                    .metrics
-                    .first_collision
-                    .get_or_insert((name.clone(), t));
-            }
-        }
-        robot.metrics.touching = touching;
-
-        if robot.status != TaskStatus::Running {
-            continue;
-        }
-        let [gx, gy] = r.goal_m;
-        if (pose.x - gx).hypot(pose.y - gy) <= r.goal_radius_m {
-            robot.status = TaskStatus::Succeeded(t);
-        } else if r.fail_on_collision && robot.metrics.collisions > 0 {
-            let (what, when) = robot.metrics.first_collision.clone().unwrap_or_default();
-            robot.status = TaskStatus::Failed(format!("collided with '{what}' at t={when:.3} s"));
-        } else if state.step >= r.time_limit_steps {
-            robot.status = TaskStatus::Failed(format!(
-                "did not reach the goal within {:.3} s",
-                r.time_limit_steps as f64 * model.dt_secs
-            ));
-        }
+    let after = StepContext {
+        n: state.step,
+        ..*ctx
+    };
+    let world = &state.world;
+    let mut done = true;
+    for (r, s) in model.robots.iter().zip(&mut state.robots) {
+        each_kind!(r, s, |m, s| {
+            m.evaluate(s, world, &after);
+            done &= *m.status(s) != TaskStatus::Running;
+        }, else ());
     }
-    if let Some(road) = &model.road {
-        for (q, st) in model.quadrotors.iter().zip(&mut state.quadrotors) {
-            quadrotor::evaluate(q, st, &state.world, road, state.step, model.dt_secs);
-        }
-    }
-    for (a, st) in model.arms.iter().zip(&mut state.arms) {
-        crate::arm::evaluate(a, st, &state.world, state.step, model.dt_secs);
-    }
-    let done = state.robots.iter().all(|r| r.status != TaskStatus::Running)
-        && state
-            .quadrotors
-            .iter()
-            .all(|q| q.status != TaskStatus::Running)
-        && state.arms.iter().all(|a| a.status != TaskStatus::Running);
     if done || state.step >= model.total_steps {
         return Some(final_ending(model, state));
     }
@@ -429,40 +260,27 @@ fn evaluate(model: &Model, state: &mut RunState) -> Option<Ending> {
 
 fn final_ending(model: &Model, state: &RunState) -> Ending {
     let end = model.total_steps as f64 * model.dt_secs;
-    let status = |name: &str, status: &TaskStatus| match status {
-        TaskStatus::Succeeded(_) => None,
-        TaskStatus::Failed(why) => Some(format!("robot '{name}' {why}")),
-        TaskStatus::Running => Some(format!(
-            "robot '{name}' did not complete its task within the run's {end:.3} s"
-        )),
-    };
-    let failures: Vec<String> = state
-        .robots
-        .iter()
-        .zip(&model.robots)
-        .filter_map(|(robot, r)| status(&r.name, &robot.status))
-        .chain(
-            state
-                .quadrotors
-                .iter()
-                .zip(&model.quadrotors)
-                .filter_map(|(st, q)| status(&q.name, &st.status)),
-        )
-        .chain(
-            state
-                .arms
-                .iter()
-                .zip(&model.arms)
-                .filter_map(|(st, a)| status(&a.name, &st.status)),
-        )
-        .collect();
-    let count = state.robots.len() + state.quadrotors.len() + state.arms.len();
+    let mut failures = Vec::new();
+    let mut arms_or_quads = false;
+    for (r, s) in model.robots.iter().zip(&state.robots) {
+        arms_or_quads |= r.as_rover().is_none();
+        let status = each_kind!(r, s, |m, s| m.status(s).clone(),
+            else TaskStatus::Failed("its state is of another kind".into()));
+        match status {
+            TaskStatus::Succeeded(_) => {}
+            TaskStatus::Failed(why) => failures.push(format!("robot '{}' {why}", r.name())),
+            TaskStatus::Running => failures.push(format!(
+                "robot '{}' did not complete its task within the run's {end:.3} s",
+                r.name()
+            )),
+        }
+    }
     if failures.is_empty() {
         Ending {
             outcome: Outcome::Success,
-            reason: match (count, state.quadrotors.is_empty() && state.arms.is_empty()) {
-                (1, true) => "goal reached".into(),
-                (1, false) => "task completed".into(),
+            reason: match (model.robots.len(), arms_or_quads) {
+                (1, false) => "goal reached".into(),
+                (1, true) => "task completed".into(),
                 _ => "every robot completed its task".into(),
             },
         }

@@ -3,14 +3,14 @@
 //! colour and mask; plots: commands and metrics).
 //!
 //! Channels (all JSON-encoded, `jsonschema` schemas):
-//! - `/tf` (`foxglove.FrameTransforms`): `world -> <robot>` for every robot, at the trace
-//!   rate.
+//! - `/tf` (`foxglove.FrameTransforms`): `world -> <robot>` for every robot (the arm's
+//!   flange), at the trace rate.
 //! - `/<robot>/camera/colour`, `/<robot>/camera/mask` (`foxglove.CompressedImage`, PNG):
 //!   each camera frame and the mask the loop used (the model's, or the labels').
 //! - `/<robot>/path` (`foxglove.PosesInFrame`): the wheeled robot's global path, at the
 //!   trace rate.
-//! - `/<robot>/command` (`roboloop.Command`): the commanded velocity, or the quadrotor's
-//!   motor commands, at the trace rate.
+//! - `/<robot>/command` (`roboloop.Command`): the commanded velocity, the quadrotor's
+//!   motor commands, or the arm's joint targets, at the trace rate.
 //! - `/<robot>/metrics` (`roboloop.Metrics`): running metrics, at the trace rate.
 //!
 //! Log times are simulated time in nanoseconds, so a recording is as deterministic as the
@@ -25,10 +25,12 @@ use base64::Engine as _;
 use mcap::records::MessageHeader;
 use serde_json::json;
 
+use crate::each_kind;
+use crate::engine::model::Model;
+use crate::engine::rig::SensorRig;
+use crate::engine::state::RunState;
 use crate::error::Error;
-use crate::model::Model;
-use crate::rig::{CameraOutput, SensorRig};
-use crate::state::RunState;
+use crate::robots::{CameraOutput, Robot};
 
 const TIME: &str =
     r#"{"type":"object","properties":{"sec":{"type":"integer"},"nsec":{"type":"integer"}}}"#;
@@ -59,6 +61,8 @@ struct RobotChannels {
     path: Option<u16>,
     command: u16,
     metrics: u16,
+    /// Camera frames recorded so far (a new one is recorded when the output has more).
+    frames: u64,
 }
 
 /// Writes one run's MCAP file.
@@ -66,8 +70,8 @@ pub struct Recorder {
     path: PathBuf,
     writer: mcap::Writer<BufWriter<File>>,
     tf: u16,
+    /// Indexed like the model's robots.
     robots: Vec<RobotChannels>,
-    quads: Vec<RobotChannels>,
     sequence: u32,
     png: Vec<u8>,
 }
@@ -155,27 +159,22 @@ impl Recorder {
                     OBJECT_SCHEMA,
                     &format!("/{n}/metrics"),
                 )?,
+                frames: 0,
             })
         };
         let robots = model
             .robots
             .iter()
             .map(|r| {
-                let planned = matches!(r.controller, crate::model::Controller::Navigation(_));
-                robot(&mut writer, &r.name, r.camera.is_some(), planned)
+                let planned = each_kind!(model r, |m| m.plans_path());
+                robot(&mut writer, r.name(), r.camera().is_some(), planned)
             })
-            .collect::<Result<Vec<_>, _>>()?;
-        let quads = model
-            .quadrotors
-            .iter()
-            .map(|q| robot(&mut writer, &q.name, true, false))
             .collect::<Result<Vec<_>, _>>()?;
         Ok(Self {
             path: path.to_path_buf(),
             writer,
             tf,
             robots,
-            quads,
             sequence: 0,
             png: Vec::new(),
         })
@@ -290,19 +289,14 @@ impl Recorder {
     ) -> Result<(), Error> {
         let t_ns = (n as f64 * model.dt_secs * 1e9).round() as u64;
         if let Some(rig) = rig {
-            for (i, r) in model.robots.iter().enumerate() {
-                let (Some(camera), Some(Some(out))) = (&r.camera, rig.outputs.get(i)) else {
+            for (i, (r, x)) in model.robots.iter().zip(&rig.scratch).enumerate() {
+                let Some(out) = x.as_ref().and_then(|x| x.camera_output()) else {
                     continue;
                 };
-                if n.is_multiple_of(camera.period) {
+                if out.frames > self.robots[i].frames {
+                    self.robots[i].frames = out.frames;
                     let ch = (self.robots[i].colour, self.robots[i].mask);
-                    self.camera(ch, t_ns, &r.name, out)?;
-                }
-            }
-            for (k, (q, s)) in model.quadrotors.iter().zip(&rig.quads).enumerate() {
-                if n.is_multiple_of(q.camera.period) {
-                    let ch = (self.quads[k].colour, self.quads[k].mask);
-                    self.camera(ch, t_ns, &q.name, &s.out)?;
+                    self.camera(ch, t_ns, r.name(), out)?;
                 }
             }
         }
@@ -320,44 +314,25 @@ impl Recorder {
                 "rotation": {"x": q.i, "y": q.j, "z": q.k, "w": q.w},
             }));
         };
-        for (r, robot) in model.robots.iter().zip(&state.robots) {
-            if let Some(pose) = state.world.body_pose(robot.body.chassis) {
-                tf(&r.name, pose);
-            }
-        }
-        for (q, st) in model.quadrotors.iter().zip(&state.quadrotors) {
-            if let Some(pose) = st.body.pose(&state.world) {
-                tf(&q.name, pose);
+        for (r, st) in model.robots.iter().zip(&state.robots) {
+            let pose = each_kind!(r, st, |m, s| m.body_pose(s, &state.world), else None);
+            if let Some(pose) = pose {
+                tf(r.name(), pose);
             }
         }
         self.write(self.tf, t_ns, &json!({ "transforms": transforms }))?;
-        for (i, robot) in state.robots.iter().enumerate() {
+        for (i, (r, st)) in model.robots.iter().zip(&state.robots).enumerate() {
             let ch = &self.robots[i];
             let (command, metrics, path) = (ch.command, ch.metrics, ch.path);
-            self.write(
-                command,
-                t_ns,
-                &json!({
-                    "linear_mps": robot.held_velocity.linear_mps,
-                    "angular_radps": robot.held_velocity.angular_radps,
-                    "wheel_left_radps": robot.ramp.current.left_radps,
-                    "wheel_right_radps": robot.ramp.current.right_radps,
-                }),
-            )?;
-            self.write(
-                metrics,
-                t_ns,
-                &json!({
-                    "path_length_m": robot.metrics.path_length_m,
-                    "collisions": robot.metrics.collisions,
-                    "min_clearance_m": robot.metrics.min_clearance_m,
-                    "camera_frames": robot.metrics.camera_frames,
-                }),
-            )?;
-            if let (Some(path), Some(nav)) = (path, &robot.nav) {
-                let poses: Vec<_> = nav
-                    .path
-                    .points_m
+            let (c, m, planned) = each_kind!(r, st, |k, s| (
+                k.command_json(s),
+                k.metrics_json(s),
+                k.planned_path(s).map(<[[f64; 2]]>::to_vec),
+            ), else continue);
+            self.write(command, t_ns, &c)?;
+            self.write(metrics, t_ns, &m)?;
+            if let (Some(path), Some(points)) = (path, planned) {
+                let poses: Vec<_> = points
                     .iter()
                     .map(|p| {
                         json!({
@@ -372,22 +347,6 @@ impl Recorder {
                     &json!({"timestamp": stamp(t_ns), "frame_id": "world", "poses": poses}),
                 )?;
             }
-        }
-        for (k, st) in state.quadrotors.iter().enumerate() {
-            let ch = &self.quads[k];
-            let (command, metrics) = (ch.command, ch.metrics);
-            self.write(command, t_ns, &json!({ "motors": st.motors }))?;
-            let m = &st.metrics;
-            self.write(
-                metrics,
-                t_ns,
-                &json!({
-                    "along_road_m": m.along_m,
-                    "path_length_m": m.path_length_m,
-                    "cross_track_max_m": m.cross_track_max_m,
-                    "no_road_frames": m.no_road_frames,
-                }),
-            )?;
         }
         Ok(())
     }

@@ -10,29 +10,17 @@ use std::io::Write;
 
 use sha2::{Digest, Sha256};
 
-use crate::model::Model;
-use crate::state::RunState;
-
-/// Per robot, the column names after the robot's name and a dot.
-const ROBOT_COLUMNS: [&str; 11] = [
-    "x_m",
-    "y_m",
-    "z_m",
-    "yaw_rad",
-    "cmd_linear_mps",
-    "cmd_angular_radps",
-    "wheel_left_radps",
-    "wheel_right_radps",
-    "odom_x_m",
-    "odom_y_m",
-    "odom_yaw_rad",
-];
+use crate::each_kind;
+use crate::engine::model::Model;
+use crate::engine::state::RunState;
+use crate::robots::Robot;
 
 /// Formats trace rows and hashes them; the bytes go to any `Write`.
 pub struct TraceWriter<W: Write> {
     out: W,
     line: String,
     hasher: Sha256,
+    values: Vec<f64>,
 }
 
 impl<W: Write> TraceWriter<W> {
@@ -42,21 +30,13 @@ impl<W: Write> TraceWriter<W> {
             out,
             line: String::with_capacity(512),
             hasher: Sha256::new(),
+            values: Vec::with_capacity(64),
         };
         writer.line.push_str("t_secs");
         for r in &model.robots {
-            for c in ROBOT_COLUMNS {
-                let _ = write!(writer.line, ",{}.{c}", r.name);
-            }
-        }
-        for q in &model.quadrotors {
-            for c in crate::quadrotor::TRACE_COLUMNS {
-                let _ = write!(writer.line, ",{}.{c}", q.name);
-            }
-        }
-        for a in &model.arms {
-            for c in crate::arm::TRACE_COLUMNS {
-                let _ = write!(writer.line, ",{}.{c}", a.name);
+            let columns = each_kind!(model r, |m| m.trace_columns());
+            for c in columns {
+                let _ = write!(writer.line, ",{}.{c}", r.name());
             }
         }
         writer.emit()?;
@@ -66,39 +46,12 @@ impl<W: Write> TraceWriter<W> {
     /// Appends the row for the current state.
     pub fn row(&mut self, model: &Model, state: &RunState) -> std::io::Result<()> {
         let _ = write!(self.line, "{}", state.time_secs(model));
-        for robot in &state.robots {
-            let pose = state
-                .world
-                .body_pose(robot.body.chassis)
-                .unwrap_or_else(nalgebra::Isometry3::identity);
-            let gt = robot.body.pose2(&state.world);
-            let o = robot.odometry.pose;
-            let values = [
-                gt.x,
-                gt.y,
-                pose.translation.z,
-                gt.yaw,
-                robot.held_velocity.linear_mps,
-                robot.held_velocity.angular_radps,
-                robot.ramp.current.left_radps,
-                robot.ramp.current.right_radps,
-                o.x,
-                o.y,
-                o.yaw,
-            ];
-            for v in values {
-                let _ = write!(self.line, ",{v}");
-            }
+        self.values.clear();
+        for (r, st) in model.robots.iter().zip(&state.robots) {
+            each_kind!(r, st, |m, s| m.trace_values(s, &state.world, &mut self.values), else ());
         }
-        for q in &state.quadrotors {
-            for v in crate::quadrotor::trace_values(q, &state.world) {
-                let _ = write!(self.line, ",{v}");
-            }
-        }
-        for a in &state.arms {
-            for v in crate::arm::trace_values(a, &state.world) {
-                let _ = write!(self.line, ",{v}");
-            }
+        for v in &self.values {
+            let _ = write!(self.line, ",{v}");
         }
         self.emit()
     }

@@ -5,10 +5,13 @@
 //! [`ScenarioError`](crate::error::ScenarioError) naming the file, line:column and field.
 //! Defaults live in the `Default` impls of the schema types (see `docs/scenario.md`).
 
+pub mod arm;
 pub mod load;
 pub mod locate;
+pub mod overrides;
 pub mod schema;
 pub mod validate;
 
+pub use arm::{ArmTaskSpec, ScanSpec};
 pub use load::{load, parse_str};
 pub use schema::*;

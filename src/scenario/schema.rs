@@ -234,7 +234,19 @@ pub enum RobotKind {
     /// The X-configuration quadrotor (PX4-like flight stack).
     Quadrotor(roboloop_sim::QuadrotorParams),
     /// The 7-DOF Panda-like arm with its peg-in-hole task (arm, workpiece, controller).
-    Arm(Box<crate::arm::ArmTaskSpec>),
+    Arm(Box<crate::scenario::arm::ArmTaskSpec>),
+}
+
+impl RobotKind {
+    /// The kind's place in a compiled model's robot order: wheeled robots, quadrotors,
+    /// arms.
+    pub fn rank(&self) -> u8 {
+        match self {
+            RobotKind::DiffDrive(_) => 0,
+            RobotKind::Quadrotor(_) => 1,
+            RobotKind::Arm(_) => 2,
+        }
+    }
 }
 
 /// A start pose on the floor.

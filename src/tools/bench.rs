@@ -8,9 +8,9 @@ use std::time::Instant;
 
 use serde::Serialize;
 
+use crate::engine::state::RunState;
 use crate::error::Error;
 use crate::run::simulate_from;
-use crate::state::RunState;
 use roboloop_sim::render::{BackendChoice, BenchScene, Frame, RenderScene, Renderer};
 
 /// Everything `roboloop bench` measured.
@@ -223,7 +223,7 @@ fn segmentation_bench(models: &[(&Path, [u32; 2])]) -> Result<Vec<SegmentationBe
         .map_err(|e| Error::Unsupported(format!("thread pool: {e}")))?;
     let mut out = Vec::new();
     for (path, [w, h]) in models {
-        let m = crate::segmentation::load_shared(path)?;
+        let m = crate::robots::segmentation::load_shared(path)?;
         let err = |source| Error::Model {
             path: path.to_path_buf(),
             source,

@@ -11,7 +11,7 @@
 //!
 //! - the reference: the nominal camera (the scenario's mount and tilt), its ground-truth
 //!   labels (the robot's positive classes) projected through the nominal ground homography
-//!   `H` ([`crate::navigation::ground_homography`]) onto the pipeline's bird's-eye grid
+//!   `H` ([`crate::robots::rover::navigation::ground_homography`]) onto the pipeline's bird's-eye grid
 //!   (`view_range_m` ahead and to either side, cells of `map_resolution_m`), each cell
 //!   floor or not floor ([`ObstacleMode::Footprint`]);
 //! - for each axis and angle `a`: the camera rotated about its own x axis (OpenCV x
@@ -42,10 +42,12 @@ use roboloop_sim::scene_view::{LightSpec, robot_from_camera};
 use roboloop_sim::{DiffDriveRobot, SceneView, SemanticClass, SimWorld};
 use serde::Serialize;
 
+use crate::engine::model::Model;
 use crate::error::Error;
-use crate::model::{CameraModel, Controller, Model, RobotModel};
-use crate::rig::CameraOutput;
 use crate::rng::stream;
+use crate::robots::CameraModel;
+use crate::robots::CameraOutput;
+use crate::robots::rover::{Controller, RoverModel};
 
 /// The angles of Table 4 (both axes' values together, up to 0.15 rad), radians.
 pub const DEFAULT_ANGLES_RAD: [f64; 11] = [
@@ -176,11 +178,12 @@ impl Tally {
 }
 
 /// The studied robot: the first wheeled robot with a camera.
-fn studied_robot(model: &Model) -> Result<(usize, &RobotModel, &CameraModel), Error> {
+fn studied_robot(model: &Model) -> Result<(usize, &RoverModel, &CameraModel), Error> {
     model
         .robots
         .iter()
         .enumerate()
+        .filter_map(|(i, r)| Some((i, r.as_rover()?)))
         .find_map(|(i, r)| r.camera.as_ref().map(|c| (i, r, c)))
         .ok_or_else(|| {
             Error::Unsupported(format!(
@@ -190,9 +193,9 @@ fn studied_robot(model: &Model) -> Result<(usize, &RobotModel, &CameraModel), Er
         })
 }
 
-/// The pipeline's bird's-eye grid (as [`crate::navigation::NavScratch::new`] builds it),
+/// The pipeline's bird's-eye grid (as [`crate::robots::rover::navigation::NavScratch::new`] builds it),
 /// marking every non-floor cell.
-pub fn bev_spec(robot: &RobotModel) -> BevSpec {
+pub fn bev_spec(robot: &RoverModel) -> BevSpec {
     let tuning = match &robot.controller {
         Controller::Navigation(n) => n.tuning.clone(),
         Controller::GoToGoal(_) => crate::scenario::NavigationSpec::default(),
@@ -218,7 +221,7 @@ pub fn bev_spec(robot: &RobotModel) -> BevSpec {
 /// reaches from its start on the true map (walls and obstacles at t = 0).
 pub fn sample_poses(
     model: &Model,
-    robot: &RobotModel,
+    robot: &RoverModel,
     frames: usize,
     seed: u64,
 ) -> Result<Vec<Pose2>, Error> {
@@ -321,7 +324,9 @@ pub fn world_with_robot(
     index: usize,
     pose: Pose2,
 ) -> Result<(SimWorld, Isometry3<f64>), Error> {
-    let r = &model.robots[index];
+    let r = model.robots[index].as_rover().ok_or_else(|| {
+        Error::Unsupported(format!("robot {index} of the model is not a wheeled robot"))
+    })?;
     let mut world = static_world(model)?;
     let body = DiffDriveRobot::spawn(&mut world, &r.params, &r.name, index, pose);
     let world_from_body = world
@@ -358,11 +363,11 @@ impl<'a> StudyCamera<'a> {
     /// A renderer for the camera of robot `robot` of `model`.
     pub fn new(
         model: &Model,
-        robot: &RobotModel,
+        robot: &RoverModel,
         camera: &'a CameraModel,
         backend: BackendChoice,
     ) -> Result<Self, Error> {
-        let lights = crate::rig::light_specs(model);
+        let lights = crate::engine::rig::light_specs(model);
         Ok(Self {
             renderer: Renderer::new(backend)?,
             camera,
@@ -435,7 +440,7 @@ pub fn run_study(model: &Model, options: &StudyOptions) -> Result<StudyReport, E
     let (index, robot, camera) = studied_robot(model)?;
     let seed = model.scenario.seed;
     let poses = sample_poses(model, robot, options.frames, seed)?;
-    let h = crate::navigation::ground_homography(robot)?;
+    let h = crate::robots::rover::navigation::ground_homography(robot)?;
     let mut projector = BevProjector::new(
         bev_spec(robot),
         camera.spec.width_px,
@@ -506,8 +511,8 @@ pub fn run_study(model: &Model, options: &StudyOptions) -> Result<StudyReport, E
         seed,
         robot: robot.name.clone(),
         perception: match robot.perception {
-            crate::model::Perception::GroundTruth => "labels".into(),
-            crate::model::Perception::Model(_) => "model".into(),
+            crate::robots::Perception::GroundTruth => "labels".into(),
+            crate::robots::Perception::Model(_) => "model".into(),
         },
         frames: poses.len(),
         poses: poses.iter().map(|p| [p.x, p.y, p.yaw]).collect(),

@@ -21,14 +21,16 @@ use roboloop_sim::TextureKind;
 use roboloop_sim::render::BackendChoice;
 use serde::{Deserialize, Serialize};
 
+use crate::each_kind;
+use crate::engine::model::compile;
+use crate::engine::rig::SensorRig;
+use crate::engine::state::RunState;
+use crate::engine::tick::{StageTimers, tick};
 use crate::error::Error;
-use crate::model::compile;
-use crate::report::write_atomic;
-use crate::rig::SensorRig;
+use crate::outputs::report::write_atomic;
 use crate::rng::stream;
+use crate::robots::Robot;
 use crate::scenario;
-use crate::state::RunState;
-use crate::tick::{StageTimers, tick};
 
 /// The manifest's format version.
 pub const MANIFEST_VERSION: u32 = 1;
@@ -62,6 +64,8 @@ pub struct DatasetOptions {
     pub wide_colours: f64,
     /// Render backend.
     pub backend: BackendChoice,
+    /// `--set PATH=VALUE` assignments applied to every scenario before its runs.
+    pub sets: Vec<(String, String)>,
 }
 
 impl Default for DatasetOptions {
@@ -82,6 +86,7 @@ impl Default for DatasetOptions {
             backend: BackendChoice::Auto,
             composite: 0.0,
             wide_colours: 0.0,
+            sets: Vec::new(),
         }
     }
 }
@@ -300,7 +305,7 @@ fn render_run(
     manifest: &mut Option<Manifest>,
     frames: &mut Vec<ManifestEntry>,
 ) -> Result<(), Error> {
-    let mut sc = scenario::load(scene)?;
+    let mut sc = scenario::overrides::apply(&scenario::load(scene)?, &options.sets, scene)?;
     sc.seed = seed;
     if options.randomize {
         randomize(&mut sc, seed, options);
@@ -320,38 +325,25 @@ fn render_run(
     let mut rgb = Vec::new();
     let mut label = Vec::new();
     let mut composite_rng = stream(seed, "dataset/composite");
-    let mut arm_frames = vec![0u64; model.arms.len()];
+    let mut seen = vec![0u64; model.robots.len()];
     loop {
         let n = state.step;
         let ending = tick(&model, &mut state, Some(&mut rig), &mut timers);
-        // An arm's camera shoots when its scan asks: each new frame counts.
-        let mut arm_due = vec![false; model.arms.len()];
-        for ((due, seen), st) in arm_due.iter_mut().zip(&mut arm_frames).zip(&state.arms) {
-            let now = st.scan.as_ref().map_or(0, |s| s.result.frames);
-            *due = now > *seen;
-            *seen = now;
-        }
-        let wheeled = model.robots.iter().enumerate().filter_map(|(i, r)| {
-            let out = rig.outputs.get(i)?.as_ref()?;
-            Some((&r.name, r.camera.as_ref()?, &r.positive_classes, out))
-        });
-        let flying = model
-            .quadrotors
-            .iter()
-            .zip(&rig.quads)
-            .map(|(q, s)| (&q.name, &q.camera, &q.positive_classes, &s.out));
-        let periodic = wheeled
-            .chain(flying)
-            .map(|(name, c, p, out)| (name, n.is_multiple_of(c.period * options.every), p, out));
-        let arms = model
-            .arms
-            .iter()
-            .zip(&rig.arms)
-            .zip(&arm_due)
-            .filter_map(|((a, out), due)| {
-                Some((&a.name, *due, &a.positive_classes, out.as_ref()?))
-            });
-        for (name, due, positive_classes, out) in periodic.chain(arms) {
+        // A new frame of a camera counts, every `options.every`-th of a camera that
+        // shoots at its rate; every frame of one that shoots on demand (the arm's scan).
+        for ((r, x), seen) in model.robots.iter().zip(&rig.scratch).zip(&mut seen) {
+            let Some(out) = x.as_ref().and_then(|x| x.camera_output()) else {
+                continue;
+            };
+            let name = r.name();
+            let positive_classes = each_kind!(model r, |m| m.positive_classes());
+            let every = if each_kind!(model r, |m| m.camera_on_demand()) {
+                1
+            } else {
+                options.every
+            };
+            let due = out.frames > *seen && (out.frames - 1).is_multiple_of(every);
+            *seen = out.frames;
             if !due || (n as f64) * model.dt_secs < options.start_secs {
                 continue;
             }
@@ -360,7 +352,7 @@ fn render_run(
                 version: MANIFEST_VERSION,
                 width: f.width,
                 height: f.height,
-                positive_classes: positive_classes.clone(),
+                positive_classes: positive_classes.to_vec(),
                 frames: Vec::new(),
             });
             if (m.width, m.height) != (f.width, f.height) || m.positive_classes != *positive_classes

@@ -17,10 +17,10 @@ use roboloop_perception::segnet::{
 use roboloop_perception::{Confusion, Mask};
 use serde::Serialize;
 
-use crate::dataset;
 use crate::error::Error;
-use crate::report::write_atomic;
-use crate::segmentation::{LoadedModel, Segmenter, load_shared};
+use crate::outputs::report::write_atomic;
+use crate::robots::segmentation::{LoadedModel, Segmenter, load_shared};
+use crate::tools::dataset;
 
 /// What `roboloop train` was asked.
 #[derive(Clone, Debug)]

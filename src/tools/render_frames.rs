@@ -5,14 +5,15 @@ use std::path::{Path, PathBuf};
 
 use roboloop_sim::render::{BackendChoice, png};
 
+use crate::engine::model::Model;
+use crate::engine::rig::SensorRig;
+use crate::engine::state::RunState;
+use crate::engine::tick::{StageTimers, tick};
 use crate::error::Error;
-use crate::model::Model;
-use crate::rig::SensorRig;
-use crate::state::RunState;
-use crate::tick::{StageTimers, tick};
 
 /// Runs `model` until every camera has taken `frames` frames (or the run ends) and writes
-/// `out_dir/<robot>/<k>_{colour,labels,depth}.png`. Returns the files written.
+/// `out_dir/<robot>/<k>_{colour,labels,depth}.png`, for every robot kind with a camera
+/// (the arm's eye-in-hand camera shoots when its scan asks). Returns the files written.
 pub fn render_frames(
     model: &Model,
     backend: BackendChoice,
@@ -28,32 +29,25 @@ pub fn render_frames(
     };
     let mut written = Vec::new();
     let mut timers = StageTimers::default();
+    let mut saved = vec![0u64; model.robots.len()];
     loop {
-        let n = state.step;
         let ending = tick(model, &mut state, Some(&mut rig), &mut timers);
         let mut all_done = true;
-        let wheeled = model.robots.iter().enumerate().filter_map(|(i, r)| {
-            let out = rig.outputs.get(i)?.as_ref()?;
-            let camera = r.camera.as_ref()?;
-            Some((&r.name, camera, out, state.robots[i].metrics.camera_frames))
-        });
-        let flying = model
-            .quadrotors
-            .iter()
-            .zip(&rig.quads)
-            .zip(&state.quadrotors)
-            .map(|((q, s), st)| (&q.name, &q.camera, &s.out, st.metrics.camera_frames));
-        for (name, camera, out, taken) in wheeled.chain(flying) {
-            all_done &= taken >= frames;
-            if !n.is_multiple_of(camera.period) || taken > frames {
+        for ((r, x), saved) in model.robots.iter().zip(&rig.scratch).zip(&mut saved) {
+            let Some(out) = x.as_ref().and_then(|x| x.camera_output()) else {
+                continue;
+            };
+            all_done &= *saved >= frames;
+            if out.frames == *saved || *saved >= frames {
                 continue;
             }
-            let dir = out_dir.join(name);
+            *saved = out.frames;
+            let dir = out_dir.join(r.name());
             std::fs::create_dir_all(&dir).map_err(|source| Error::Io {
                 path: dir.clone(),
                 source,
             })?;
-            let k = format!("{:04}", taken - 1);
+            let k = format!("{:04}", out.frames - 1);
             let colour = dir.join(format!("{k}_colour.png"));
             let labels = dir.join(format!("{k}_labels.png"));
             let depth = dir.join(format!("{k}_depth.png"));

@@ -16,8 +16,8 @@
 //! Physics this needs (measured in `sim/tests/peg_in_hole.rs`): dt <= 1/1000 s,
 //! `contact_recycling = false` (checked by [`compile`]), contacts against fixed bodies at
 //! ~300 Hz (`static_contact_hz`, checked), and rapier's `length_unit` at 0.01 so contact
-//! prediction, slop and push-out speed are millimetre-sized: [`initial_state`] sets it
-//! (`contact_length_unit_m`), since [`roboloop_sim::PhysicsSettings`] has no such field.
+//! prediction, slop and push-out speed are millimetre-sized (`physics.length_unit_m`,
+//! checked: a setting of the whole world, which no robot changes).
 //!
 //! Success is judged against the true hole, never the controller's claim
 //! ([`InsertionCriterion`]): the tip `required_depth_m` below the entry plane AND the peg
@@ -40,101 +40,32 @@
 use nalgebra::{Isometry3, Translation3, Unit, Vector3};
 use rand::Rng;
 use roboloop_control::arm::{
-    ARM_DOF, DifferentialIk, HoleEstimate, HoleOutcome, IkParams, InsertionCriterion, JointVector,
+    ARM_DOF, DifferentialIk, HoleEstimate, HoleOutcome, InsertionCriterion, JointVector,
     LowPassFilter, PegInHoleController, PegInHoleInput, PegInHoleParams, PegPhase,
 };
-use roboloop_sim::{Panda, PandaParams, SimWorld, Workpiece, WorkpieceSpec};
+use roboloop_sim::{Panda, SimWorld, Workpiece};
 use serde::{Deserialize, Serialize};
 
 use crate::error::Error;
-use crate::model::{CameraModel, Perception};
-use crate::state::TaskStatus;
+use crate::robots::camera::{CameraModel, CameraOutput, Perception, Shooter};
+use crate::robots::{KindScratch, Robot, RobotReport, StepContext, TaskStatus, task_report};
+use crate::scenario::ArmTaskSpec;
 
 mod report;
 pub mod scan;
 
 pub use report::{TRACE_COLUMNS, metrics, trace_values};
 
-use scan::{ScanPlan, ScanSpec, ScanState};
+use scan::{ScanPlan, ScanState};
 
 /// The arm's URDF (`assets/robots/panda.urdf`).
-pub const PANDA_URDF: &str = include_str!("../../assets/robots/panda.urdf");
-
-/// The scenario's description of the peg-in-hole task (what a scene file holds).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct ArmTaskSpec {
-    /// The arm and its peg (base pose, motors, peg size).
-    pub arm: PandaParams,
-    /// The workpiece: plate, holes, clearance, chamfer, placement.
-    pub workpiece: WorkpieceSpec,
-    /// The controller; its `flange_from_tip` is replaced by the arm's peg.
-    pub peg_in_hole: PegInHoleParams,
-    /// The differential IK.
-    pub ik: IkParams,
-    /// The camera pipeline that estimates the holes; `None`: the true holes plus a seeded
-    /// error of `estimate_error_std_m`.
-    pub scan: Option<ScanSpec>,
-    /// Standard deviation of the hole estimates' lateral error, per axis, metres (without
-    /// `scan` only).
-    pub estimate_error_std_m: f64,
-    /// Uniform random shift of the workpiece within this radius, metres (the paper: up to
-    /// 0.26; keep the holes within the arm's reach). 0: placed as specified.
-    pub placement_offset_m: f64,
-    /// Uniform random yaw of the workpiece within +- this, radians.
-    pub placement_yaw_rad: f64,
-    /// Depth below the entry plane that counts as inserted, metres.
-    pub required_depth_m: f64,
-    /// Lateral slop allowed beyond the radial clearance, metres.
-    pub penetration_tolerance_m: f64,
-    /// The peg's lateral offset is judged as its median over the insertion's last this
-    /// long, seconds (module docs).
-    pub judge_window_secs: f64,
-    /// rapier's `length_unit` for this world, metres (see the module docs).
-    pub contact_length_unit_m: f64,
-    /// Cutoff of the force filter behind the force metrics, Hz.
-    pub force_filter_hz: f64,
-    /// The task fails when not done by then, seconds (None: the scenario's duration).
-    pub time_limit_secs: Option<f64>,
-    /// Start at rest at the first target (the first scan view with `scan`, else the peg
-    /// `approach_height_m` above the first estimate; the IK's solution from the initial
-    /// posture), instead of at the initial posture.
-    pub start_above_first_hole: bool,
-}
-
-impl Default for ArmTaskSpec {
-    fn default() -> Self {
-        Self {
-            arm: PandaParams::default(),
-            workpiece: WorkpieceSpec::default(),
-            peg_in_hole: PegInHoleParams {
-                descend_speed_mps: 0.02,
-                search_timeout_secs: 20.0,
-                ..PegInHoleParams::default()
-            },
-            ik: IkParams::default(),
-            scan: None,
-            estimate_error_std_m: 0.001,
-            placement_offset_m: 0.0,
-            placement_yaw_rad: 0.0,
-            required_depth_m: 0.019,
-            penetration_tolerance_m: 0.0002,
-            judge_window_secs: 0.2,
-            contact_length_unit_m: 0.01,
-            force_filter_hz: 20.0,
-            time_limit_secs: None,
-            start_above_first_hole: true,
-        }
-    }
-}
+pub const PANDA_URDF: &str = include_str!("../../../assets/robots/panda.urdf");
 
 /// The compiled description of one arm and its workpiece.
 #[derive(Clone, Debug)]
 pub struct ArmModel {
     /// Unique name.
     pub name: String,
-    /// Index in the world's robot tags.
-    pub index: usize,
     /// The scenario's description (workpiece placement before the random shift).
     pub spec: ArmTaskSpec,
     /// `world_from_base`.
@@ -198,8 +129,12 @@ pub fn compile(
             physics.static_contact_hz
         ));
     }
-    if !(spec.contact_length_unit_m > 0.0 && spec.contact_length_unit_m <= 1.0) {
-        return unsupported("contact_length_unit_m must be in (0, 1]".into());
+    if physics.length_unit_m > 0.01 + 1e-12 {
+        return unsupported(format!(
+            "peg-in-hole needs physics.length_unit_m <= 0.01 (millimetre contact \
+             tolerances for a sub-millimetre clearance), not {}",
+            physics.length_unit_m
+        ));
     }
     if !(spec.judge_window_secs.is_finite() && spec.judge_window_secs >= 0.0) {
         return unsupported("judge_window_secs must be finite and >= 0".into());
@@ -236,7 +171,6 @@ pub fn compile(
     Ok(ArmModel {
         name: name.to_string(),
         // Set by the model once every robot is compiled.
-        index: 0,
         spec: spec.clone(),
         world_from_base: spec.arm.base_pose(),
         peg_in_hole,
@@ -334,13 +268,17 @@ pub struct ArmState {
     pub camera_rng: rand_chacha::ChaCha8Rng,
 }
 
-/// The state at t = 0: sets the world's `length_unit` (module docs), places the workpiece
+/// The state at t = 0: places the workpiece
 /// (seeded shift and yaw, `rng::stream(seed, "arm/placement")`), spawns the arm and then
 /// the workpiece (the order matters, see the code), draws the hole estimates
 /// (`rng::stream(seed, "arm/estimate")`) and, with `start_above_first_hole`, teleports the
 /// arm to rest above the first estimate.
-pub fn initial_state(world: &mut SimWorld, m: &ArmModel, seed: u64) -> Result<ArmState, Error> {
-    world.physics.integration_parameters.length_unit = m.spec.contact_length_unit_m as f32;
+fn initial_state(
+    world: &mut SimWorld,
+    m: &ArmModel,
+    index: usize,
+    seed: u64,
+) -> Result<ArmState, Error> {
     let mut placement = crate::rng::stream(seed, "arm/placement");
     let mut spec = m.spec.workpiece.clone();
     if m.spec.placement_offset_m > 0.0 {
@@ -358,7 +296,7 @@ pub fn initial_state(world: &mut SimWorld, m: &ArmModel, seed: u64) -> Result<Ar
     let panda = Panda::spawn(
         world,
         &m.name,
-        m.index,
+        index,
         &m.urdf,
         m.world_from_base,
         &m.spec.arm,
@@ -476,7 +414,7 @@ fn median(values: &mut [f64]) -> f64 {
 /// Control at step `n`: the state machine from the measured flange pose and wrist force,
 /// the IK to its desired flange pose. At the end of each insertion the peg is judged
 /// against the true hole.
-pub fn control(m: &ArmModel, st: &mut ArmState, world: &SimWorld, n: u64, dt_secs: f64) {
+fn control(m: &ArmModel, st: &mut ArmState, world: &SimWorld, n: u64, dt_secs: f64) {
     let t = n as f64 * dt_secs;
     if st.status != TaskStatus::Running {
         st.qd_cmd = [0.0; ARM_DOF];
@@ -589,7 +527,7 @@ pub fn control(m: &ArmModel, st: &mut ArmState, world: &SimWorld, n: u64, dt_sec
 
 /// Plan: the scan's registration, once every view is in. A registration that fails ends
 /// the task with the reason.
-pub fn plan(m: &ArmModel, st: &mut ArmState, t_secs: f64) {
+fn plan(m: &ArmModel, st: &mut ArmState, t_secs: f64) {
     let (Some(plan), Some(scan)) = (&m.scan, st.scan.as_mut()) else {
         return;
     };
@@ -602,13 +540,13 @@ pub fn plan(m: &ArmModel, st: &mut ArmState, t_secs: f64) {
 }
 
 /// Actuate every physics step: the joint motors' targets.
-pub fn actuate(st: &mut ArmState, world: &mut SimWorld) {
+fn actuate(st: &mut ArmState, world: &mut SimWorld) {
     st.panda.set_joint_targets(world, &st.q_cmd, &st.qd_cmd);
 }
 
 /// Evaluate after the physics step: the force metrics and the task (all holes inserted:
 /// success when the controller is done; failure on a missed hole or the time limit).
-pub fn evaluate(m: &ArmModel, st: &mut ArmState, world: &SimWorld, step: u64, dt_secs: f64) {
+fn evaluate(m: &ArmModel, st: &mut ArmState, world: &SimWorld, step: u64, dt_secs: f64) {
     let t = step as f64 * dt_secs;
     let force = st.panda.wrist_wrench(world).force_n.norm();
     let f = st.force_filter.update(force, dt_secs);
@@ -645,6 +583,178 @@ pub fn evaluate(m: &ArmModel, st: &mut ArmState, world: &SimWorld, step: u64, dt
             "inserted {inserted} of {n} pegs within {t:.3} s (hole {} unfinished)",
             st.controller.current_hole()
         ));
+    }
+}
+
+/// The rig-side buffers of one arm that scans: its eye-in-hand camera output.
+pub struct ArmScratch {
+    /// The camera's latest frame and masks.
+    pub out: CameraOutput,
+}
+
+impl KindScratch for ArmScratch {
+    fn camera_output(&self) -> Option<&CameraOutput> {
+        Some(&self.out)
+    }
+}
+
+impl Robot for ArmModel {
+    type State = ArmState;
+    type Scratch = ArmScratch;
+
+    fn name(&self) -> &str {
+        &self.name
+    }
+
+    fn camera(&self) -> Option<&CameraModel> {
+        self.camera.as_ref()
+    }
+
+    fn spawn(&self, world: &mut SimWorld, index: usize, seed: u64) -> Result<ArmState, Error> {
+        initial_state(world, self, index, seed)
+    }
+
+    /// Only an arm that scans takes frames.
+    fn positive_classes(&self) -> &[u8] {
+        &self.positive_classes
+    }
+
+    fn camera_on_demand(&self) -> bool {
+        true
+    }
+
+    fn scratch(&self, _state: &ArmState) -> Result<Option<ArmScratch>, Error> {
+        match (&self.camera, &self.scan) {
+            (Some(c), Some(_)) => Ok(Some(ArmScratch {
+                out: CameraOutput::new(c, &self.perception)?,
+            })),
+            _ => Ok(None),
+        }
+    }
+
+    fn wants_frame(&self, state: &ArmState, _n: u64) -> bool {
+        state.scan.as_ref().is_some_and(|s| s.wants_frame)
+    }
+
+    /// The scan asks for a frame once the arm has settled at a view; the camera's true
+    /// mount (with the hand-eye error) takes it, perception assumes the nominal one.
+    fn capture(
+        &self,
+        state: &mut ArmState,
+        scratch: &mut ArmScratch,
+        shooter: &mut Shooter<'_>,
+        world: &SimWorld,
+        _n: u64,
+    ) -> Result<(), Error> {
+        let (Some(camera), Some(plan), Some(scan)) =
+            (&self.camera, &self.scan, state.scan.as_mut())
+        else {
+            return Ok(());
+        };
+        if !scan.wants_frame {
+            return Ok(());
+        }
+        let base_from_flange = state.panda.flange_pose(world);
+        let world_from_camera =
+            self.world_from_base * base_from_flange * scan.true_flange_from_camera;
+        scan.believed_base_from_camera = base_from_flange * plan.flange_from_camera;
+        shooter.shoot(
+            camera,
+            world_from_camera,
+            &mut scratch.out,
+            &mut state.camera_rng,
+        )?;
+        scan.wants_frame = false;
+        scan.frame_ready = true;
+        Ok(())
+    }
+
+    fn perceive(
+        &self,
+        state: &mut ArmState,
+        scratch: &mut ArmScratch,
+        _ctx: &StepContext<'_>,
+    ) -> Result<(), Error> {
+        if let (Some(plan), Some(scan)) = (&self.scan, state.scan.as_mut())
+            && scan.frame_ready
+        {
+            scan::take_frame(
+                plan,
+                scan,
+                &mut scratch.out,
+                &self.positive_classes,
+                &state.truth,
+                &mut state.camera_rng,
+            )?;
+        }
+        Ok(())
+    }
+
+    fn plan(&self, state: &mut ArmState, _scratch: Option<&mut ArmScratch>, ctx: &StepContext<'_>) {
+        plan(self, state, ctx.t_secs());
+    }
+
+    fn control(
+        &self,
+        state: &mut ArmState,
+        _scratch: Option<&mut ArmScratch>,
+        world: &SimWorld,
+        ctx: &StepContext<'_>,
+    ) -> Result<(), String> {
+        control(self, state, world, ctx.n, ctx.dt_secs);
+        Ok(())
+    }
+
+    fn actuate(&self, state: &mut ArmState, world: &mut SimWorld, _ctx: &StepContext<'_>) {
+        actuate(state, world);
+    }
+
+    fn evaluate(&self, state: &mut ArmState, world: &SimWorld, ctx: &StepContext<'_>) {
+        evaluate(self, state, world, ctx.n, ctx.dt_secs);
+    }
+
+    fn status<'s>(&self, state: &'s ArmState) -> &'s TaskStatus {
+        &state.status
+    }
+
+    fn report(&self, state: &ArmState, _world: &SimWorld) -> RobotReport {
+        task_report(&state.status, "every hole filled", metrics(state))
+    }
+
+    /// The scan's registration (inside plan): wall time, so here and not among the
+    /// metrics, which stay bit-identical between runs.
+    fn wall_timings(&self, state: &ArmState) -> Vec<(String, f64)> {
+        state
+            .scan
+            .as_ref()
+            .map(|s| s.result.registration_wall_secs)
+            .filter(|&secs| secs > 0.0)
+            .map(|secs| vec![(format!("{}/registration", self.name), secs)])
+            .unwrap_or_default()
+    }
+
+    fn trace_columns(&self) -> &'static [&'static str] {
+        &TRACE_COLUMNS
+    }
+
+    fn trace_values(&self, state: &ArmState, world: &SimWorld, out: &mut Vec<f64>) {
+        out.extend(trace_values(state, world));
+    }
+
+    fn body_pose(&self, state: &ArmState, world: &SimWorld) -> Option<Isometry3<f64>> {
+        Some(self.world_from_base * state.panda.flange_pose(world))
+    }
+
+    fn command_json(&self, state: &ArmState) -> serde_json::Value {
+        serde_json::json!({ "q_cmd_rad": state.q_cmd, "qd_cmd_radps": state.qd_cmd })
+    }
+
+    fn metrics_json(&self, state: &ArmState) -> serde_json::Value {
+        let m = &state.metrics;
+        serde_json::json!({
+            "holes_done": m.holes.len(),
+            "contact_force_peak_n": m.contact_force_peak_n,
+        })
     }
 }
 

@@ -1,11 +1,12 @@
 use super::*;
-use roboloop_sim::PhysicsSettings;
+use roboloop_sim::{PhysicsSettings, WorkpieceSpec};
 
 fn physics() -> PhysicsSettings {
     PhysicsSettings {
         dt_secs: 1.0 / 1000.0,
         contact_recycling: false,
         static_contact_hz: 300.0,
+        length_unit_m: 0.01,
         ..PhysicsSettings::default()
     }
 }
@@ -57,6 +58,23 @@ fn compile_refuses_physics_that_cannot_insert() {
         )
         .is_err()
     );
+    // rapier's default length unit (1 m) is a world setting too coarse for the peg.
+    let metre_tolerances = PhysicsSettings {
+        length_unit_m: 1.0,
+        ..physics()
+    };
+    assert!(
+        compile(
+            "arm",
+            &spec,
+            &metre_tolerances,
+            10.0,
+            None,
+            Perception::GroundTruth,
+            Vec::new()
+        )
+        .is_err_and(|e| e.to_string().contains("length_unit_m"))
+    );
 }
 
 /// Runs the whole loop on `spec` with `seed` until the task ends; the metrics.
@@ -73,7 +91,7 @@ fn run(spec: &ArmTaskSpec, seed: u64) -> (std::collections::BTreeMap<String, f64
     )
     .expect("compile");
     let mut world = SimWorld::new(&physics);
-    let mut st = initial_state(&mut world, &model, seed).expect("initial state");
+    let mut st = initial_state(&mut world, &model, 0, seed).expect("initial state");
     let dt = physics.dt_secs;
     let mut step = 0u64;
     while st.status == TaskStatus::Running {

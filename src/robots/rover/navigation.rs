@@ -27,8 +27,8 @@ use roboloop_perception::{
 use roboloop_sim::scene_view::robot_from_camera;
 use serde::{Deserialize, Serialize};
 
+use super::{NavigationModel, RoverModel};
 use crate::error::Error;
-use crate::model::{NavigationModel, RobotModel};
 
 /// What changes during a run of the pipeline.
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -102,7 +102,7 @@ pub struct NavScratch {
 
 /// The ground homography of a robot's camera: ground-plane points in the robot's floor
 /// frame (x forward, y left, z = 0 on the floor) to pixels, `H = K [r1 r2 t]`.
-pub fn ground_homography(robot: &RobotModel) -> Result<Homography, Error> {
+pub fn ground_homography(robot: &RoverModel) -> Result<Homography, Error> {
     let camera = robot
         .camera
         .as_ref()
@@ -127,7 +127,7 @@ pub fn ground_homography(robot: &RobotModel) -> Result<Homography, Error> {
 
 impl NavScratch {
     /// Buffers for one robot.
-    pub fn new(robot: &RobotModel, nav: &NavigationModel, state: &NavState) -> Result<Self, Error> {
+    pub fn new(robot: &RoverModel, nav: &NavigationModel, state: &NavState) -> Result<Self, Error> {
         let camera = robot
             .camera
             .as_ref()
@@ -348,14 +348,17 @@ pub fn control(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::Controller;
+    use crate::robots::rover::Controller;
 
     /// `mr_scenario2.ron`'s rover and navigation, with `edit` applied to its tuning.
-    fn rover(edit: impl Fn(&mut NavigationModel)) -> RobotModel {
+    fn rover(edit: impl Fn(&mut NavigationModel)) -> RoverModel {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/mr_scenario2.ron");
         let scenario = crate::scenario::load(&path).expect("the shipped scenario loads");
-        let model = crate::model::compile(scenario, &path).expect("and compiles");
-        let mut robot = model.robots[0].clone();
+        let model = crate::engine::model::compile(scenario, &path).expect("and compiles");
+        let mut robot = model.robots[0]
+            .as_rover()
+            .expect("the first robot is the rover")
+            .clone();
         if let Controller::Navigation(n) = &mut robot.controller {
             edit(n);
         }
@@ -365,7 +368,7 @@ mod tests {
     /// Map cells that are obstacles after `frames` frames of a floor mask whose floor ends
     /// `ahead_m` in front of the camera's foot (everything above that image row non-floor),
     /// the robot standing still at its start.
-    fn obstacles_after(robot: &RobotModel, ahead_m: f64, frames: usize) -> usize {
+    fn obstacles_after(robot: &RoverModel, ahead_m: f64, frames: usize) -> usize {
         let Controller::Navigation(nav) = &robot.controller else {
             panic!("the rover navigates");
         };

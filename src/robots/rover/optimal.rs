@@ -11,11 +11,11 @@ use nalgebra::Point3;
 use roboloop_control::{AStarParams, AStarPlanner, GridMap, InflationParams, PathSmoother};
 use roboloop_sim::{SemanticClass, SimWorld};
 
-use crate::model::{Controller, RobotModel};
+use super::{Controller, RoverModel};
 
 /// The length of the shortest collision-free path for `robot` in `world`, or `None` when
 /// the robot has no navigation map or no path exists.
-pub fn optimal_path_length_m(world: &SimWorld, robot: &RobotModel) -> Option<f64> {
+pub fn optimal_path_length_m(world: &SimWorld, robot: &RoverModel) -> Option<f64> {
     let Controller::Navigation(nav) = &robot.controller else {
         return None;
     };

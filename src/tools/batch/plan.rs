@@ -1,12 +1,12 @@
 //! The runs of a batch and how a scenario is changed by a `--set` sweep.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Error, ScenarioError};
-use crate::model::{Model, compile};
-use crate::scenario::{self, Scenario, validate};
+use crate::engine::model::{Model, compile};
+use crate::error::Error;
+use crate::scenario::{self, Scenario, overrides};
 
 /// One axis of a sweep: a field path and the values it takes
 /// (`robots[0].sensors.camera.tilt_down_deg=20,30`).
@@ -163,111 +163,8 @@ impl BatchPlan {
     /// The compiled model of one run.
     pub fn model(&self, scenario: usize, config: usize, seed: u64) -> Result<Model, Error> {
         let (path, base) = &self.scenarios[scenario];
-        let mut s = apply(base, &self.configs[config].assignments, path)?;
+        let mut s = overrides::apply(base, &self.configs[config].assignments, path)?;
         s.seed = seed;
         compile(s, path)
-    }
-}
-
-/// The scenario with each `path=value` assignment applied, validated again.
-pub fn apply(
-    base: &Scenario,
-    assignments: &[(String, String)],
-    file: &Path,
-) -> Result<Scenario, Error> {
-    if assignments.is_empty() {
-        return Ok(base.clone());
-    }
-    let located = |field: &str, message: String| ScenarioError {
-        file: file.to_path_buf(),
-        line_col: None,
-        field: Some(field.to_string()),
-        message,
-    };
-    let mut value = serde_json::to_value(base).map_err(|e| located("", e.to_string()))?;
-    for (path, raw) in assignments {
-        let slot = find_mut(&mut value, path)
-            .ok_or_else(|| located(path, "--set: no such field".into()))?;
-        *slot = parse_value(raw);
-    }
-    let scenario: Scenario =
-        serde_json::from_value(value).map_err(|e| located("--set", e.to_string()))?;
-    let problems = validate::validate(&scenario, &scenario::load::asset_base(file));
-    if let Some(p) = problems.into_iter().next() {
-        return Err(located(&p.field, format!("{} (set by --set)", p.message)).into());
-    }
-    Ok(scenario)
-}
-
-fn parse_value(raw: &str) -> serde_json::Value {
-    // JSON objects and arrays, e.g. {"Model":{"path":"../assets/models/x.safetensors"}}.
-    if raw.starts_with(['{', '['])
-        && let Ok(v) = serde_json::from_str(raw)
-    {
-        return v;
-    }
-    if let Ok(b) = raw.parse::<bool>() {
-        return serde_json::Value::Bool(b);
-    }
-    // `null` clears an optional field, e.g. robots[0].kind.scan.hole_slide=null.
-    if raw == "null" {
-        return serde_json::Value::Null;
-    }
-    if let Ok(i) = raw.parse::<i64>() {
-        return serde_json::Value::from(i);
-    }
-    if let Ok(f) = raw.parse::<f64>() {
-        return serde_json::Value::from(f);
-    }
-    serde_json::Value::String(raw.to_string())
-}
-
-/// The value at a dotted path with `[i]` indices. Enum wrappers (objects with one key that
-/// is not the next segment) are descended transparently, as in error messages.
-fn find_mut<'a>(mut v: &'a mut serde_json::Value, path: &str) -> Option<&'a mut serde_json::Value> {
-    for segment in path.split('.') {
-        let (name, indices) = match segment.find('[') {
-            Some(i) => (&segment[..i], &segment[i..]),
-            None => (segment, ""),
-        };
-        if !name.is_empty() {
-            v = field_mut(v, name)?;
-        }
-        for index in indices.split('[').filter(|s| !s.is_empty()) {
-            let i: usize = index.trim_end_matches(']').parse().ok()?;
-            v = v.get_mut(i)?;
-        }
-    }
-    Some(v)
-}
-
-fn field_mut<'a>(v: &'a mut serde_json::Value, name: &str) -> Option<&'a mut serde_json::Value> {
-    let obj = v.as_object_mut()?;
-    if obj.contains_key(name) {
-        return obj.get_mut(name);
-    }
-    if obj.len() == 1 {
-        let inner = obj.values_mut().next()?;
-        return field_mut(inner, name);
-    }
-    None
-}
-
-#[cfg(test)]
-mod tests {
-    use super::parse_value;
-    use serde_json::{Value, json};
-
-    #[test]
-    fn set_values_parse_as_json_bools_numbers_null_or_strings() {
-        assert_eq!(parse_value("null"), Value::Null);
-        assert_eq!(parse_value("false"), Value::Bool(false));
-        assert_eq!(parse_value("3"), json!(3));
-        assert_eq!(parse_value("0.25"), json!(0.25));
-        assert_eq!(parse_value("GroundTruth"), json!("GroundTruth"));
-        assert_eq!(
-            parse_value(r#"{"Model":{"path":"m"}}"#),
-            json!({"Model": {"path": "m"}})
-        );
     }
 }

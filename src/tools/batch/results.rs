@@ -12,9 +12,9 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::batch::plan::RunKey;
+use crate::engine::tick::Outcome;
 use crate::error::Error;
-use crate::tick::Outcome;
+use crate::tools::batch::plan::RunKey;
 
 /// One finished run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

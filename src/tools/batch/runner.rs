@@ -11,15 +11,15 @@ use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use roboloop_sim::render::BackendChoice;
 
-use crate::batch::plan::{BatchPlan, RunKey, Shard};
-use crate::batch::results::{ResultsFile, RunRecord};
-use crate::batch::summary::Summary;
+use crate::engine::state::RunState;
+use crate::engine::tick::Outcome;
 use crate::error::Error;
-use crate::record::Recorder;
-use crate::report::write_atomic;
+use crate::outputs::record::Recorder;
+use crate::outputs::report::write_atomic;
 use crate::run::simulate_recorded;
-use crate::state::RunState;
-use crate::tick::Outcome;
+use crate::tools::batch::plan::{BatchPlan, RunKey, Shard};
+use crate::tools::batch::results::{ResultsFile, RunRecord};
+use crate::tools::batch::summary::Summary;
 
 /// How to run a batch.
 #[derive(Clone, Copy, Debug)]

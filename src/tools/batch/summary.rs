@@ -6,8 +6,8 @@ use std::fmt::Write as _;
 
 use serde::{Deserialize, Serialize};
 
-use crate::batch::results::RunRecord;
-use crate::tick::Outcome;
+use crate::engine::tick::Outcome;
+use crate::tools::batch::results::RunRecord;
 
 /// Statistics of one metric over the runs that report it.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

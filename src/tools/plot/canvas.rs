@@ -13,11 +13,11 @@ use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
 use crate::error::Error;
-use crate::plot::raster::Raster;
-use crate::report::write_atomic;
+use crate::outputs::report::write_atomic;
+use crate::tools::plot::raster::Raster;
 
 /// DejaVu Sans (assets/fonts/, with its licence): text needs no system font library.
-static FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
+static FONT: &[u8] = include_bytes!("../../../assets/fonts/DejaVuSans.ttf");
 
 /// What drawing on a backend returns.
 pub type DrawResult<DB> = Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;

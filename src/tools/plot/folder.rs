@@ -7,15 +7,16 @@
 
 use std::path::{Path, PathBuf};
 
+use crate::engine::model::Model;
+use crate::engine::tick::Outcome;
 use crate::error::Error;
-use crate::model::{Controller, Model};
-use crate::plot::canvas::{PLANNED, REFERENCE, SECONDARY, TRAJECTORY, write_figure};
-use crate::plot::inputs::{RunFolder, TraceKind, invalid, read_run, read_summary};
-use crate::plot::map::{Goal, RoadMap, RobotMap};
-use crate::plot::scene::footprints;
-use crate::plot::series::{Level, Panel, Panels, Series, Steering, control_rows};
-use crate::plot::success::SuccessRates;
-use crate::tick::Outcome;
+use crate::robots::rover::{Controller, RoverModel};
+use crate::tools::plot::canvas::{PLANNED, REFERENCE, SECONDARY, TRAJECTORY, write_figure};
+use crate::tools::plot::inputs::{RunFolder, TraceKind, invalid, read_run, read_summary};
+use crate::tools::plot::map::{Goal, RoadMap, RobotMap};
+use crate::tools::plot::scene::footprints;
+use crate::tools::plot::series::{Level, Panel, Panels, Series, Steering, control_rows};
+use crate::tools::plot::success::SuccessRates;
 
 /// What `plot` wrote, and what it could not draw.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -144,8 +145,12 @@ fn plot_run(dir: &Path, out_dir: &Path) -> Result<Plotted, Error> {
     Ok(out)
 }
 
-fn robot_model<'a>(model: Option<&'a Model>, name: &str) -> Option<&'a crate::model::RobotModel> {
-    model?.robots.iter().find(|r| r.name == name)
+fn robot_model<'a>(model: Option<&'a Model>, name: &str) -> Option<&'a RoverModel> {
+    model?
+        .robots
+        .iter()
+        .filter_map(|r| r.as_rover())
+        .find(|r| r.name == name)
 }
 
 fn robot_map(

@@ -9,10 +9,10 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use crate::batch::{RunRecord, Summary};
+use crate::engine::model::Model;
 use crate::error::Error;
-use crate::model::Model;
-use crate::report::Report;
+use crate::outputs::report::Report;
+use crate::tools::batch::{RunRecord, Summary};
 
 /// An error about `path`: what is wrong with its contents.
 pub fn invalid(path: &Path, message: impl Into<String>) -> Error {

@@ -12,11 +12,11 @@ use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 use roboloop_sim::{RoadWorld, SemanticClass};
 
-use crate::plot::canvas::{
+use crate::tools::plot::canvas::{
     Bounds, DrawResult, Figure, Legend, MAP_TOP_PX, MapFrame, Mark, PLANNED, REFERENCE, SECONDARY,
     TRAJECTORY, faded, srgb, text,
 };
-use crate::plot::scene::{Footprint, road_outline};
+use crate::tools::plot::scene::{Footprint, road_outline};
 
 /// Walls.
 const WALL: RGBColor = RGBColor(90, 90, 90);

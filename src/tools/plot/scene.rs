@@ -8,8 +8,8 @@
 use nalgebra::{Point3, Vector2, Vector3};
 use roboloop_sim::{Motion, RoadWorld, SemanticClass, ShapeSpec, StaticObject};
 
-use crate::model::Model;
-use crate::plot::canvas::Bounds;
+use crate::engine::model::Model;
+use crate::tools::plot::canvas::Bounds;
 
 /// Points per polygonised circle.
 const CIRCLE_POINTS: usize = 32;

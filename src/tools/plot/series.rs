@@ -9,7 +9,7 @@
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use crate::plot::canvas::{DrawResult, Figure, GRID, GRID_LIGHT, Legend, Mark, text};
+use crate::tools::plot::canvas::{DrawResult, Figure, GRID, GRID_LIGHT, Legend, Mark, text};
 
 /// One line of a panel.
 #[derive(Clone, Debug)]

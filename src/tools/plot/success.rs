@@ -8,8 +8,8 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
-use crate::batch::Summary;
-use crate::plot::canvas::{DrawResult, Figure, GRID, GRID_LIGHT, REFERENCE, text};
+use crate::tools::batch::Summary;
+use crate::tools::plot::canvas::{DrawResult, Figure, GRID, GRID_LIGHT, REFERENCE, text};
 
 /// One bar.
 #[derive(Clone, Debug, PartialEq)]

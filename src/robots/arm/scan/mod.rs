@@ -34,161 +34,21 @@
 //! in the work-cell crop, table included; `refine: false` inserts at the coarse estimates.
 
 use nalgebra::{Isometry3, Point3, Vector3};
-use roboloop_control::arm::{CartesianLimits, HoleEstimate, MinJerkSegment};
+use roboloop_control::arm::{HoleEstimate, MinJerkSegment};
 use roboloop_perception::{
-    HoleSlideParams, IcpTarget, Mask, Morphology, RegistrationParams, RimParams,
-    StructuringElement, backproject_depth, points_in_holes, refine_hole_centre, register_to_model,
-    slide_to_empty_holes, voxel_downsample,
+    IcpTarget, Mask, Morphology, RimParams, StructuringElement, backproject_depth, points_in_holes,
+    refine_hole_centre, register_to_model, slide_to_empty_holes, voxel_downsample,
 };
 use roboloop_sim::WorkpieceSpec;
 use serde::{Deserialize, Serialize};
 
 use crate::error::Error;
-use crate::rig::CameraOutput;
+use crate::robots::camera::CameraOutput;
+use crate::scenario::ScanSpec;
 
 mod consensus;
 
 pub use consensus::consensus;
-
-/// How the arm scans the work cell for the workpiece (a scenario's `scan:`).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct ScanSpec {
-    /// Views of the scan (the paper: 8), on a ring above the nominal workpiece.
-    pub views: usize,
-    /// Camera height of the views above the nominal top face, metres.
-    pub height_m: f64,
-    /// Radius of the ring of views around the nominal centre, metres; every view looks
-    /// at the nominal centre.
-    pub ring_radius_m: f64,
-    /// Mask the clouds with the perception's workpiece mask (labels or the model). Off:
-    /// every pixel in the crop counts (the paper's ablation without segmentation).
-    pub segmentation: bool,
-    /// The mask is eroded by a disc of this radius before back-projection, pixels (0: no
-    /// erosion). It keeps a learned mask's boundary errors (table points a plate thickness
-    /// below the top face) out of the cloud, but also the plate's outline, which tells the
-    /// right turn from the mirrored one. Measured with the shipped workpiece model, seeds
-    /// 0..8: 0 px 39/40 holes (coarse error p50 3.2 mm), 2 px 27/40 (p50 1.5 mm, but 3
-    /// runs registered the mirrored plate), 4 px 26/40.
-    pub mask_erosion_px: u32,
-    /// Points farther than this from the nominal centre, horizontally, are dropped (the
-    /// work cell), metres.
-    pub crop_radius_m: f64,
-    /// Refine each hole from a close-up view (the paper's step 4).
-    pub refine: bool,
-    /// Camera height of the close-ups above the estimated hole, metres.
-    pub closeup_height_m: f64,
-    /// Wait this long at each view before the frame, seconds.
-    pub settle_secs: f64,
-    /// Speed limits of the moves between views.
-    pub limits: CartesianLimits,
-    /// Voxel of the fused cloud, metres.
-    pub voxel_m: f64,
-    /// Grid step of the CAD cloud, metres.
-    pub model_spacing_m: f64,
-    /// Registration tuning.
-    pub registration: RegistrationParams,
-    /// After the registration, the search along the part's surface for the pose whose
-    /// holes are empty ([`slide_to_empty_holes`]); `None` skips it.
-    pub hole_slide: Option<HoleSlideParams>,
-    /// How far from its coarse estimate a hole is looked for in the close-up, metres.
-    pub refine_search_radius_m: f64,
-    /// A refined rim further than this from the rigid correction the other rims agree on
-    /// is replaced by it ([`consensus`]), metres.
-    pub consensus_tolerance_m: f64,
-    /// Depth noise of the RGB-D camera: standard deviation at 1 m, growing with the
-    /// square of the depth (stereo and structured-light sensors), metres. 0.004 gives
-    /// 0.6 mm at the scan height and 0.06 mm at the close-ups.
-    pub depth_noise_at_1m_m: f64,
-    /// Hand-eye calibration error: the camera's true mount differs from the one
-    /// perception assumes by a seeded offset with this standard deviation per axis,
-    /// metres...
-    pub hand_eye_error_m: f64,
-    /// ...and a seeded rotation with this standard deviation per axis, radians.
-    pub hand_eye_error_rad: f64,
-}
-
-impl Default for ScanSpec {
-    fn default() -> Self {
-        Self {
-            views: 8,
-            height_m: 0.40,
-            ring_radius_m: 0.10,
-            segmentation: true,
-            mask_erosion_px: 0,
-            crop_radius_m: 0.40,
-            refine: true,
-            closeup_height_m: 0.12,
-            settle_secs: 0.2,
-            limits: CartesianLimits {
-                max_speed_mps: 0.5,
-                max_angular_speed_radps: 1.5,
-                max_accel_mps2: 2.0,
-                min_duration_secs: 0.2,
-            },
-            voxel_m: 0.002,
-            model_spacing_m: 0.002,
-            registration: RegistrationParams::default(),
-            hole_slide: Some(HoleSlideParams::default()),
-            refine_search_radius_m: 0.008,
-            consensus_tolerance_m: 0.0025,
-            depth_noise_at_1m_m: 0.004,
-            hand_eye_error_m: 0.0005,
-            hand_eye_error_rad: 0.00175,
-        }
-    }
-}
-
-impl ScanSpec {
-    /// Checks ranges; `name` prefixes the message.
-    pub fn validate(&self, name: &str) -> Result<(), Error> {
-        let bad = |m: &str| Err(Error::Unsupported(format!("arm '{name}': scan.{m}")));
-        if self.views == 0 || self.views > 64 {
-            return bad("views must be in 1..=64");
-        }
-        let slide = self.hole_slide.clone().unwrap_or_default();
-        let positive = [
-            ("height_m", self.height_m),
-            ("crop_radius_m", self.crop_radius_m),
-            ("closeup_height_m", self.closeup_height_m),
-            ("voxel_m", self.voxel_m),
-            ("model_spacing_m", self.model_spacing_m),
-            ("refine_search_radius_m", self.refine_search_radius_m),
-            ("consensus_tolerance_m", self.consensus_tolerance_m),
-            ("hole_slide.step_m", slide.step_m),
-            ("hole_slide.fine_step_m", slide.fine_step_m),
-        ];
-        let non_negative = [
-            ("depth_noise_at_1m_m", self.depth_noise_at_1m_m),
-            ("hand_eye_error_m", self.hand_eye_error_m),
-            ("hand_eye_error_rad", self.hand_eye_error_rad),
-            ("hole_slide.reach_m", slide.reach_m),
-            ("hole_slide.turn_deg", slide.turn_deg),
-            ("hole_slide.turn_step_deg", slide.turn_step_deg),
-        ];
-        for (field, v) in non_negative {
-            if !(v >= 0.0 && v.is_finite()) {
-                return bad(&format!("{field} must be non-negative and finite, not {v}"));
-            }
-        }
-        for (field, v) in positive {
-            if !(v > 0.0 && v.is_finite()) {
-                return bad(&format!("{field} must be positive and finite, not {v}"));
-            }
-        }
-        if !(self.ring_radius_m >= 0.0 && self.settle_secs >= 0.0) {
-            return bad("ring_radius_m and settle_secs must not be negative");
-        }
-        // The search visits (2 reach / step + 1)^2 shifts per turn: keep it bounded.
-        if slide.reach_m / slide.step_m > 50.0 {
-            return bad(&format!(
-                "hole_slide.reach_m / hole_slide.step_m must be at most 50, not {}",
-                slide.reach_m / slide.step_m
-            ));
-        }
-        Ok(())
-    }
-}
 
 /// What the camera is looking at now.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]

@@ -1,0 +1,81 @@
+//! `roboloop batch`: every (scenario, configuration, seed) of an experiment.
+
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use roboloop_sim::render::BackendChoice;
+
+use super::SeedRange;
+
+/// Run every (scenario, configuration, seed) of an experiment in parallel and write
+/// DIR/runs.jsonl (one line per finished run) and DIR/summary.json (success rates with
+/// Wilson 95 % intervals, statistics of every metric). Re-running resumes: finished
+/// runs are skipped. Exit status 1 when any run ended in error.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Scenario files (RON).
+    #[arg(required = true)]
+    scenes: Vec<PathBuf>,
+    /// Seeds as a half-open range A..B.
+    #[arg(long, default_value = "0..10")]
+    seeds: SeedRange,
+    /// Parallel runs [default: the number of cores].
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Output folder.
+    #[arg(long)]
+    out: PathBuf,
+    /// Sweep a field over values, PATH=V1,V2,... (repeatable: the grid of all
+    /// combinations), e.g. robots[0].sensors.camera.tilt_down_deg=20,30.
+    #[arg(long = "set")]
+    sets: Vec<roboloop::tools::batch::SweepAxis>,
+    /// Write one MCAP recording per run into OUT/recordings/.
+    #[arg(long)]
+    record: bool,
+    /// Run only share K of N (K in 0..N) of the runs, e.g. --shard
+    /// $SLURM_ARRAY_TASK_ID/8 or --shard $JOB_COMPLETION_INDEX/8; merge the outputs.
+    #[arg(long)]
+    shard: Option<roboloop::tools::batch::Shard>,
+    /// Render backend: auto, gl, vulkan, metal, dx12.
+    #[arg(long, default_value = "auto")]
+    backend: BackendChoice,
+}
+
+/// Runs the batch.
+pub fn execute(args: Args) -> anyhow::Result<ExitCode> {
+    let Args {
+        scenes,
+        seeds,
+        jobs,
+        out,
+        sets,
+        record,
+        shard,
+        backend,
+    } = args;
+    let plan = roboloop::tools::batch::BatchPlan::new(&scenes, seeds.0, &sets)?;
+    let jobs = jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let options = roboloop::tools::batch::BatchOptions {
+        jobs,
+        shard,
+        backend,
+        record,
+    };
+    let result = roboloop::tools::batch::run_batch(&plan, options, &out)?;
+    let mut stdout = std::io::stdout().lock();
+    let _ = write!(stdout, "{}", result.summary.table());
+    let _ = writeln!(
+        stdout,
+        "{} run(s) done, {} already in {}, {} error(s)",
+        result.ran,
+        result.skipped,
+        out.join("runs.jsonl").display(),
+        result.errors
+    );
+    Ok(if result.errors > 0 {
+        ExitCode::from(1)
+    } else {
+        ExitCode::SUCCESS
+    })
+}

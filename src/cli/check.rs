@@ -1,0 +1,41 @@
+//! `roboloop check`: validate scenario files without running them.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use super::Overrides;
+
+/// Validate scenario files without running them; prints one line per problem. Exit status
+/// 2 when any file has a problem.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Scenario files (RON).
+    #[arg(required = true)]
+    files: Vec<PathBuf>,
+    #[command(flatten)]
+    overrides: Overrides,
+}
+
+/// Checks them.
+pub fn execute(args: Args) -> anyhow::Result<ExitCode> {
+    let mut bad = 0;
+    for file in &args.files {
+        match roboloop::run::load_with(file, &args.overrides.sets) {
+            Ok(s) => println!(
+                "{}: ok ({}, {} robot(s))",
+                file.display(),
+                s.name,
+                s.robots.len()
+            ),
+            Err(e) => {
+                bad += 1;
+                eprintln!("{e}");
+            }
+        }
+    }
+    Ok(if bad == 0 {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(2)
+    })
+}

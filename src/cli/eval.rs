@@ -1,0 +1,33 @@
+//! `roboloop eval`: segmentation models scored on a dataset.
+
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Score segmentation models on a dataset: accuracy, IoU, Dice, mIoU, latency (median
+/// ms per frame on one thread), frames/s, parameters and size.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Model files (.safetensors).
+    #[arg(long = "model", required = true)]
+    models: Vec<PathBuf>,
+    /// Dataset folder.
+    #[arg(long)]
+    data: PathBuf,
+    /// Print JSON instead of the table.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Scores them.
+pub fn execute(args: Args) -> anyhow::Result<ExitCode> {
+    let Args { models, data, json } = args;
+    let rows = roboloop::tools::learn::run_eval(&models, &data)?;
+    let text = if json {
+        serde_json::to_string_pretty(&rows)? + "\n"
+    } else {
+        roboloop::tools::learn::eval_table(&rows)
+    };
+    let _ = write!(std::io::stdout(), "{text}");
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,49 @@
+//! `roboloop render`: each camera's first frames as PNGs.
+
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use roboloop_sim::render::BackendChoice;
+
+use super::Overrides;
+
+/// Run a scenario and write each camera's first frames as PNGs: colour, labels as a colour
+/// map, depth as a grey ramp (out/<robot>/<k>_{colour,labels,depth}.png), for every robot
+/// with a camera (the arm's when its scan shoots).
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// The scenario file (RON).
+    scene: PathBuf,
+    /// Frames per camera.
+    #[arg(long, default_value_t = 1)]
+    frames: u64,
+    /// Override the scenario's seed.
+    #[arg(long)]
+    seed: Option<u64>,
+    #[command(flatten)]
+    overrides: Overrides,
+    /// Output folder [default: out/<scenario name>-render].
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Render backend: auto, gl, vulkan, metal, dx12.
+    #[arg(long, default_value = "auto")]
+    backend: BackendChoice,
+}
+
+/// Renders them.
+pub fn execute(args: Args) -> anyhow::Result<ExitCode> {
+    let model = roboloop::run::prepare_with(&args.scene, args.seed, &args.overrides.sets)?;
+    let out = args
+        .out
+        .unwrap_or_else(|| PathBuf::from("out").join(format!("{}-render", model.scenario.name)));
+    let files =
+        roboloop::tools::render_frames::render_frames(&model, args.backend, args.frames, &out)?;
+    let _ = writeln!(
+        std::io::stdout(),
+        "wrote {} PNG files to {}",
+        files.len(),
+        out.display()
+    );
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,70 @@
+//! `roboloop run`: one scenario, headless, to `report.json` and `trace.csv`.
+
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Context;
+use roboloop_sim::render::BackendChoice;
+
+use super::Overrides;
+
+/// Run a scenario headlessly and write report.json and trace.csv.
+///
+/// Exit status: 0 when the run completed (whether the task succeeded or failed; a failed
+/// task is a result), 1 when the run ended in error (divergence), 2 when the scenario
+/// could not be loaded.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// The scenario file (RON).
+    scene: PathBuf,
+    /// Override the scenario's seed.
+    #[arg(long)]
+    seed: Option<u64>,
+    #[command(flatten)]
+    overrides: Overrides,
+    /// Output folder [default: out/<scenario name>-seed<seed>].
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Render backend: auto (WGPU_BACKEND or the best available), gl, vulkan, metal,
+    /// dx12.
+    #[arg(long, default_value = "auto")]
+    backend: BackendChoice,
+    /// Also write OUT/run.mcap (Foxglove schemas: transforms, camera images and masks,
+    /// planned paths, commands, metrics).
+    #[arg(long)]
+    record: bool,
+}
+
+/// Runs it.
+pub fn execute(args: Args) -> anyhow::Result<ExitCode> {
+    let model = roboloop::run::prepare_with(&args.scene, args.seed, &args.overrides.sets)?;
+    let out = args.out.unwrap_or_else(|| {
+        PathBuf::from("out").join(format!(
+            "{}-seed{}",
+            model.scenario.name, model.scenario.seed
+        ))
+    });
+    let report = roboloop::run_to_dir(&model, args.backend, &out, args.record)
+        .with_context(|| format!("running {}", args.scene.display()))?;
+    // Printing may fail (a closed pipe); the run's files are already written.
+    let mut stdout = std::io::stdout().lock();
+    let _ = writeln!(
+        stdout,
+        "{}: {} ({}) in {:.2} s simulated, {:.2} s wall ({:.1}x real time); wrote {}",
+        report.scenario,
+        serde_json::to_string(&report.outcome)?.trim_matches('"'),
+        report.reason,
+        report.sim_time_secs,
+        report.wall_time_secs,
+        report.real_time_factor,
+        out.display()
+    );
+    for (k, v) in &report.metrics {
+        let _ = writeln!(stdout, "  {k} = {v}");
+    }
+    Ok(match report.outcome {
+        roboloop::Outcome::Error => ExitCode::from(1),
+        _ => ExitCode::SUCCESS,
+    })
+}
