@@ -95,7 +95,7 @@ impl StepContext<'_> {
 /// A robot kind. Implemented once per kind, on its compiled model.
 ///
 /// Every stage method has a default that does nothing, so a kind writes only the stages
-/// it takes part in. Stages run in the order of [`crate::engine::tick`]'s module docs.
+/// it takes part in. Stages run in the order the engine's tick gives (`engine::tick`).
 pub trait Robot {
     /// What changes during a run (snapshotted).
     type State;

@@ -1,6 +1,6 @@
 //! The arm's part of a scenario: the peg-in-hole task and the camera scan
 //! (`kind: Arm(..)`). What the fields do is in the arm's module docs
-//! ([`crate::robots::arm`]).
+//! (`robots::arm`).
 
 use roboloop_control::arm::{CartesianLimits, IkParams, PegInHoleParams};
 use roboloop_perception::{HoleSlideParams, RegistrationParams};

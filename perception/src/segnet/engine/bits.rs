@@ -19,17 +19,7 @@ use super::simd::{
     Fields, FusedLayer, KernelPath, RowEpilogue, affine_row, fused_affine_row, fused_threshold_row,
     pack_signs_row, threshold_row, xor_popcount_fields,
 };
-
-/// `scale * acc + bias` (the epilogue both the engine and the reference use).
-#[inline]
-pub fn affine(acc: i32, scale: f32, bias: f32) -> f32 {
-    scale * acc as f32 + bias
-}
-
-/// Whether `affine(acc, scale, bias) >= 0`: the output bit (sign(0) = +1).
-pub fn sign_bit(acc: i32, scale: f32, bias: f32) -> bool {
-    affine(acc, scale, bias) >= 0.0
-}
+pub use super::simd::{affine, sign_bit};
 
 /// A bit-packed activation map with a zero border (see the module docs).
 #[derive(Clone, Debug, Default, PartialEq)]

@@ -23,6 +23,17 @@
 // `pop.len() >= cout_pad`, `cout_pad % 8 == 0`).
 #![allow(unsafe_code)]
 
+/// `scale * acc + bias` (the epilogue both the engine and the reference use).
+#[inline]
+pub fn affine(acc: i32, scale: f32, bias: f32) -> f32 {
+    scale * acc as f32 + bias
+}
+
+/// Whether `affine(acc, scale, bias) >= 0`: the output bit (sign(0) = +1).
+pub fn sign_bit(acc: i32, scale: f32, bias: f32) -> bool {
+    affine(acc, scale, bias) >= 0.0
+}
+
 /// Which popcount implementation runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum KernelPath {
@@ -221,7 +232,7 @@ pub fn threshold_row(e: RowEpilogue, limits: &[i32], flips: &[u64], out: &mut [u
 
 /// The f32 epilogue of a row, pixel-major: `out[ox * cout + i] = scale[i] * (offset - 2
 /// pop) as f32 + bias[i]`, plus `residual[ox * cout + i]` when given, added after (the
-/// bits of [`affine`](super::bits::affine) followed by a separate residual addition).
+/// bits of [`affine`] followed by a separate residual addition).
 /// Compiled for AVX-512F where the CPU has it; the same expression in every lane.
 pub fn affine_row(
     e: RowEpilogue,
@@ -278,7 +289,7 @@ fn affine_row_portable(
         let pop = &e.pops[ox * cp..ox * cp + cout];
         let dst = &mut out[ox * cout..(ox + 1) * cout];
         for i in 0..cout {
-            dst[i] = super::bits::affine(off[i] - 2 * pop[i] as i32, scale[i], bias[i]);
+            dst[i] = affine(off[i] - 2 * pop[i] as i32, scale[i], bias[i]);
         }
         if let Some(r) = residual {
             for (d, &r) in dst.iter_mut().zip(&r[ox * cout..(ox + 1) * cout]) {
