@@ -112,6 +112,19 @@ fn non_positive_dt_is_rejected() {
 }
 
 #[test]
+fn a_world_length_unit_out_of_range_is_rejected() {
+    let src = variant(
+        "solver_iterations: 8)",
+        "solver_iterations: 8, length_unit_m: 0.0)",
+    );
+    assert_one(
+        &src,
+        "length_unit_m",
+        "physics.length_unit_m: 0 is out of range [0.0001, 100]",
+    );
+}
+
+#[test]
 fn nan_is_rejected() {
     let src = variant("position_m: (0.0, 1.0, 0.1)", "position_m: (0.0, NaN, 0.1)");
     assert_one(

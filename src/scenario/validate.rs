@@ -52,6 +52,13 @@ pub fn validate(scenario: &Scenario, base: &Path) -> Vec<Problem> {
     for (i, g) in s.physics.gravity_mps2.iter().enumerate() {
         c.finite(&format!("physics.gravity_mps2[{i}]"), *g);
     }
+    c.positive("physics.static_contact_hz", s.physics.static_contact_hz);
+    c.closed_range(
+        "physics.length_unit_m",
+        s.physics.length_unit_m,
+        0.0001,
+        100.0,
+    );
     c.positive("duration_secs", s.duration_secs);
     c.rate("output.trace_rate_hz", s.output.trace_rate_hz);
     check_world(&mut c, &s.world, base);
@@ -332,47 +339,7 @@ fn check_robot(c: &mut Checker, p: &str, r: &RobotSpec, base: &Path) {
                 );
             }
         }
-        RobotKind::Quadrotor(q) => {
-            let k = format!("{p}.kind");
-            for (name, v) in [
-                ("body_mass_kg", q.body_mass_kg),
-                ("arm_length_m", q.arm_length_m),
-                ("motor_mass_kg", q.motor_mass_kg),
-                ("motor_time_constant_s", q.motor_time_constant_s),
-                ("max_rotor_speed_radps", q.max_rotor_speed_radps),
-                ("thrust_coefficient", q.thrust_coefficient),
-                ("torque_coefficient", q.torque_coefficient),
-            ] {
-                c.positive(&format!("{k}.{name}"), v);
-            }
-            c.closed_range(
-                &format!("{k}.thrust_model_factor"),
-                q.thrust_model_factor,
-                0.0,
-                1.0,
-            );
-            match &r.controller {
-                ControllerSpec::RoadFollowing(f) => {
-                    let q = format!("{p}.controller");
-                    c.positive(&format!("{q}.altitude_m"), f.altitude_m);
-                    c.rate(&format!("{q}.guidance_rate_hz"), f.guidance_rate_hz);
-                    c.positive(
-                        &format!("{q}.guidance.max_speed_mps"),
-                        f.guidance.max_speed_mps,
-                    );
-                }
-                _ => c.fail(
-                    &format!("{p}.controller"),
-                    "a quadrotor flies with the RoadFollowing controller".into(),
-                ),
-            }
-            if r.sensors.camera.is_none() {
-                c.fail(
-                    &format!("{p}.sensors"),
-                    "road following needs a camera".into(),
-                );
-            }
-        }
+        RobotKind::Quadrotor(q) => check_quadrotor(c, p, q, r),
     }
     if let Some(s) = r.start.along_road_m {
         c.non_negative(&format!("{p}.start.along_road_m"), s);
@@ -388,141 +355,25 @@ fn check_robot(c: &mut Checker, p: &str, r: &RobotSpec, base: &Path) {
     }
     c.finite(&format!("{p}.start.yaw_deg"), r.start.yaw_deg);
     if let Some(cam) = &r.sensors.camera {
-        let q = format!("{p}.sensors.camera");
-        for (name, v) in [("width_px", cam.width_px), ("height_px", cam.height_px)] {
-            if !(8..=4096).contains(&v) {
-                c.fail(
-                    &format!("{q}.{name}"),
-                    format!("{v} is out of range [8, 4096]"),
-                );
-            }
-        }
-        c.open_range(&format!("{q}.fov_deg"), cam.fov_deg, 0.0, 180.0);
-        c.rate(&format!("{q}.rate_hz"), cam.rate_hz);
-        for k in 0..3 {
-            c.finite(
-                &format!("{q}.mount_position_m[{k}]"),
-                cam.mount_position_m[k],
-            );
-        }
-        c.closed_range(
-            &format!("{q}.tilt_down_deg"),
-            cam.tilt_down_deg,
-            -90.0,
-            90.0,
-        );
-        c.positive(&format!("{q}.near_m"), cam.near_m);
-        if cam.far_m <= cam.near_m {
-            c.fail(
-                &format!("{q}.far_m"),
-                format!("{} must exceed near_m ({})", cam.far_m, cam.near_m),
-            );
-        }
-        c.non_negative(&format!("{q}.noise_std"), cam.noise_std);
-        c.non_negative(&format!("{q}.blur_sigma_px"), cam.blur_sigma_px);
-        c.closed_range(&format!("{q}.exposure"), cam.exposure, 0.0, 10.0);
-        c.closed_range(&format!("{q}.brightness"), cam.brightness, -1.0, 1.0);
+        check_camera(c, &format!("{p}.sensors.camera"), cam);
     }
     if let PerceptionSpec::Model { path } = &r.perception {
         c.file(&format!("{p}.perception.path"), base, path);
     }
+    let q = format!("{p}.controller");
     match &r.controller {
         ControllerSpec::RoadFollowing(_) | ControllerSpec::PegInHole => {}
         ControllerSpec::Navigation(n) => {
-            let q = format!("{p}.controller");
             if r.sensors.camera.is_none() {
                 c.fail(&q, "Navigation needs a camera (sensors.camera)".into());
             }
-            c.rate(&format!("{q}.rate_hz"), n.rate_hz);
-            c.rate(&format!("{q}.planner_rate_hz"), n.planner_rate_hz);
-            c.positive(&format!("{q}.map_resolution_m"), n.map_resolution_m);
-            c.positive(&format!("{q}.view_range_m"), n.view_range_m);
-            c.positive(&format!("{q}.obstacle_range_m"), n.obstacle_range_m);
-            if let Some(t) = n.obstacle_memory_secs {
-                c.positive(&format!("{q}.obstacle_memory_secs"), t);
-            }
-            if n.mask_closing_px > 32 {
-                c.fail(
-                    &format!("{q}.mask_closing_px"),
-                    format!("{} is out of range [0, 32]", n.mask_closing_px),
-                );
-            }
-            c.open_range(
-                &format!("{q}.free_probability"),
-                n.free_probability as f64,
-                0.0,
-                0.5,
-            );
-            c.open_range(
-                &format!("{q}.occupied_probability"),
-                n.occupied_probability as f64,
-                0.5,
-                1.0,
-            );
-            c.non_negative(&format!("{q}.confident_range_m"), n.confident_range_m);
-            c.non_negative(&format!("{q}.replan_hysteresis"), n.replan_hysteresis);
-            c.open_range(
-                &format!("{q}.far_occupied_probability"),
-                n.far_occupied_probability as f64,
-                0.5,
-                1.0,
-            );
-            c.positive(
-                &format!("{q}.inflation.robot_radius_m"),
-                n.inflation.robot_radius_m,
-            );
-            if n.inflation.inflation_radius_m < n.inflation.robot_radius_m {
-                c.fail(
-                    &format!("{q}.inflation.inflation_radius_m"),
-                    format!(
-                        "{} must be at least robot_radius_m ({})",
-                        n.inflation.inflation_radius_m, n.inflation.robot_radius_m
-                    ),
-                );
-            }
-            c.non_negative(&format!("{q}.astar.safety_weight"), n.astar.safety_weight);
-            c.positive(&format!("{q}.dwa.max_speed_mps"), n.dwa.max_speed_mps);
-            c.positive(
-                &format!("{q}.dwa.max_turn_rate_radps"),
-                n.dwa.max_turn_rate_radps,
-            );
-            c.positive(&format!("{q}.dwa.max_accel_mps2"), n.dwa.max_accel_mps2);
-            c.positive(&format!("{q}.dwa.horizon_secs"), n.dwa.horizon_secs);
-            c.positive(&format!("{q}.dwa.sim_step_secs"), n.dwa.sim_step_secs);
-            if n.dwa.linear_samples < 2 || n.dwa.angular_samples < 2 {
-                c.fail(
-                    &format!("{q}.dwa.linear_samples"),
-                    "DWA needs at least 2 samples per axis".into(),
-                );
-            }
+            check_navigation(c, &q, n);
         }
         ControllerSpec::GoToGoal {
             rate_hz,
             waypoints_m,
             tuning,
-        } => {
-            let q = format!("{p}.controller");
-            c.rate(&format!("{q}.rate_hz"), *rate_hz);
-            for (i, w) in waypoints_m.iter().enumerate() {
-                c.finite(&format!("{q}.waypoints_m[{i}][0]"), w[0]);
-                c.finite(&format!("{q}.waypoints_m[{i}][1]"), w[1]);
-            }
-            let t = format!("{q}.tuning");
-            c.positive(&format!("{t}.max_speed_mps"), tuning.max_speed_mps);
-            c.positive(
-                &format!("{t}.max_turn_rate_radps"),
-                tuning.max_turn_rate_radps,
-            );
-            c.positive(&format!("{t}.heading_gain"), tuning.heading_gain);
-            c.positive(
-                &format!("{t}.waypoint_tolerance_m"),
-                tuning.waypoint_tolerance_m,
-            );
-            c.non_negative(
-                &format!("{t}.slowdown_distance_m"),
-                tuning.slowdown_distance_m,
-            );
-        }
+        } => check_go_to_goal(c, &q, *rate_hz, waypoints_m, tuning),
     }
     if let Some(goal) = &r.task.goal {
         c.finite(&format!("{t}.goal.position_m[0]"), goal.position_m[0]);
@@ -532,6 +383,182 @@ fn check_robot(c: &mut Checker, p: &str, r: &RobotSpec, base: &Path) {
     if let Some(limit) = r.task.time_limit_secs {
         c.positive(&format!("{t}.time_limit_secs"), limit);
     }
+}
+
+/// A quadrotor's body, controller and camera.
+fn check_quadrotor(c: &mut Checker, p: &str, q: &roboloop_sim::QuadrotorParams, r: &RobotSpec) {
+    let k = format!("{p}.kind");
+    for (name, v) in [
+        ("body_mass_kg", q.body_mass_kg),
+        ("arm_length_m", q.arm_length_m),
+        ("motor_mass_kg", q.motor_mass_kg),
+        ("motor_time_constant_s", q.motor_time_constant_s),
+        ("max_rotor_speed_radps", q.max_rotor_speed_radps),
+        ("thrust_coefficient", q.thrust_coefficient),
+        ("torque_coefficient", q.torque_coefficient),
+    ] {
+        c.positive(&format!("{k}.{name}"), v);
+    }
+    c.closed_range(
+        &format!("{k}.thrust_model_factor"),
+        q.thrust_model_factor,
+        0.0,
+        1.0,
+    );
+    match &r.controller {
+        ControllerSpec::RoadFollowing(f) => {
+            let q = format!("{p}.controller");
+            c.positive(&format!("{q}.altitude_m"), f.altitude_m);
+            c.rate(&format!("{q}.guidance_rate_hz"), f.guidance_rate_hz);
+            c.positive(
+                &format!("{q}.guidance.max_speed_mps"),
+                f.guidance.max_speed_mps,
+            );
+        }
+        _ => c.fail(
+            &format!("{p}.controller"),
+            "a quadrotor flies with the RoadFollowing controller".into(),
+        ),
+    }
+    if r.sensors.camera.is_none() {
+        c.fail(
+            &format!("{p}.sensors"),
+            "road following needs a camera".into(),
+        );
+    }
+}
+
+/// A camera at `q`.
+fn check_camera(c: &mut Checker, q: &str, cam: &CameraSpec) {
+    for (name, v) in [("width_px", cam.width_px), ("height_px", cam.height_px)] {
+        if !(8..=4096).contains(&v) {
+            c.fail(
+                &format!("{q}.{name}"),
+                format!("{v} is out of range [8, 4096]"),
+            );
+        }
+    }
+    c.open_range(&format!("{q}.fov_deg"), cam.fov_deg, 0.0, 180.0);
+    c.rate(&format!("{q}.rate_hz"), cam.rate_hz);
+    for k in 0..3 {
+        c.finite(
+            &format!("{q}.mount_position_m[{k}]"),
+            cam.mount_position_m[k],
+        );
+    }
+    c.closed_range(
+        &format!("{q}.tilt_down_deg"),
+        cam.tilt_down_deg,
+        -90.0,
+        90.0,
+    );
+    c.positive(&format!("{q}.near_m"), cam.near_m);
+    if cam.far_m <= cam.near_m {
+        c.fail(
+            &format!("{q}.far_m"),
+            format!("{} must exceed near_m ({})", cam.far_m, cam.near_m),
+        );
+    }
+    c.non_negative(&format!("{q}.noise_std"), cam.noise_std);
+    c.non_negative(&format!("{q}.blur_sigma_px"), cam.blur_sigma_px);
+    c.closed_range(&format!("{q}.exposure"), cam.exposure, 0.0, 10.0);
+    c.closed_range(&format!("{q}.brightness"), cam.brightness, -1.0, 1.0);
+}
+
+/// The navigation pipeline's tuning at `q`.
+fn check_navigation(c: &mut Checker, q: &str, n: &NavigationSpec) {
+    c.rate(&format!("{q}.rate_hz"), n.rate_hz);
+    c.rate(&format!("{q}.planner_rate_hz"), n.planner_rate_hz);
+    c.positive(&format!("{q}.map_resolution_m"), n.map_resolution_m);
+    c.positive(&format!("{q}.view_range_m"), n.view_range_m);
+    c.positive(&format!("{q}.obstacle_range_m"), n.obstacle_range_m);
+    if let Some(t) = n.obstacle_memory_secs {
+        c.positive(&format!("{q}.obstacle_memory_secs"), t);
+    }
+    if n.mask_closing_px > 32 {
+        c.fail(
+            &format!("{q}.mask_closing_px"),
+            format!("{} is out of range [0, 32]", n.mask_closing_px),
+        );
+    }
+    c.open_range(
+        &format!("{q}.free_probability"),
+        n.free_probability as f64,
+        0.0,
+        0.5,
+    );
+    c.open_range(
+        &format!("{q}.occupied_probability"),
+        n.occupied_probability as f64,
+        0.5,
+        1.0,
+    );
+    c.non_negative(&format!("{q}.confident_range_m"), n.confident_range_m);
+    c.non_negative(&format!("{q}.replan_hysteresis"), n.replan_hysteresis);
+    c.open_range(
+        &format!("{q}.far_occupied_probability"),
+        n.far_occupied_probability as f64,
+        0.5,
+        1.0,
+    );
+    c.positive(
+        &format!("{q}.inflation.robot_radius_m"),
+        n.inflation.robot_radius_m,
+    );
+    if n.inflation.inflation_radius_m < n.inflation.robot_radius_m {
+        c.fail(
+            &format!("{q}.inflation.inflation_radius_m"),
+            format!(
+                "{} must be at least robot_radius_m ({})",
+                n.inflation.inflation_radius_m, n.inflation.robot_radius_m
+            ),
+        );
+    }
+    c.non_negative(&format!("{q}.astar.safety_weight"), n.astar.safety_weight);
+    c.positive(&format!("{q}.dwa.max_speed_mps"), n.dwa.max_speed_mps);
+    c.positive(
+        &format!("{q}.dwa.max_turn_rate_radps"),
+        n.dwa.max_turn_rate_radps,
+    );
+    c.positive(&format!("{q}.dwa.max_accel_mps2"), n.dwa.max_accel_mps2);
+    c.positive(&format!("{q}.dwa.horizon_secs"), n.dwa.horizon_secs);
+    c.positive(&format!("{q}.dwa.sim_step_secs"), n.dwa.sim_step_secs);
+    if n.dwa.linear_samples < 2 || n.dwa.angular_samples < 2 {
+        c.fail(
+            &format!("{q}.dwa.linear_samples"),
+            "DWA needs at least 2 samples per axis".into(),
+        );
+    }
+}
+
+/// The waypoint follower at `q`.
+fn check_go_to_goal(
+    c: &mut Checker,
+    q: &str,
+    rate_hz: f64,
+    waypoints_m: &[[f64; 2]],
+    tuning: &roboloop_control::GoToGoalParams,
+) {
+    c.rate(&format!("{q}.rate_hz"), rate_hz);
+    for (i, w) in waypoints_m.iter().enumerate() {
+        c.finite(&format!("{q}.waypoints_m[{i}][0]"), w[0]);
+        c.finite(&format!("{q}.waypoints_m[{i}][1]"), w[1]);
+    }
+    let t = format!("{q}.tuning");
+    c.positive(&format!("{t}.max_speed_mps"), tuning.max_speed_mps);
+    c.positive(
+        &format!("{t}.max_turn_rate_radps"),
+        tuning.max_turn_rate_radps,
+    );
+    c.positive(&format!("{t}.heading_gain"), tuning.heading_gain);
+    c.positive(
+        &format!("{t}.waypoint_tolerance_m"),
+        tuning.waypoint_tolerance_m,
+    );
+    c.non_negative(
+        &format!("{t}.slowdown_distance_m"),
+        tuning.slowdown_distance_m,
+    );
 }
 
 fn check_diff_drive(c: &mut Checker, p: &str, d: &DiffDriveParams) {
