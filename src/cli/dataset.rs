@@ -12,7 +12,8 @@ use super::Overrides;
 /// Render a segmentation dataset: each scenario run closed loop over consecutive
 /// seeds with extra domain randomisation, every k-th camera frame written as
 /// DIR/images/N.png and DIR/labels/N.png (255 = the robot's positive classes), listed
-/// with its split (9:1 by run) in DIR/manifest.json.
+/// with its split in DIR/manifest.json: 9:1 by run, and for a generated scenario by the
+/// protocol's seed blocks (train, validation; --test-block for the reserved test block).
 #[derive(clap::Args, Debug)]
 pub struct Args {
     /// Scenario files (RON), used in turn.
@@ -54,6 +55,10 @@ pub struct Args {
     /// Render backend: auto, gl, vulkan, metal, dx12.
     #[arg(long, default_value = "auto")]
     backend: BackendChoice,
+    /// Generated scenarios: render the reserved test block's worlds instead of the train
+    /// and validation blocks' (docs/protocol.md).
+    #[arg(long)]
+    test_block: bool,
     #[command(flatten)]
     overrides: Overrides,
 }
@@ -73,6 +78,7 @@ pub fn execute(args: Args) -> anyhow::Result<ExitCode> {
         no_randomize,
         out,
         backend,
+        test_block,
         overrides,
     } = args;
     if !(0.0..=1.0).contains(&composite) {
@@ -95,6 +101,7 @@ pub fn execute(args: Args) -> anyhow::Result<ExitCode> {
         composite,
         wide_colours,
         sets: roboloop::scenario::overrides::pairs(&overrides.sets),
+        test_block,
         ..Default::default()
     };
     if let Some(names) = floor_textures {
@@ -111,10 +118,14 @@ pub fn execute(args: Args) -> anyhow::Result<ExitCode> {
         bar.set_position(n as u64);
     })?;
     bar.finish_and_clear();
-    let val = manifest.frames.iter().filter(|f| f.split == "val").count();
+    let val = manifest
+        .frames
+        .iter()
+        .filter(|f| f.split != "train")
+        .count();
     let _ = writeln!(
         std::io::stdout(),
-        "wrote {} pairs ({} train, {val} val) of {}x{} to {}",
+        "wrote {} pairs ({} train, {val} val or test) of {}x{} to {}",
         manifest.frames.len(),
         manifest.frames.len() - val,
         manifest.width,

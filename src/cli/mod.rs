@@ -12,6 +12,7 @@ mod camera_study;
 mod check;
 mod dataset;
 mod eval;
+mod generate;
 mod merge;
 mod plot;
 mod render;
@@ -40,6 +41,7 @@ enum Command {
     Plot(plot::Args),
     CameraStudy(camera_study::Args),
     Check(check::Args),
+    Generate(generate::Args),
 }
 
 /// `--set PATH=VALUE`, on every command that takes a scenario.
@@ -67,6 +69,7 @@ impl Cli {
             Command::Plot(a) => plot::execute(a),
             Command::CameraStudy(a) => camera_study::execute(a),
             Command::Check(a) => check::execute(a),
+            Command::Generate(a) => generate::execute(a),
         }
     }
 }

@@ -48,6 +48,12 @@ pub struct Model {
 
 /// Compiles a validated scenario. `source` is its file (for relative asset paths).
 pub fn compile(scenario: Scenario, source: &Path) -> Result<Model, Error> {
+    // A template draws its world from the seed first.
+    let scenario = if scenario.generator.is_some() {
+        crate::scenario::generate::expand(&scenario, source)?
+    } else {
+        scenario
+    };
     let dt = scenario.physics.dt_secs;
     let base = asset_base(source);
     let mut objects = walls(&scenario);

@@ -6,6 +6,7 @@
 //! Defaults live in the `Default` impls of the schema types (see `docs/scenario.md`).
 
 pub mod arm;
+pub mod generate;
 pub mod load;
 pub mod locate;
 pub mod overrides;

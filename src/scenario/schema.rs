@@ -41,6 +41,10 @@ pub struct Scenario {
     /// What the run writes.
     #[serde(default)]
     pub output: OutputSpec,
+    /// A world generator: the scenario is then a template, and each seed compiles to a new
+    /// world drawn from it (`roboloop generate` writes the concrete scenario).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub generator: Option<crate::scenario::generate::Generator>,
 }
 
 /// The static world.

@@ -61,7 +61,7 @@ pub fn validate(scenario: &Scenario, base: &Path) -> Vec<Problem> {
     );
     c.positive("duration_secs", s.duration_secs);
     c.rate("output.trace_rate_hz", s.output.trace_rate_hz);
-    check_world(&mut c, &s.world, base);
+    check_world(&mut c, &s.world, base, s.generator.is_some());
     check_randomization(&mut c, &s.randomization);
     if s.robots.is_empty() {
         c.fail("robots", "a scenario needs at least one robot".into());
@@ -181,7 +181,8 @@ fn fmt_hz(hz: f64) -> String {
     format!("{rounded}")
 }
 
-fn check_world(c: &mut Checker, w: &WorldSpec, base: &Path) {
+/// `generated`: the world is drawn by a generator, so it may be left empty here.
+fn check_world(c: &mut Checker, w: &WorldSpec, base: &Path, generated: bool) {
     match &w.ground {
         Some(g) => {
             for k in 0..2 {
@@ -190,7 +191,7 @@ fn check_world(c: &mut Checker, w: &WorldSpec, base: &Path) {
             c.appearance("world.ground.appearance", &g.appearance);
             c.non_negative("world.ground.friction", g.friction);
         }
-        None if w.road.is_none() => {
+        None if w.road.is_none() && !generated => {
             c.fail(
                 "world",
                 "needs a ground (world.ground) or a road (world.road)".into(),

@@ -31,6 +31,7 @@ use crate::outputs::report::write_atomic;
 use crate::rng::stream;
 use crate::robots::Robot;
 use crate::scenario;
+use crate::scenario::generate::Split;
 
 /// The manifest's format version.
 pub const MANIFEST_VERSION: u32 = 1;
@@ -66,6 +67,9 @@ pub struct DatasetOptions {
     pub backend: BackendChoice,
     /// `--set PATH=VALUE` assignments applied to every scenario before its runs.
     pub sets: Vec<(String, String)>,
+    /// Generated scenarios only: take the worlds from the reserved test block (the pairs
+    /// that score a shipped model once; never train or choose on them).
+    pub test_block: bool,
 }
 
 impl Default for DatasetOptions {
@@ -87,6 +91,7 @@ impl Default for DatasetOptions {
             composite: 0.0,
             wide_colours: 0.0,
             sets: Vec::new(),
+            test_block: false,
         }
     }
 }
@@ -149,14 +154,22 @@ pub fn generate(
         let d = out_dir.join(sub);
         std::fs::create_dir_all(&d).map_err(io(&d))?;
     }
+    // Generated scenarios take their seeds from the protocol's blocks.
+    let generated = scenes
+        .iter()
+        .map(|s| scenario::load(s).map(|s| s.generator.is_some()))
+        .collect::<Result<Vec<_>, _>>()?;
     let mut manifest: Option<Manifest> = None;
     let mut frames = Vec::new();
     let mut run = 0u64;
     let mut empty_runs = 0;
     while frames.len() < options.frames {
         let scene = &scenes[run as usize % scenes.len()];
-        let seed = options.seed + run;
-        let split = if run % 10 == 9 { "val" } else { "train" };
+        let generated = generated
+            .get(run as usize % scenes.len())
+            .copied()
+            .unwrap_or(false);
+        let (seed, split) = run_seed(run, options, generated);
         let before = frames.len();
         render_run(
             scene,
@@ -191,6 +204,33 @@ pub fn generate(
     })?;
     write_atomic(&path, &json)?;
     Ok(manifest)
+}
+
+/// The seed and split of run `run`. A hand-made scenario's runs take consecutive seeds
+/// from `options.seed`, every tenth run validation. A generated scenario's seeds come
+/// from the protocol's blocks (`docs/protocol.md`): with `options.test_block`, run `r` is
+/// world `TEST.start + seed + r` (split "test"); otherwise every tenth run is world
+/// `VALIDATION.start + seed + r / 10` ("val") and the others consecutive worlds of the
+/// train block from `seed` ("train").
+fn run_seed(run: u64, options: &DatasetOptions, generated: bool) -> (u64, &'static str) {
+    if !generated {
+        let split = if run % 10 == 9 { "val" } else { "train" };
+        return (options.seed + run, split);
+    }
+    if options.test_block {
+        return (Split::TEST.start + options.seed + run, Split::Test.name());
+    }
+    if run % 10 == 9 {
+        (
+            Split::VALIDATION.start + options.seed + run / 10,
+            Split::Validation.name(),
+        )
+    } else {
+        (
+            Split::TRAIN.start + options.seed + run - run / 10,
+            Split::Train.name(),
+        )
+    }
 }
 
 /// Obstacle and wall textures of a wide draw (see [`DatasetOptions::wide_colours`]),

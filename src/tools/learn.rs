@@ -71,6 +71,14 @@ fn model_err(path: &Path) -> impl FnOnce(roboloop_perception::segnet::SegnetErro
 /// end (both atomically). Returns the trained model.
 pub fn run_train(options: &TrainOptions) -> Result<TrainedModel, Error> {
     let loaded = dataset::load(&options.data)?;
+    // The protocol: the reserved test block scores a model, it never trains one.
+    if loaded.manifest.frames.iter().any(|f| f.split == "test") {
+        return Err(Error::Unsupported(format!(
+            "{}: the dataset holds pairs from the reserved test block; train on the train \
+             and validation blocks (docs/protocol.md)",
+            options.data.display()
+        )));
+    }
     let model = match options.arch {
         Arch::BinarySegnet => ModelConfig::binary_segnet(options.width),
         Arch::RealSegnet => ModelConfig::real_segnet(options.width),
