@@ -89,3 +89,28 @@ fn the_library_and_the_layouts_all_occur() {
     assert!(wall_counts.contains(&6), "{wall_counts:?}");
     assert!(wall_counts.iter().any(|&n| n >= 8), "{wall_counts:?}");
 }
+
+#[test]
+fn generated_roads_vary_their_width_surface_and_terrain_from_the_seed() {
+    let path = Path::new("scenes/gen_roads.ron");
+    let mut template = roboloop::scenario::load(path).expect("template loads");
+    let mut widths = BTreeSet::new();
+    let mut looks = BTreeSet::new();
+    for seed in 0..24 {
+        template.seed = seed;
+        let a = generate::expand(&template, path).expect("expands");
+        let b = generate::expand(&template, path).expect("expands");
+        assert_eq!(a, b, "seed {seed}");
+        let road = a.world.road.as_ref().expect("a road");
+        assert!((3.5..=7.0).contains(&road.width_m));
+        widths.insert((road.width_m * 100.0) as i64);
+        looks.insert(format!(
+            "{:?}/{:?}",
+            road.surface_texture, road.terrain_texture
+        ));
+        // It flies: the road builds and the model compiles.
+        roboloop::prepare(path, Some(seed)).expect("compiles");
+    }
+    assert!(widths.len() > 20, "{widths:?}");
+    assert!(looks.len() >= 4, "{looks:?}");
+}

@@ -78,7 +78,7 @@ fn a_trained_model_runs_in_the_loop_deterministically() {
     let trained = run_train(&options).expect("trains");
     assert_eq!(trained.history.len(), 2);
     assert!(roboloop::tools::learn::checkpoint_path(&out).exists());
-    let rows = run_eval(std::slice::from_ref(&out), &dir).expect("eval");
+    let rows = run_eval(std::slice::from_ref(&out), &dir, None).expect("eval");
     assert!(rows[0].iou > 0.0 && rows[0].iou <= 1.0, "{:?}", rows[0]);
     assert!(rows[0].size_bytes > 0 && rows[0].parameters > 0);
 
@@ -147,7 +147,7 @@ fn a_missing_or_corrupt_model_file_is_a_clear_error() {
 fn fresh_eval(model: &str, scene: &str, options: &DatasetOptions, name: &str) -> EvalRow {
     let dir = temp_dir(name);
     generate(&[PathBuf::from(scene)], options, &dir, |_| {}).expect("dataset");
-    let mut rows = run_eval(&[PathBuf::from(model)], &dir).expect("eval");
+    let mut rows = run_eval(&[PathBuf::from(model)], &dir, None).expect("eval");
     rows.remove(0)
 }
 

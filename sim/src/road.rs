@@ -69,6 +69,11 @@ pub struct RoadSpec {
     pub grass_colors: [[f32; 3]; 2],
     /// Grass texture period, m (1).
     pub grass_scale_m: f64,
+    /// Texture of the ground around the road (`Grass`; `Soil` for bare earth).
+    pub terrain_texture: TextureKind,
+    /// Texture of the road surface (`RoadMarkings`: dashed centre line and solid edge
+    /// lines in `paint_color`; `Asphalt` or `Soil` for a road without paint).
+    pub surface_texture: TextureKind,
     /// Friction of road and ground (0.9).
     pub friction: f64,
 }
@@ -94,6 +99,8 @@ impl Default for RoadSpec {
             paint_color: [0.95, 0.95, 0.9],
             grass_colors: [[0.18, 0.42, 0.12], [0.35, 0.55, 0.18]],
             grass_scale_m: 1.0,
+            terrain_texture: TextureKind::Grass,
+            surface_texture: TextureKind::RoadMarkings,
             friction: 0.9,
         }
     }
@@ -426,14 +433,14 @@ fn road_objects(spec: &RoadSpec, centreline: &Centreline) -> Vec<StaticObject> {
     let road_look = Appearance {
         color: spec.road_color,
         secondary_color: spec.paint_color,
-        texture: TextureKind::RoadMarkings,
+        texture: spec.surface_texture,
         texture_scale_m: spec.marking_offset_m.max(0.05) as f32,
         specular: 0.1,
     };
     let grass_look = Appearance {
         color: spec.grass_colors[0],
         secondary_color: spec.grass_colors[1],
-        texture: TextureKind::Grass,
+        texture: spec.terrain_texture,
         texture_scale_m: spec.grass_scale_m.max(0.05) as f32,
         specular: 0.0,
     };

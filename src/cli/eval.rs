@@ -14,6 +14,9 @@ pub struct Args {
     /// Dataset folder.
     #[arg(long)]
     data: PathBuf,
+    /// Score only the pairs of this split (train, val, test) [default: all].
+    #[arg(long)]
+    split: Option<String>,
     /// Print JSON instead of the table.
     #[arg(long)]
     json: bool,
@@ -21,8 +24,13 @@ pub struct Args {
 
 /// Scores them.
 pub fn execute(args: Args) -> anyhow::Result<ExitCode> {
-    let Args { models, data, json } = args;
-    let rows = roboloop::tools::learn::run_eval(&models, &data)?;
+    let Args {
+        models,
+        data,
+        split,
+        json,
+    } = args;
+    let rows = roboloop::tools::learn::run_eval(&models, &data, split.as_deref())?;
     let text = if json {
         serde_json::to_string_pretty(&rows)? + "\n"
     } else {

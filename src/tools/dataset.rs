@@ -586,6 +586,37 @@ fn read_png(path: &Path, w: u32, h: u32) -> Result<image::DynamicImage, Error> {
 
 #[cfg(test)]
 mod tests {
+    use super::{DatasetOptions, run_seed};
+    use crate::scenario::generate::Split;
+
+    #[test]
+    fn generated_runs_take_their_worlds_from_the_blocks_and_never_share_one() {
+        let options = DatasetOptions::default();
+        let test = DatasetOptions {
+            test_block: true,
+            ..DatasetOptions::default()
+        };
+        let mut seen = std::collections::BTreeMap::new();
+        for run in 0..2000 {
+            for (o, expected) in [(&options, None), (&test, Some(Split::Test))] {
+                let (seed, split) = run_seed(run, o, true);
+                let block = Split::of(seed);
+                assert_eq!(split, block.name(), "run {run}: seed {seed}");
+                if let Some(e) = expected {
+                    assert_eq!(block, e);
+                }
+                assert!(block != Split::Unassigned);
+                if let Some(other) = seen.insert(seed, split) {
+                    assert_eq!(other, split, "seed {seed} in two splits");
+                    panic!("seed {seed} rendered twice");
+                }
+            }
+        }
+        // Hand-made scenes keep consecutive seeds, 9:1.
+        assert_eq!(run_seed(9, &options, false), (9, "val"));
+        assert_eq!(run_seed(3, &options, false), (3, "train"));
+    }
+
     use roboloop_sim::Appearance;
 
     use super::*;

@@ -206,9 +206,34 @@ pub struct EvalRow {
     pub file_bytes: u64,
 }
 
-/// Scores each model on every pair of the dataset in `data` and times it on one thread.
-pub fn run_eval(models: &[PathBuf], data: &Path) -> Result<Vec<EvalRow>, Error> {
-    let loaded = dataset::load(data)?;
+/// Scores each model on every pair of the dataset in `data` (only those of `split`,
+/// e.g. "val", when given) and times it on one thread.
+pub fn run_eval(
+    models: &[PathBuf],
+    data: &Path,
+    split: Option<&str>,
+) -> Result<Vec<EvalRow>, Error> {
+    let mut loaded = dataset::load(data)?;
+    if let Some(split) = split {
+        let keep: Vec<bool> = loaded
+            .manifest
+            .frames
+            .iter()
+            .map(|f| f.split == split)
+            .collect();
+        let samples: Vec<_> = std::mem::take(&mut loaded.data.samples)
+            .into_iter()
+            .zip(keep)
+            .filter_map(|(s, k)| k.then_some(s))
+            .collect();
+        if samples.is_empty() {
+            return Err(Error::Unsupported(format!(
+                "{}: no pair of split '{split}'",
+                data.display()
+            )));
+        }
+        loaded.data.samples = samples;
+    }
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(1)
         .build()

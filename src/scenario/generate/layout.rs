@@ -178,7 +178,7 @@ impl Occupancy {
         let x = ((p[0] - self.origin_m[0]) / CELL_M).floor();
         let y = ((p[1] - self.origin_m[1]) / CELL_M).floor();
         (x >= 0.0 && y >= 0.0 && (x as usize) < self.nx && (y as usize) < self.ny)
-            .then(|| (x as usize, y as usize))
+            .then_some((x as usize, y as usize))
     }
 
     /// World centre of cell `(x, y)`.

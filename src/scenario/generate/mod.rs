@@ -8,6 +8,8 @@
 //!   rugs that are floor, materials over every procedural texture and the whole colour
 //!   range, 1-3 lights of 2700-6500 K, a jittered camera, and each wheeled robot's start
 //!   and goal with a collision-free path between them.
+//! - [`Generator::Roads`] ([`roads`]): the quadrotor's road (width, curves, asphalt,
+//!   concrete or dirt, painted or not), grass or soil beside it, lights, camera jitter.
 //!
 //! The distributions and their ranges are in `docs/generator.md`. Expansion is a pure
 //! function of the template and the seed: each part draws from its own named stream
@@ -27,8 +29,10 @@ use crate::scenario::Scenario;
 
 mod colour;
 mod layout;
+pub mod roads;
 pub mod rooms;
 
+pub use roads::RoadsSpec;
 pub use rooms::RoomsSpec;
 
 /// A world generator (a scenario's `generator:`).
@@ -36,6 +40,8 @@ pub use rooms::RoomsSpec;
 pub enum Generator {
     /// Indoor rooms for the wheeled robot.
     Rooms(RoomsSpec),
+    /// Roads for the quadrotor.
+    Roads(RoadsSpec),
 }
 
 /// The block a generator seed belongs to.
@@ -104,15 +110,17 @@ pub fn expand(template: &Scenario, file: &std::path::Path) -> Result<Scenario, E
     let mut out = template.clone();
     out.generator = None;
     match generator {
-        Generator::Rooms(spec) => rooms::generate(spec, &mut out).map_err(|message| {
-            Error::Scenario(vec![ScenarioError {
-                file: file.to_path_buf(),
-                line_col: None,
-                field: Some("generator".into()),
-                message,
-            }])
-        })?,
+        Generator::Rooms(spec) => rooms::generate(spec, &mut out),
+        Generator::Roads(spec) => roads::generate(spec, &mut out),
     }
+    .map_err(|message| {
+        Error::Scenario(vec![ScenarioError {
+            file: file.to_path_buf(),
+            line_col: None,
+            field: Some("generator".into()),
+            message,
+        }])
+    })?;
     let problems =
         crate::scenario::validate::validate(&out, &crate::scenario::load::asset_base(file));
     if let Some(p) = problems.into_iter().next() {

@@ -15,8 +15,8 @@ use super::colour;
 use super::layout::{CELL_M, Footprint, Occupancy, Plan, Rect};
 use crate::rng::stream;
 use crate::scenario::{
-    ControllerSpec, DirectionalLightSpec, GoalSpec, GroundSpec, LightsSpec, ObstacleSpec,
-    RobotKind, Scenario, WallSpec,
+    CameraSpec, ControllerSpec, DirectionalLightSpec, GoalSpec, GroundSpec, LightsSpec,
+    ObstacleSpec, RobotKind, Scenario, WallSpec,
 };
 
 /// A floor plan's shape.
@@ -232,7 +232,13 @@ pub fn generate(spec: &RoomsSpec, scenario: &mut Scenario) -> Result<(), String>
         .collect();
     obstacles.extend(objects.into_iter().flat_map(|o| o.parts));
     scenario.world.obstacles = obstacles;
-    scenario.lights = lights(spec, &mut stream(seed, "generator/lights"));
+    scenario.lights = lights(
+        spec.lights,
+        spec.light_kelvin,
+        spec.light_intensity,
+        spec.ambient,
+        &mut stream(seed, "generator/lights"),
+    );
     place_robot(spec, scenario, rover, start, goal, seed);
     Ok(())
 }
@@ -748,8 +754,17 @@ fn rug(k: usize, plan: &Plan, rng: &mut ChaCha8Rng, materials: &Materials) -> Ob
     }
 }
 
-fn lights(spec: &RoomsSpec, rng: &mut ChaCha8Rng) -> LightsSpec {
-    let n = rng.random_range(spec.lights[0]..=spec.lights[1]);
+/// `count` directional lights from above (35-80 degrees below the horizon), each of a
+/// black body's colour at a temperature in `kelvin` and an intensity in `intensity`, and
+/// an ambient level in `ambient` tinted 30 % towards the first light's colour.
+pub(super) fn lights(
+    count: [usize; 2],
+    kelvin: [f64; 2],
+    intensity: [f64; 2],
+    ambient: [f64; 2],
+    rng: &mut ChaCha8Rng,
+) -> LightsSpec {
+    let n = rng.random_range(count[0]..=count[1]);
     let directional: Vec<DirectionalLightSpec> = (0..n)
         .map(|_| {
             let azimuth = rng.random_range(0.0..TAU);
@@ -760,15 +775,12 @@ fn lights(spec: &RoomsSpec, rng: &mut ChaCha8Rng) -> LightsSpec {
                     elevation.cos() * azimuth.sin(),
                     -elevation.sin(),
                 ],
-                color: colour::blackbody(
-                    rng.random_range(spec.light_kelvin[0]..=spec.light_kelvin[1]),
-                ),
-                intensity: rng.random_range(spec.light_intensity[0]..=spec.light_intensity[1])
-                    as f32,
+                color: colour::blackbody(rng.random_range(kelvin[0]..=kelvin[1])),
+                intensity: rng.random_range(intensity[0]..=intensity[1]) as f32,
             }
         })
         .collect();
-    let level = rng.random_range(spec.ambient[0]..=spec.ambient[1]);
+    let level = rng.random_range(ambient[0]..=ambient[1]);
     let tint = directional
         .first()
         .map_or([1.0; 3], |l| l.color)
@@ -799,22 +811,27 @@ fn place_robot(
         radius_m,
     });
     let mut rng = stream(seed, "generator/camera");
-    let j = &spec.camera;
     if let Some(cam) = robot.sensors.camera.as_mut() {
-        let mut pm = |x: f64| {
-            if x > 0.0 {
-                rng.random_range(-x..=x)
-            } else {
-                0.0
-            }
-        };
-        cam.mount_position_m[2] += pm(j.mount_height_m);
-        cam.tilt_down_deg += pm(j.tilt_deg);
-        cam.fov_deg += pm(j.fov_deg);
-        let mut draw = |r: [f64; 2]| rng.random_range(r[0]..=r[1]);
-        cam.noise_std = draw(j.noise_std);
-        cam.blur_sigma_px = draw(j.blur_sigma_px);
-        cam.exposure = draw(j.exposure);
-        cam.brightness = draw(j.brightness);
+        jitter_camera(&spec.camera, cam, &mut rng);
     }
+}
+
+/// `cam` with `j` applied: mount height, tilt and field of view moved, sensor effects
+/// drawn.
+pub(super) fn jitter_camera(j: &CameraJitter, cam: &mut CameraSpec, rng: &mut ChaCha8Rng) {
+    let mut pm = |x: f64| {
+        if x > 0.0 {
+            rng.random_range(-x..=x)
+        } else {
+            0.0
+        }
+    };
+    cam.mount_position_m[2] += pm(j.mount_height_m);
+    cam.tilt_down_deg = (cam.tilt_down_deg + pm(j.tilt_deg)).clamp(-90.0, 90.0);
+    cam.fov_deg = (cam.fov_deg + pm(j.fov_deg)).clamp(1.0, 179.0);
+    let mut draw = |r: [f64; 2]| rng.random_range(r[0]..=r[1]);
+    cam.noise_std = draw(j.noise_std);
+    cam.blur_sigma_px = draw(j.blur_sigma_px);
+    cam.exposure = draw(j.exposure);
+    cam.brightness = draw(j.brightness);
 }
