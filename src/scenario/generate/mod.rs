@@ -29,9 +29,12 @@ use crate::scenario::Scenario;
 
 mod colour;
 mod layout;
+mod library;
+mod looks;
 pub mod roads;
 pub mod rooms;
 
+pub use looks::CameraJitter;
 pub use roads::RoadsSpec;
 pub use rooms::RoomsSpec;
 

@@ -11,7 +11,7 @@ use roboloop_sim::{RoadSpec, TextureKind};
 use serde::{Deserialize, Serialize};
 
 use super::colour;
-use super::rooms::{CameraJitter, jitter_camera, lights};
+use super::looks::{CameraJitter, jitter_camera, lights};
 use crate::rng::stream;
 use crate::scenario::{RobotKind, Scenario};
 

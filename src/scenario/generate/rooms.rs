@@ -3,20 +3,17 @@
 //! start and goal with a collision-free path between them. The ranges are the fields of
 //! [`RoomsSpec`]; `docs/generator.md` lists them with their defaults.
 
-use std::f64::consts::{FRAC_PI_2, TAU};
-
 use rand::Rng;
 use rand::seq::IndexedRandom;
 use rand_chacha::ChaCha8Rng;
-use roboloop_sim::{Appearance, SemanticClass, ShapeSpec, TextureKind};
 use serde::{Deserialize, Serialize};
 
-use super::colour;
 use super::layout::{CELL_M, Footprint, Occupancy, Plan, Rect};
+use super::library::{Object, draw_object, rug};
+use super::looks::{CameraJitter, Materials, jitter_camera, lights};
 use crate::rng::stream;
 use crate::scenario::{
-    CameraSpec, ControllerSpec, DirectionalLightSpec, GoalSpec, GroundSpec, LightsSpec,
-    ObstacleSpec, RobotKind, Scenario, WallSpec,
+    ControllerSpec, GoalSpec, GroundSpec, ObstacleSpec, RobotKind, Scenario, WallSpec,
 };
 
 /// A floor plan's shape.
@@ -30,40 +27,6 @@ pub enum Layout {
     Corridor,
     /// A corridor with a second one meeting it from the side.
     TJunction,
-}
-
-/// How much the camera differs from the template's, per seed.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct CameraJitter {
-    /// Mount height, +- metres.
-    pub mount_height_m: f64,
-    /// Tilt, +- degrees.
-    pub tilt_deg: f64,
-    /// Horizontal field of view, +- degrees.
-    pub fov_deg: f64,
-    /// Colour noise standard deviation, drawn from this range.
-    pub noise_std: [f64; 2],
-    /// Gaussian blur, pixels, drawn from this range.
-    pub blur_sigma_px: [f64; 2],
-    /// Exposure gain, drawn from this range.
-    pub exposure: [f64; 2],
-    /// Brightness offset, drawn from this range.
-    pub brightness: [f64; 2],
-}
-
-impl Default for CameraJitter {
-    fn default() -> Self {
-        Self {
-            mount_height_m: 0.01,
-            tilt_deg: 3.0,
-            fov_deg: 3.0,
-            noise_std: [0.0, 0.03],
-            blur_sigma_px: [0.0, 0.8],
-            exposure: [0.75, 1.25],
-            brightness: [-0.05, 0.05],
-        }
-    }
 }
 
 /// The distributions of generated rooms.
@@ -166,7 +129,10 @@ pub fn generate(spec: &RoomsSpec, scenario: &mut Scenario) -> Result<(), String>
         _ => 0.2,
     };
     let plan = draw_plan(spec, &mut stream(seed, "generator/layout"));
-    let materials = Materials::draw(spec, &mut stream(seed, "generator/materials"));
+    let materials = Materials::draw(
+        spec.similar_colour_probability,
+        &mut stream(seed, "generator/materials"),
+    );
     let [sx, sy] = plan.size_m();
     scenario.world.ground = Some(GroundSpec {
         size_m: [sx + 0.6, sy + 0.6],
@@ -330,7 +296,7 @@ fn draw_plan(spec: &RoomsSpec, rng: &mut ChaCha8Rng) -> Plan {
 }
 
 /// A uniformly drawn point inside the plan.
-fn random_point(plan: &Plan, rng: &mut ChaCha8Rng) -> [f64; 2] {
+pub(super) fn random_point(plan: &Plan, rng: &mut ChaCha8Rng) -> [f64; 2] {
     loop {
         let (x, y) = (rng.random_range(0..plan.nx), rng.random_range(0..plan.ny));
         if plan.inside[y * plan.nx + x] {
@@ -424,373 +390,6 @@ fn overlaps(a: &Footprint, b: &Footprint) -> bool {
     (ca[0] - cb[0]).hypot(ca[1] - cb[1]) < reach(a) + reach(b)
 }
 
-/// A placed object: its parts, the area it takes up (for placement) and what of it stands
-/// on the floor (for the path check; a table's legs, not its top).
-struct Object {
-    parts: Vec<ObstacleSpec>,
-    extent: Vec<Footprint>,
-    floor: Vec<Footprint>,
-}
-
-/// The looks of one world.
-struct Materials {
-    floor: Appearance,
-    wall: Appearance,
-    similar_probability: f64,
-}
-
-impl Materials {
-    fn draw(spec: &RoomsSpec, rng: &mut ChaCha8Rng) -> Self {
-        let floor = any_look(rng, &TextureKind::ALL, 0.6, [0.1, 0.95]);
-        let wall_textures = [
-            TextureKind::Wall,
-            TextureKind::Plain,
-            TextureKind::Checkerboard,
-            TextureKind::Wood,
-            TextureKind::FloorTiles,
-            TextureKind::Carpet,
-        ];
-        let wall = any_look(rng, &wall_textures, 0.5, [0.25, 0.95]);
-        Self {
-            floor,
-            wall,
-            similar_probability: spec.similar_colour_probability,
-        }
-    }
-
-    /// An obstacle's look: close to the floor's with the spec's probability, else any.
-    fn obstacle(&self, rng: &mut ChaCha8Rng) -> Appearance {
-        if rng.random::<f64>() < self.similar_probability {
-            let mut look = self.floor;
-            look.color = colour::near(rng, self.floor.color, 0.08);
-            look.secondary_color = colour::near(rng, self.floor.secondary_color, 0.08);
-            if rng.random::<bool>() {
-                look.texture = *TextureKind::ALL.choose(rng).unwrap_or(&TextureKind::Plain);
-            }
-            look
-        } else {
-            any_look(rng, &TextureKind::ALL, 1.0, [0.05, 1.0])
-        }
-    }
-}
-
-/// A look with a texture from `textures` at a log-uniform scale of 5 cm to 1.5 m.
-fn any_look(
-    rng: &mut ChaCha8Rng,
-    textures: &[TextureKind],
-    max_saturation: f64,
-    value: [f64; 2],
-) -> Appearance {
-    let color = colour::any(rng, max_saturation, value);
-    let secondary_color = if rng.random::<bool>() {
-        colour::shade(color, rng.random_range(0.5..=0.9))
-    } else {
-        colour::any(rng, max_saturation, value)
-    };
-    Appearance {
-        color,
-        secondary_color,
-        texture: *textures.choose(rng).unwrap_or(&TextureKind::Plain),
-        texture_scale_m: (0.05f64.ln() + rng.random::<f64>() * (1.5f64 / 0.05).ln()).exp() as f32,
-        specular: rng.random_range(0.0..=0.3) as f32,
-    }
-}
-
-fn part(
-    name: String,
-    shape: ShapeSpec,
-    position_m: [f64; 3],
-    rpy_deg: [f64; 3],
-    appearance: Appearance,
-) -> ObstacleSpec {
-    ObstacleSpec {
-        name,
-        shape,
-        position_m,
-        rpy_deg,
-        appearance,
-        class: SemanticClass::Obstacle,
-        friction: 0.8,
-        motion: None,
-    }
-}
-
-/// Obstacle `k` of the library at `p`.
-fn draw_object(
-    spec: &RoomsSpec,
-    k: usize,
-    p: [f64; 2],
-    rng: &mut ChaCha8Rng,
-    materials: &Materials,
-    look_rng: &mut ChaCha8Rng,
-) -> Object {
-    let mut kinds = vec!["box", "box", "cylinder", "cylinder", "ball", "capsule"];
-    if spec.poles {
-        kinds.push("pole");
-    }
-    if spec.steps {
-        kinds.push("step");
-    }
-    if spec.furniture {
-        kinds.extend(["table", "chair"]);
-    }
-    if !spec.meshes.is_empty() {
-        kinds.push("mesh");
-    }
-    let kind = *kinds.choose(rng).unwrap_or(&"box");
-    let yaw = rng.random_range(0.0..TAU);
-    let look = materials.obstacle(look_rng);
-    let name = format!("{kind}{k}");
-    let single = |shape: ShapeSpec, z: f64, rpy: [f64; 3], footprint: Footprint| Object {
-        parts: vec![part(name.clone(), shape, [p[0], p[1], z], rpy, look)],
-        extent: vec![footprint.clone()],
-        floor: vec![footprint],
-    };
-    match kind {
-        "box" | "step" => {
-            let (lo, hi, hz) = if kind == "step" {
-                (0.15, 0.5, rng.random_range(0.0075..=0.02))
-            } else {
-                (0.05, 0.3, rng.random_range(0.05..=0.4))
-            };
-            let half = [rng.random_range(lo..=hi), rng.random_range(lo..=hi)];
-            single(
-                ShapeSpec::Box {
-                    half_extents_m: [half[0], half[1], hz],
-                },
-                hz,
-                [0.0, 0.0, yaw.to_degrees()],
-                Footprint::Rect {
-                    centre: p,
-                    half,
-                    yaw,
-                },
-            )
-        }
-        "cylinder" | "pole" => {
-            let (radius_m, half_height_m) = if kind == "pole" {
-                (rng.random_range(0.01..=0.025), rng.random_range(0.3..=0.7))
-            } else {
-                (rng.random_range(0.04..=0.25), rng.random_range(0.05..=0.4))
-            };
-            single(
-                ShapeSpec::Cylinder {
-                    radius_m,
-                    half_height_m,
-                },
-                half_height_m,
-                [0.0; 3],
-                Footprint::Disc {
-                    centre: p,
-                    radius: radius_m,
-                },
-            )
-        }
-        "ball" => {
-            let radius_m = rng.random_range(0.05..=0.25);
-            single(
-                ShapeSpec::Ball { radius_m },
-                radius_m,
-                [0.0; 3],
-                Footprint::Disc {
-                    centre: p,
-                    radius: radius_m,
-                },
-            )
-        }
-        "capsule" => {
-            let (radius_m, half_height_m) =
-                (rng.random_range(0.04..=0.15), rng.random_range(0.05..=0.3));
-            let shape = ShapeSpec::Capsule {
-                radius_m,
-                half_height_m,
-            };
-            if rng.random::<bool>() {
-                single(
-                    shape,
-                    half_height_m + radius_m,
-                    [0.0; 3],
-                    Footprint::Disc {
-                        centre: p,
-                        radius: radius_m,
-                    },
-                )
-            } else {
-                // Lying on its side along its yaw.
-                single(
-                    shape,
-                    radius_m,
-                    [90.0, 0.0, (yaw - FRAC_PI_2).to_degrees()],
-                    Footprint::Rect {
-                        centre: p,
-                        half: [half_height_m + radius_m, radius_m],
-                        yaw,
-                    },
-                )
-            }
-        }
-        "mesh" => {
-            let path = spec.meshes.choose(rng).cloned().unwrap_or_default();
-            let scale = rng.random_range(0.2..=0.5);
-            single(
-                ShapeSpec::Mesh {
-                    path,
-                    scale,
-                    convex: true,
-                },
-                0.0,
-                [0.0, 0.0, yaw.to_degrees()],
-                Footprint::Disc {
-                    centre: p,
-                    radius: 0.5 * scale * 2f64.sqrt(),
-                },
-            )
-        }
-        _ => furniture(kind == "chair", &name, p, yaw, rng, look),
-    }
-}
-
-/// A table (top on four legs) or a chair (seat on four legs, with a back).
-fn furniture(
-    chair: bool,
-    name: &str,
-    p: [f64; 2],
-    yaw: f64,
-    rng: &mut ChaCha8Rng,
-    look: Appearance,
-) -> Object {
-    let (half, height, leg_r) = if chair {
-        let h = rng.random_range(0.18..=0.25);
-        (
-            [h, h],
-            rng.random_range(0.4..=0.48),
-            rng.random_range(0.01..=0.02),
-        )
-    } else {
-        (
-            [rng.random_range(0.3..=0.6), rng.random_range(0.25..=0.45)],
-            rng.random_range(0.4..=0.75),
-            rng.random_range(0.015..=0.03),
-        )
-    };
-    let thickness = rng.random_range(0.02..=0.04);
-    let (s, c) = yaw.sin_cos();
-    let at = |u: f64, v: f64| [p[0] + c * u - s * v, p[1] + s * u + c * v];
-    let rpy = [0.0, 0.0, yaw.to_degrees()];
-    let mut parts = vec![part(
-        format!("{name}_top"),
-        ShapeSpec::Box {
-            half_extents_m: [half[0], half[1], 0.5 * thickness],
-        },
-        [p[0], p[1], height - 0.5 * thickness],
-        rpy,
-        look,
-    )];
-    let mut floor = Vec::new();
-    let leg_half = 0.5 * (height - thickness);
-    for (i, (su, sv)) in [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)]
-        .into_iter()
-        .enumerate()
-    {
-        let q = at(su * (half[0] - leg_r - 0.02), sv * (half[1] - leg_r - 0.02));
-        parts.push(part(
-            format!("{name}_leg{i}"),
-            ShapeSpec::Cylinder {
-                radius_m: leg_r,
-                half_height_m: leg_half,
-            },
-            [q[0], q[1], leg_half],
-            [0.0; 3],
-            look,
-        ));
-        floor.push(Footprint::Disc {
-            centre: q,
-            radius: leg_r,
-        });
-    }
-    if chair {
-        let back_height = rng.random_range(0.3..=0.45);
-        let q = at(-half[0] + 0.5 * thickness, 0.0);
-        parts.push(part(
-            format!("{name}_back"),
-            ShapeSpec::Box {
-                half_extents_m: [0.5 * thickness, half[1], 0.5 * back_height],
-            },
-            [q[0], q[1], height + 0.5 * back_height],
-            rpy,
-            look,
-        ));
-    }
-    Object {
-        parts,
-        extent: vec![Footprint::Rect {
-            centre: p,
-            half,
-            yaw,
-        }],
-        floor,
-    }
-}
-
-/// A rug or decal: a 3 mm slab of class `Floor`.
-fn rug(k: usize, plan: &Plan, rng: &mut ChaCha8Rng, materials: &Materials) -> ObstacleSpec {
-    let p = random_point(plan, rng);
-    let half = [rng.random_range(0.2..=1.0), rng.random_range(0.2..=0.8)];
-    let mut look = any_look(rng, &TextureKind::ALL, 0.8, [0.1, 0.95]);
-    if rng.random::<f64>() < 0.3 {
-        look.color = colour::near(rng, materials.floor.color, 0.15);
-    }
-    ObstacleSpec {
-        name: format!("rug{k}"),
-        shape: ShapeSpec::Box {
-            half_extents_m: [half[0], half[1], 0.0015],
-        },
-        position_m: [p[0], p[1], 0.0015],
-        rpy_deg: [0.0, 0.0, rng.random_range(0.0..180.0)],
-        appearance: look,
-        class: SemanticClass::Floor,
-        friction: 0.8,
-        motion: None,
-    }
-}
-
-/// `count` directional lights from above (35-80 degrees below the horizon), each of a
-/// black body's colour at a temperature in `kelvin` and an intensity in `intensity`, and
-/// an ambient level in `ambient` tinted 30 % towards the first light's colour.
-pub(super) fn lights(
-    count: [usize; 2],
-    kelvin: [f64; 2],
-    intensity: [f64; 2],
-    ambient: [f64; 2],
-    rng: &mut ChaCha8Rng,
-) -> LightsSpec {
-    let n = rng.random_range(count[0]..=count[1]);
-    let directional: Vec<DirectionalLightSpec> = (0..n)
-        .map(|_| {
-            let azimuth = rng.random_range(0.0..TAU);
-            let elevation = rng.random_range(35.0f64..=80.0).to_radians();
-            DirectionalLightSpec {
-                direction: [
-                    elevation.cos() * azimuth.cos(),
-                    elevation.cos() * azimuth.sin(),
-                    -elevation.sin(),
-                ],
-                color: colour::blackbody(rng.random_range(kelvin[0]..=kelvin[1])),
-                intensity: rng.random_range(intensity[0]..=intensity[1]) as f32,
-            }
-        })
-        .collect();
-    let level = rng.random_range(ambient[0]..=ambient[1]);
-    let tint = directional
-        .first()
-        .map_or([1.0; 3], |l| l.color)
-        .map(|c| (level * (0.7 + 0.3 * f64::from(c))) as f32);
-    LightsSpec {
-        ambient: tint,
-        directional,
-    }
-}
-
 /// The robot at `start` facing a random way, its goal at `goal`, its camera jittered.
 fn place_robot(
     spec: &RoomsSpec,
@@ -814,24 +413,4 @@ fn place_robot(
     if let Some(cam) = robot.sensors.camera.as_mut() {
         jitter_camera(&spec.camera, cam, &mut rng);
     }
-}
-
-/// `cam` with `j` applied: mount height, tilt and field of view moved, sensor effects
-/// drawn.
-pub(super) fn jitter_camera(j: &CameraJitter, cam: &mut CameraSpec, rng: &mut ChaCha8Rng) {
-    let mut pm = |x: f64| {
-        if x > 0.0 {
-            rng.random_range(-x..=x)
-        } else {
-            0.0
-        }
-    };
-    cam.mount_position_m[2] += pm(j.mount_height_m);
-    cam.tilt_down_deg = (cam.tilt_down_deg + pm(j.tilt_deg)).clamp(-90.0, 90.0);
-    cam.fov_deg = (cam.fov_deg + pm(j.fov_deg)).clamp(1.0, 179.0);
-    let mut draw = |r: [f64; 2]| rng.random_range(r[0]..=r[1]);
-    cam.noise_std = draw(j.noise_std);
-    cam.blur_sigma_px = draw(j.blur_sigma_px);
-    cam.exposure = draw(j.exposure);
-    cam.brightness = draw(j.brightness);
 }
