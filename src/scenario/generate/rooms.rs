@@ -160,31 +160,7 @@ pub fn generate(spec: &RoomsSpec, scenario: &mut Scenario) -> Result<(), String>
         centre,
         radius: KEEP_CLEAR_M,
     });
-    let mut objects = Vec::new();
-    let mut obstacle_rng = stream(seed, "generator/obstacles");
-    let mut look_rng = stream(seed, "generator/obstacle_looks");
-    let count = ((plan.area_m2()
-        * obstacle_rng.random_range(spec.obstacles_per_m2[0]..=spec.obstacles_per_m2[1]))
-    .round() as usize)
-        .clamp(1, spec.max_obstacles.max(1));
-    for k in 0..count {
-        for _ in 0..40 {
-            let p = random_point(&plan, &mut obstacle_rng);
-            let object = draw_object(spec, k, p, &mut obstacle_rng, &materials, &mut look_rng);
-            let clear = !object.extent.iter().any(|f| occupancy.collides(f, GAP_M))
-                && !object
-                    .extent
-                    .iter()
-                    .any(|f| keep_clear.iter().any(|k| overlaps(f, k)));
-            if clear {
-                for f in &object.extent {
-                    occupancy.mark(f);
-                }
-                objects.push(object);
-                break;
-            }
-        }
-    }
+    let mut objects = place_obstacles(spec, &plan, &mut occupancy, &keep_clear, &materials, seed);
     // The path: drop the last-placed obstacles until the start reaches the goal.
     while !connected(&plan, &objects, start, goal, robot_radius_m) {
         if objects.pop().is_none() {
@@ -207,6 +183,44 @@ pub fn generate(spec: &RoomsSpec, scenario: &mut Scenario) -> Result<(), String>
     );
     place_robot(spec, scenario, rover, start, goal, seed);
     Ok(())
+}
+
+/// Obstacles from the library at uniform points of the plan, each clear of the walls, of
+/// the earlier ones and of `keep_clear` (40 tries, else left out), marked in `occupancy`.
+fn place_obstacles(
+    spec: &RoomsSpec,
+    plan: &Plan,
+    occupancy: &mut Occupancy,
+    keep_clear: &[Footprint],
+    materials: &Materials,
+    seed: u64,
+) -> Vec<Object> {
+    let mut objects = Vec::new();
+    let mut obstacle_rng = stream(seed, "generator/obstacles");
+    let mut look_rng = stream(seed, "generator/obstacle_looks");
+    let count = ((plan.area_m2()
+        * obstacle_rng.random_range(spec.obstacles_per_m2[0]..=spec.obstacles_per_m2[1]))
+    .round() as usize)
+        .clamp(1, spec.max_obstacles.max(1));
+    for k in 0..count {
+        for _ in 0..40 {
+            let p = random_point(plan, &mut obstacle_rng);
+            let object = draw_object(spec, k, p, &mut obstacle_rng, materials, &mut look_rng);
+            let clear = !object.extent.iter().any(|f| occupancy.collides(f, GAP_M))
+                && !object
+                    .extent
+                    .iter()
+                    .any(|f| keep_clear.iter().any(|k| overlaps(f, k)));
+            if clear {
+                for f in &object.extent {
+                    occupancy.mark(f);
+                }
+                objects.push(object);
+                break;
+            }
+        }
+    }
+    objects
 }
 
 fn check(spec: &RoomsSpec) -> Result<(), String> {
