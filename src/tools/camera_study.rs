@@ -37,7 +37,7 @@ use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
 use rand::Rng;
 use roboloop_control::{GridMap, InflationParams, Pose2};
 use roboloop_perception::{BevGrid, BevProjector, BevSpec, CellObservation, ObstacleMode};
-use roboloop_sim::render::{self, BackendChoice, Renderer, SensorEffects};
+use roboloop_sim::render::{BackendChoice, Renderer};
 use roboloop_sim::scene_view::{LightSpec, robot_from_camera};
 use roboloop_sim::{DiffDriveRobot, SceneView, SemanticClass, SimWorld};
 use serde::Serialize;
@@ -45,9 +45,8 @@ use serde::Serialize;
 use crate::engine::model::Model;
 use crate::error::Error;
 use crate::rng::stream;
-use crate::robots::CameraModel;
-use crate::robots::CameraOutput;
 use crate::robots::rover::{Controller, RoverModel};
+use crate::robots::{CameraModel, CameraOutput, Shooter};
 
 /// The angles of Table 4 (both axes' values together, up to 0.15 rad), radians.
 pub const DEFAULT_ANGLES_RAD: [f64; 11] = [
@@ -356,7 +355,6 @@ pub struct StudyCamera<'a> {
     lights: Vec<LightSpec>,
     ambient: [f32; 3],
     out: CameraOutput,
-    scratch: Vec<f32>,
 }
 
 impl<'a> StudyCamera<'a> {
@@ -374,7 +372,6 @@ impl<'a> StudyCamera<'a> {
             lights,
             ambient: model.lights.ambient,
             out: CameraOutput::new(camera, &robot.perception)?,
-            scratch: Vec::new(),
         })
     }
 
@@ -397,24 +394,11 @@ impl<'a> StudyCamera<'a> {
         positive_classes: &[u8],
         rng: &mut rand_chacha::ChaCha8Rng,
     ) -> Result<(&roboloop_perception::Mask, &roboloop_perception::Mask), Error> {
-        let spec = &self.camera.spec;
-        let render_camera = render::CameraSpec {
-            width: spec.width_px,
-            height: spec.height_px,
-            fov_x_rad: spec.fov_deg.to_radians() as f32,
-            near_m: spec.near_m as f32,
-            far_m: spec.far_m as f32,
-            world_from_camera,
-        };
-        self.renderer
-            .render(view.scene(), &render_camera, &mut self.out.frame)?;
-        let effects = SensorEffects {
-            noise_std: self.camera.noise_std as f32,
-            blur_sigma_px: spec.blur_sigma_px as f32,
-            exposure: self.camera.exposure as f32,
-            brightness: self.camera.brightness as f32,
-        };
-        render::apply_sensor_effects(&mut self.out.frame, &effects, rng, &mut self.scratch);
+        Shooter {
+            renderer: &mut self.renderer,
+            view,
+        }
+        .shoot(self.camera, world_from_camera, &mut self.out, rng)?;
         self.out.segment(positive_classes)?;
         Ok((&self.out.floor, &self.out.truth))
     }

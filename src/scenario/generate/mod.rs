@@ -140,6 +140,18 @@ pub fn expand(template: &Scenario, file: &std::path::Path) -> Result<Scenario, E
     Ok(out)
 }
 
+/// `Ok` when `r` is an ordered, finite range within `[lo, hi]`; else the message for the
+/// generator field `field`.
+fn ordered_range(field: &str, r: [f64; 2], lo: f64, hi: f64) -> Result<(), String> {
+    if r[0] <= r[1] && r[0] >= lo && r[1] <= hi && r.iter().all(|v| v.is_finite()) {
+        Ok(())
+    } else {
+        Err(format!(
+            "{field}: {r:?} must be an ordered range within [{lo}, {hi}]"
+        ))
+    }
+}
+
 /// The scenario as RON text, as `roboloop generate` writes it.
 pub fn to_ron(scenario: &Scenario) -> Result<String, Error> {
     let config = ron::ser::PrettyConfig::new()

@@ -111,13 +111,7 @@ pub fn generate(spec: &RoadsSpec, scenario: &mut Scenario) -> Result<(), String>
 
 fn check(spec: &RoadsSpec) -> Result<(), String> {
     let ordered = |name: &str, r: [f64; 2], lo: f64, hi: f64| {
-        if r[0] <= r[1] && r[0] >= lo && r[1] <= hi && r.iter().all(|v| v.is_finite()) {
-            Ok(())
-        } else {
-            Err(format!(
-                "Roads.{name}: {r:?} must be an ordered range within [{lo}, {hi}]"
-            ))
-        }
+        super::ordered_range(&format!("Roads.{name}"), r, lo, hi)
     };
     ordered("width_m", spec.width_m, 1.0, 30.0)?;
     ordered("min_radius_m", spec.min_radius_m, 5.0, 1000.0)?;

@@ -225,13 +225,7 @@ fn place_obstacles(
 
 fn check(spec: &RoomsSpec) -> Result<(), String> {
     let ordered = |name: &str, r: [f64; 2], lo: f64, hi: f64| {
-        if r[0] <= r[1] && r[0] >= lo && r[1] <= hi && r.iter().all(|v| v.is_finite()) {
-            Ok(())
-        } else {
-            Err(format!(
-                "Rooms.{name}: {r:?} must be an ordered range within [{lo}, {hi}]"
-            ))
-        }
+        super::ordered_range(&format!("Rooms.{name}"), r, lo, hi)
     };
     if spec.layouts.is_empty() {
         return Err("Rooms.layouts: at least one layout".into());
