@@ -29,7 +29,7 @@ use crate::engine::tick::{StageTimers, tick};
 use crate::error::Error;
 use crate::outputs::report::write_atomic;
 use crate::rng::stream;
-use crate::robots::Robot;
+use crate::robots::{CameraOutput, Robot};
 use crate::scenario;
 use crate::scenario::generate::Split;
 
@@ -387,48 +387,15 @@ fn render_run(
             if !due || (n as f64) * model.dt_secs < options.start_secs {
                 continue;
             }
-            let f = &out.frame;
-            let m = manifest.get_or_insert_with(|| Manifest {
-                version: MANIFEST_VERSION,
-                width: f.width,
-                height: f.height,
-                positive_classes: positive_classes.to_vec(),
-                frames: Vec::new(),
-            });
-            if (m.width, m.height) != (f.width, f.height) || m.positive_classes != *positive_classes
-            {
-                return Err(Error::Unsupported(format!(
-                    "dataset: {}: robot '{}' has a {}x{} camera labelling classes {:?}, but \
-                     the dataset is {}x{} with classes {:?}; every camera must agree",
-                    scene.display(),
-                    name,
-                    f.width,
-                    f.height,
-                    positive_classes,
-                    m.width,
-                    m.height,
-                    m.positive_classes
-                )));
-            }
-            let k = frames.len();
-            let image = format!("images/{k:06}.png");
-            let label_file = format!("labels/{k:06}.png");
-            rgb.clear();
-            for px in f.color_rgba.chunks_exact(4) {
-                rgb.extend_from_slice(&px[..3]);
-            }
-            if options.composite > 0.0 && composite_rng.random::<f64>() < options.composite {
-                composite_background(&mut rgb, &out.truth.data, f.width, &mut composite_rng);
-            }
-            label.clear();
-            label.extend(
-                out.truth
-                    .data
-                    .iter()
-                    .map(|&v| if v != 0 { 255u8 } else { 0 }),
-            );
-            save_png(&out_dir.join(&image), f.width, f.height, &rgb, true)?;
-            save_png(&out_dir.join(&label_file), f.width, f.height, &label, false)?;
+            agree(manifest, &out.frame, positive_classes, scene, name)?;
+            let (image, label_file) = write_pair(
+                out,
+                frames.len(),
+                options,
+                &mut composite_rng,
+                (&mut rgb, &mut label),
+                out_dir,
+            )?;
             frames.push(ManifestEntry {
                 image,
                 label: label_file,
@@ -443,6 +410,73 @@ fn render_run(
             return Ok(());
         }
     }
+}
+
+/// Starts the manifest from the first frame, or checks that `frame`'s size and
+/// `positive_classes` agree with it.
+fn agree(
+    manifest: &mut Option<Manifest>,
+    frame: &roboloop_sim::render::Frame,
+    positive_classes: &[u8],
+    scene: &Path,
+    robot: &str,
+) -> Result<(), Error> {
+    let m = manifest.get_or_insert_with(|| Manifest {
+        version: MANIFEST_VERSION,
+        width: frame.width,
+        height: frame.height,
+        positive_classes: positive_classes.to_vec(),
+        frames: Vec::new(),
+    });
+    if (m.width, m.height) != (frame.width, frame.height) || m.positive_classes != *positive_classes
+    {
+        return Err(Error::Unsupported(format!(
+            "dataset: {}: robot '{robot}' has a {}x{} camera labelling classes {:?}, but \
+             the dataset is {}x{} with classes {:?}; every camera must agree",
+            scene.display(),
+            frame.width,
+            frame.height,
+            positive_classes,
+            m.width,
+            m.height,
+            m.positive_classes
+        )));
+    }
+    Ok(())
+}
+
+/// Writes pair `k` of `out` (its colour, composited onto a background with the options'
+/// probability, and its labels) into `out_dir`; returns the image's and the label's file
+/// names. `buffers` are reused between pairs.
+fn write_pair(
+    out: &CameraOutput,
+    k: usize,
+    options: &DatasetOptions,
+    composite_rng: &mut impl Rng,
+    buffers: (&mut Vec<u8>, &mut Vec<u8>),
+    out_dir: &Path,
+) -> Result<(String, String), Error> {
+    let (rgb, label) = buffers;
+    let f = &out.frame;
+    let image = format!("images/{k:06}.png");
+    let label_file = format!("labels/{k:06}.png");
+    rgb.clear();
+    for px in f.color_rgba.chunks_exact(4) {
+        rgb.extend_from_slice(&px[..3]);
+    }
+    if options.composite > 0.0 && composite_rng.random::<f64>() < options.composite {
+        composite_background(rgb, &out.truth.data, f.width, composite_rng);
+    }
+    label.clear();
+    label.extend(
+        out.truth
+            .data
+            .iter()
+            .map(|&v| if v != 0 { 255u8 } else { 0 }),
+    );
+    save_png(&out_dir.join(&image), f.width, f.height, rgb, true)?;
+    save_png(&out_dir.join(&label_file), f.width, f.height, label, false)?;
+    Ok((image, label_file))
 }
 
 /// Replaces every background pixel (`mask == 0`) of the RGB image `rgb` (`width` wide) by
