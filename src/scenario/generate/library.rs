@@ -67,113 +67,131 @@ pub(super) fn draw_object(
     let yaw = rng.random_range(0.0..TAU);
     let look = materials.obstacle(look_rng);
     let name = format!("{kind}{k}");
-    let single = |shape: ShapeSpec, z: f64, rpy: [f64; 3], footprint: Footprint| Object {
-        parts: vec![part(name.clone(), shape, [p[0], p[1], z], rpy, look)],
+    let (shape, z, rpy, footprint) = match kind {
+        "box" | "step" => box_like(kind == "step", p, yaw, rng),
+        "cylinder" | "pole" => upright(kind == "pole", p, rng),
+        "ball" => ball(p, rng),
+        "capsule" => capsule(p, yaw, rng),
+        "mesh" => mesh(spec, p, yaw, rng),
+        _ => return furniture(kind == "chair", &name, p, yaw, rng, look),
+    };
+    Object {
+        parts: vec![part(name, shape, [p[0], p[1], z], rpy, look)],
         extent: vec![footprint.clone()],
         floor: vec![footprint],
-    };
-    match kind {
-        "box" | "step" => {
-            let (lo, hi, hz) = if kind == "step" {
-                (0.15, 0.5, rng.random_range(0.0075..=0.02))
-            } else {
-                (0.05, 0.3, rng.random_range(0.05..=0.4))
-            };
-            let half = [rng.random_range(lo..=hi), rng.random_range(lo..=hi)];
-            single(
-                ShapeSpec::Box {
-                    half_extents_m: [half[0], half[1], hz],
-                },
-                hz,
-                [0.0, 0.0, yaw.to_degrees()],
-                Footprint::Rect {
-                    centre: p,
-                    half,
-                    yaw,
-                },
-            )
-        }
-        "cylinder" | "pole" => {
-            let (radius_m, half_height_m) = if kind == "pole" {
-                (rng.random_range(0.01..=0.025), rng.random_range(0.3..=0.7))
-            } else {
-                (rng.random_range(0.04..=0.25), rng.random_range(0.05..=0.4))
-            };
-            single(
-                ShapeSpec::Cylinder {
-                    radius_m,
-                    half_height_m,
-                },
-                half_height_m,
-                [0.0; 3],
-                Footprint::Disc {
-                    centre: p,
-                    radius: radius_m,
-                },
-            )
-        }
-        "ball" => {
-            let radius_m = rng.random_range(0.05..=0.25);
-            single(
-                ShapeSpec::Ball { radius_m },
-                radius_m,
-                [0.0; 3],
-                Footprint::Disc {
-                    centre: p,
-                    radius: radius_m,
-                },
-            )
-        }
-        "capsule" => {
-            let (radius_m, half_height_m) =
-                (rng.random_range(0.04..=0.15), rng.random_range(0.05..=0.3));
-            let shape = ShapeSpec::Capsule {
-                radius_m,
-                half_height_m,
-            };
-            if rng.random::<bool>() {
-                single(
-                    shape,
-                    half_height_m + radius_m,
-                    [0.0; 3],
-                    Footprint::Disc {
-                        centre: p,
-                        radius: radius_m,
-                    },
-                )
-            } else {
-                // Lying on its side along its yaw.
-                single(
-                    shape,
-                    radius_m,
-                    [90.0, 0.0, (yaw - FRAC_PI_2).to_degrees()],
-                    Footprint::Rect {
-                        centre: p,
-                        half: [half_height_m + radius_m, radius_m],
-                        yaw,
-                    },
-                )
-            }
-        }
-        "mesh" => {
-            let path = spec.meshes.choose(rng).cloned().unwrap_or_default();
-            let scale = rng.random_range(0.2..=0.5);
-            single(
-                ShapeSpec::Mesh {
-                    path,
-                    scale,
-                    convex: true,
-                },
-                0.0,
-                [0.0, 0.0, yaw.to_degrees()],
-                Footprint::Disc {
-                    centre: p,
-                    radius: 0.5 * scale * 2f64.sqrt(),
-                },
-            )
-        }
-        _ => furniture(kind == "chair", &name, p, yaw, rng, look),
     }
+}
+
+/// One shape standing on its own: the shape, its centre height, its roll, pitch and
+/// yaw (degrees) and its floor footprint.
+type Single = (ShapeSpec, f64, [f64; 3], Footprint);
+
+/// A box, or a low step, of the library at `p`.
+fn box_like(step: bool, p: [f64; 2], yaw: f64, rng: &mut ChaCha8Rng) -> Single {
+    let (lo, hi, hz) = if step {
+        (0.15, 0.5, rng.random_range(0.0075..=0.02))
+    } else {
+        (0.05, 0.3, rng.random_range(0.05..=0.4))
+    };
+    let half = [rng.random_range(lo..=hi), rng.random_range(lo..=hi)];
+    (
+        ShapeSpec::Box {
+            half_extents_m: [half[0], half[1], hz],
+        },
+        hz,
+        [0.0, 0.0, yaw.to_degrees()],
+        Footprint::Rect {
+            centre: p,
+            half,
+            yaw,
+        },
+    )
+}
+
+/// An upright cylinder, or a thin pole, of the library at `p`.
+fn upright(pole: bool, p: [f64; 2], rng: &mut ChaCha8Rng) -> Single {
+    let (radius_m, half_height_m) = if pole {
+        (rng.random_range(0.01..=0.025), rng.random_range(0.3..=0.7))
+    } else {
+        (rng.random_range(0.04..=0.25), rng.random_range(0.05..=0.4))
+    };
+    (
+        ShapeSpec::Cylinder {
+            radius_m,
+            half_height_m,
+        },
+        half_height_m,
+        [0.0; 3],
+        Footprint::Disc {
+            centre: p,
+            radius: radius_m,
+        },
+    )
+}
+
+/// A ball on the floor at `p`.
+fn ball(p: [f64; 2], rng: &mut ChaCha8Rng) -> Single {
+    let radius_m = rng.random_range(0.05..=0.25);
+    (
+        ShapeSpec::Ball { radius_m },
+        radius_m,
+        [0.0; 3],
+        Footprint::Disc {
+            centre: p,
+            radius: radius_m,
+        },
+    )
+}
+
+/// A capsule at `p`, upright or lying along `yaw`.
+fn capsule(p: [f64; 2], yaw: f64, rng: &mut ChaCha8Rng) -> Single {
+    let (radius_m, half_height_m) = (rng.random_range(0.04..=0.15), rng.random_range(0.05..=0.3));
+    let shape = ShapeSpec::Capsule {
+        radius_m,
+        half_height_m,
+    };
+    if rng.random::<bool>() {
+        (
+            shape,
+            half_height_m + radius_m,
+            [0.0; 3],
+            Footprint::Disc {
+                centre: p,
+                radius: radius_m,
+            },
+        )
+    } else {
+        // Lying on its side along its yaw.
+        (
+            shape,
+            radius_m,
+            [90.0, 0.0, (yaw - FRAC_PI_2).to_degrees()],
+            Footprint::Rect {
+                centre: p,
+                half: [half_height_m + radius_m, radius_m],
+                yaw,
+            },
+        )
+    }
+}
+
+/// One of the spec's meshes at `p`.
+fn mesh(spec: &RoomsSpec, p: [f64; 2], yaw: f64, rng: &mut ChaCha8Rng) -> Single {
+    let path = spec.meshes.choose(rng).cloned().unwrap_or_default();
+    let scale = rng.random_range(0.2..=0.5);
+    (
+        ShapeSpec::Mesh {
+            path,
+            scale,
+            convex: true,
+        },
+        0.0,
+        [0.0, 0.0, yaw.to_degrees()],
+        Footprint::Disc {
+            centre: p,
+            radius: 0.5 * scale * 2f64.sqrt(),
+        },
+    )
 }
 
 /// A table (top on four legs) or a chair (seat on four legs, with a back).
