@@ -361,7 +361,8 @@ mod tests {
             .boundary_segments()
             .iter()
             .filter(|(a, b)| {
-                (a[1] - b[1]).abs() < 1e-9 && (a[1] - plan.corner_m(0, 20)[1]).abs() < 1e-9
+                (a[1] - b[1]).abs() < 1e-9
+                    && (a[1] - plan.corner_m(0, i64::from(20 + PAD))[1]).abs() < 1e-9
             })
             .count();
         assert_eq!(top_of_corridor, 2);
