@@ -203,6 +203,34 @@ fn the_shipped_workpiece_model_segments_unseen_placements() {
     );
 }
 
+/// The generated-roads model, on frames rendered now from reserved test roads (never
+/// trained on; the stated floor is below the 0.941 IoU measured on 600 such pairs).
+#[test]
+fn the_generated_roads_model_segments_unseen_roads() {
+    let options = DatasetOptions {
+        frames: 16,
+        every: 10,
+        frames_per_run: 8,
+        start_secs: 9.0,
+        seed: 500,
+        randomize: false,
+        test_block: true,
+        backend: BackendChoice::Gl,
+        ..Default::default()
+    };
+    let r = fresh_eval(
+        "assets/models/road_generated_binary_segnet.safetensors",
+        "scenes/gen_roads.ron",
+        &options,
+        "gen-roads",
+    );
+    assert!(
+        r.iou > 0.85,
+        "test-road IoU {:.4} (stated floor: 0.85)",
+        r.iou
+    );
+}
+
 /// Compositing (peg-in-hole-segmentation.txt, Algorithm 1) replaces the background and
 /// only the background: the labels stay, foreground pixels stay.
 #[test]
