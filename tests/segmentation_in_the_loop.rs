@@ -203,6 +203,34 @@ fn the_shipped_workpiece_model_segments_unseen_placements() {
     );
 }
 
+/// The generated-rooms floor model, on frames rendered now from reserved test rooms
+/// (never trained on; the stated floor is below the 0.968 IoU measured on 1200 such pairs).
+#[test]
+fn the_generated_rooms_model_segments_unseen_rooms() {
+    let options = DatasetOptions {
+        frames: 24,
+        every: 12,
+        frames_per_run: 12,
+        seed: 500,
+        randomize: false,
+        test_block: true,
+        backend: BackendChoice::Gl,
+        ..Default::default()
+    };
+    let r = fresh_eval(
+        "assets/models/floor_generated_binary_segnet.safetensors",
+        "scenes/gen_rooms.ron",
+        &options,
+        "gen-rooms",
+    );
+    assert!(
+        r.iou > 0.85,
+        "test-room IoU {:.4} (stated floor: 0.85)",
+        r.iou
+    );
+    assert!(r.accuracy > 0.9, "test-room accuracy {:.4}", r.accuracy);
+}
+
 /// The generated-roads model, on frames rendered now from reserved test roads (never
 /// trained on; the stated floor is below the 0.941 IoU measured on 600 such pairs).
 #[test]
