@@ -6,20 +6,15 @@ use std::process::ExitCode;
 
 use roboloop::scenario::generate::{self, Split};
 
-use super::Overrides;
+use super::SceneArgs;
 
 /// Write the concrete scenario that a template with a `generator` gives for one seed (the
 /// world, lights and robot placements filled in), as RON, to stdout or --out. The file
 /// runs as it stands; its block (train, validation, test) is noted in its description.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// The template scenario file (RON).
-    scene: PathBuf,
-    /// The seed [default: the template's].
-    #[arg(long)]
-    seed: Option<u64>,
     #[command(flatten)]
-    overrides: Overrides,
+    scene: SceneArgs,
     /// Write here instead of stdout; relative asset paths stay relative to the
     /// template's folder, so write next to it.
     #[arg(long)]
@@ -28,22 +23,22 @@ pub struct Args {
 
 /// Writes it.
 pub fn execute(args: Args) -> anyhow::Result<ExitCode> {
-    let mut template = roboloop::run::load_with(&args.scene, &args.overrides.sets)?;
+    let mut template = roboloop::run::load_with(&args.scene.scene, &args.scene.overrides.sets)?;
     if template.generator.is_none() {
         anyhow::bail!(
             "{}: the scenario has no generator (it is concrete already)",
-            args.scene.display()
+            args.scene.scene.display()
         );
     }
-    if let Some(seed) = args.seed {
+    if let Some(seed) = args.scene.seed {
         template.seed = seed;
     }
-    let mut scenario = generate::expand(&template, &args.scene)?;
+    let mut scenario = generate::expand(&template, &args.scene.scene)?;
     let split = Split::of(scenario.seed);
     scenario.description = format!(
         "{} (generated from {}, seed {}, {} block)",
         scenario.description,
-        args.scene.display(),
+        args.scene.scene.display(),
         scenario.seed,
         split.name()
     );

@@ -44,6 +44,29 @@ enum Command {
     Generate(generate::Args),
 }
 
+/// A scenario file with its seed override and `--set` assignments.
+#[derive(clap::Args, Debug)]
+pub struct SceneArgs {
+    /// The scenario file (RON).
+    pub scene: std::path::PathBuf,
+    /// Override the scenario's seed.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    #[command(flatten)]
+    pub overrides: Overrides,
+}
+
+impl SceneArgs {
+    /// The scenario loaded, changed by `--set`, seeded and compiled.
+    pub fn prepare(&self) -> anyhow::Result<roboloop::Model> {
+        Ok(roboloop::run::prepare_with(
+            &self.scene,
+            self.seed,
+            &self.overrides.sets,
+        )?)
+    }
+}
+
 /// `--set PATH=VALUE`, on every command that takes a scenario.
 #[derive(clap::Args, Debug)]
 pub struct Overrides {

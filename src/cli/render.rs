@@ -6,23 +6,18 @@ use std::process::ExitCode;
 
 use roboloop_sim::render::BackendChoice;
 
-use super::Overrides;
+use super::SceneArgs;
 
 /// Run a scenario and write each camera's first frames as PNGs: colour, labels as a colour
 /// map, depth as a grey ramp (out/<robot>/<k>_{colour,labels,depth}.png), for every robot
 /// with a camera (the arm's when its scan shoots).
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// The scenario file (RON).
-    scene: PathBuf,
+    #[command(flatten)]
+    scene: SceneArgs,
     /// Frames per camera.
     #[arg(long, default_value_t = 1)]
     frames: u64,
-    /// Override the scenario's seed.
-    #[arg(long)]
-    seed: Option<u64>,
-    #[command(flatten)]
-    overrides: Overrides,
     /// Output folder [default: out/<scenario name>-render].
     #[arg(long)]
     out: Option<PathBuf>,
@@ -33,7 +28,7 @@ pub struct Args {
 
 /// Renders them.
 pub fn execute(args: Args) -> anyhow::Result<ExitCode> {
-    let model = roboloop::run::prepare_with(&args.scene, args.seed, &args.overrides.sets)?;
+    let model = args.scene.prepare()?;
     let out = args
         .out
         .unwrap_or_else(|| PathBuf::from("out").join(format!("{}-render", model.scenario.name)));

@@ -7,7 +7,7 @@ use std::process::ExitCode;
 use anyhow::Context;
 use roboloop_sim::render::BackendChoice;
 
-use super::Overrides;
+use super::SceneArgs;
 
 /// Run a scenario headlessly and write report.json and trace.csv.
 ///
@@ -16,13 +16,8 @@ use super::Overrides;
 /// could not be loaded.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// The scenario file (RON).
-    scene: PathBuf,
-    /// Override the scenario's seed.
-    #[arg(long)]
-    seed: Option<u64>,
     #[command(flatten)]
-    overrides: Overrides,
+    scene: SceneArgs,
     /// Output folder [default: out/<scenario name>-seed<seed>].
     #[arg(long)]
     out: Option<PathBuf>,
@@ -38,7 +33,7 @@ pub struct Args {
 
 /// Runs it.
 pub fn execute(args: Args) -> anyhow::Result<ExitCode> {
-    let model = roboloop::run::prepare_with(&args.scene, args.seed, &args.overrides.sets)?;
+    let model = args.scene.prepare()?;
     let out = args.out.unwrap_or_else(|| {
         PathBuf::from("out").join(format!(
             "{}-seed{}",
@@ -46,7 +41,7 @@ pub fn execute(args: Args) -> anyhow::Result<ExitCode> {
         ))
     });
     let report = roboloop::run_to_dir(&model, args.backend, &out, args.record)
-        .with_context(|| format!("running {}", args.scene.display()))?;
+        .with_context(|| format!("running {}", args.scene.scene.display()))?;
     // Printing may fail (a closed pipe); the run's files are already written.
     let mut stdout = std::io::stdout().lock();
     let _ = writeln!(
