@@ -1,7 +1,7 @@
 //! Protects the admittance law (`control/src/arm/admittance.rs`): its discrete step response
 //! matches the analytic second-order solution, and in a closed loop with a stiff 1-D contact
 //! (a position-servoed tool pressing on a spring surface) the filtered, heavily damped law
-//! settles the contact force at the desired 10 N without the 3-36 N oscillation FACTS.md
+//! settles the contact force at the desired 10 N without the 3-36 N oscillation
 //! measured with a naive loop, which this test also reproduces so it can fail.
 
 use roboloop_control::arm::{AdmittanceAxis, AdmittanceParams};
@@ -78,7 +78,7 @@ fn pressing_settles_at_the_desired_force_without_oscillating() {
 
 #[test]
 fn naive_loop_oscillates() {
-    // Light damping, no filter: what FACTS.md measured oscillating between 3 and 36 N.
+    // Light damping, no filter: what was measured oscillating between 3 and 36 N.
     let naive = AdmittanceParams {
         mass_kg: 1.0,
         damping_nspm: 50.0,

@@ -3,7 +3,7 @@
 //!
 //! Why convex pieces: on rapier 0.36 a hole as a triangle mesh exploded or let the peg tunnel
 //! except at 1/1000 s, while ~48 convex sectors per hole plus a bottom worked at 1/240 to
-//! 1/1000 s with 0.25-0.5 mm clearance (FACTS.md).
+//! 1/1000 s with 0.25-0.5 mm clearance (measured).
 //!
 //! Decomposition: every hole sits in a square cell of side [`WorkpieceSpec::cell_m`]. The
 //! cell's material around the hole is cut into [`WorkpieceSpec::sectors`] angular sectors

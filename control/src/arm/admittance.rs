@@ -12,7 +12,7 @@
 //! `F_des = 0` makes the peg compliant around its reference (the paper: "rigid along the peg
 //! axis and compliant along the other directions", Table 3).
 //!
-//! A naive loop on rapier oscillated between 3 and 36 N (FACTS.md): the measured force is
+//! A naive loop on rapier oscillated between 3 and 36 N (measured): the measured force is
 //! filtered by a first-order low-pass, the damping is high relative to the contact stiffness
 //! (the loop's crossover `k_contact / D` stays well under the filter's cutoff) and the law
 //! is integrated implicitly (backward Euler), so a small `M` cannot destabilise it.
@@ -196,7 +196,7 @@ impl AdmittanceAxis {
 /// When a peg counts as inserted: deep enough AND laterally inside the hole.
 ///
 /// Soft contacts let a peg be pushed "into" a rim it is misaligned with by more than the
-/// clearance (FACTS.md): depth alone would call that a success. Requiring the peg axis to
+/// clearance (measured in rapier): depth alone would call that a success. Requiring the peg axis to
 /// be within the radial clearance of the true hole axis over the inserted length rules it
 /// out: a peg past the rim by more than the clearance is penetrating the wall.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

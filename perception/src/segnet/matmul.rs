@@ -1,7 +1,7 @@
 //! Safe matrix multiplication on top of the `gemm` crate (runtime-dispatched AVX-512 /
 //! AVX2 / scalar f32 kernels).
 //!
-//! Measured here (FACTS.md): a training step of a 4-stage binary encoder + PSP on gemm 0.19
+//! Measured here: a training step of a 4-stage binary encoder + PSP on gemm 0.19
 //! took 58 ms per batch of 8x3x120x160, against 364 ms in candle; this wrapper is what the
 //! convolutions call. Results are deterministic for a given CPU: with
 //! [`gemm::Parallelism::None`] (always used here; parallelism comes from the batch) the

@@ -36,7 +36,7 @@ pub struct TrainConfig {
     pub model: ModelConfig,
     /// Epochs to train (total, counting those a resumed checkpoint already did).
     pub epochs: usize,
-    /// Images per step (8 in the measurements of FACTS.md).
+    /// Images per step (8 in the training-speed measurements).
     pub batch_size: usize,
     /// Adam learning rate (1e-3 in both seeds).
     pub learning_rate: f32,

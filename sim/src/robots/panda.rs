@@ -11,12 +11,12 @@
 //! - Gravity: the links have `gravity_scale = 0`, i.e. perfect gravity compensation. The
 //!   real Panda's controller adds `g(q)` to every command internally (libfranka), so a
 //!   joint-impedance command on the real robot behaves like this PD on a weightless arm;
-//!   rapier has no inverse-dynamics call for `g(q)` on a multibody, and FACTS.md measured
+//!   rapier has no inverse-dynamics call for `g(q)` on a multibody, and it was measured
 //!   3e-6 rad tracking this way. The peg is weightless too, as if the wrist sensor had been
 //!   tared with the peg mounted (what one does on a real F/T sensor), so the sensor reads the
 //!   contact wrench plus the peg's (small) inertial forces.
 //! - The peg: a separate dynamic cylinder on a fixed impulse joint to the flange body (a peg
-//!   collider on the last multibody link jammed in the hole, FACTS.md). It does not collide
+//!   collider on the last multibody link jammed in the hole, measured). It does not collide
 //!   with the arm (collision groups).
 //! - Sensors: joint encoders (multibody joint coordinates), the flange pose, and the wrist
 //!   wrench from the fixed joint's impulses, `impulse * num_solver_iterations / dt` (the
@@ -76,7 +76,7 @@ pub struct PandaParams {
     pub base_yaw_rad: f64,
     /// Joint angles at spawn, radians (Franka's ready posture by default).
     pub initial_joint_positions_rad: [f64; ARM_DOF],
-    /// Position-motor stiffness, N m/rad (FACTS.md: 2000 tracks to ~3e-6 rad).
+    /// Position-motor stiffness, N m/rad (2000 was measured to track to ~3e-6 rad).
     pub motor_stiffness_nmprad: f64,
     /// Position-motor damping, N m s/rad.
     pub motor_damping_nmsprad: f64,
@@ -424,7 +424,7 @@ impl Panda {
             .get_multibody_mut(mb_index)
             .ok_or_else(|| SimError::Shape("the arm's multibody is gone".into()))?;
         // Settle the root type first: before the first step a fixed-root multibody still
-        // counts the six dofs of a free root (FACTS.md), and dof indices shift after.
+        // counts the six dofs of a free root (measured), and dof indices shift after.
         mb.forward_kinematics(&physics.bodies, true);
         let mut disp = vec![0.0f32; mb.ndofs()];
         for (i, link_id) in links.iter().enumerate() {
@@ -493,7 +493,7 @@ impl Panda {
     /// The wrist force/torque sensor: the wrench the environment exerts on the peg (and
     /// through it on the flange), base frame, torque about the flange origin. From the
     /// fixed joint's impulses of the last substep, `impulse * num_solver_iterations / dt`
-    /// (FACTS.md), and half that for the angular rows (checked against applied forces).
+    /// (measured), and half that for the angular rows (checked against applied forces).
     /// Includes the peg's inertial forces (`-m a`), no weight (tared).
     pub fn wrist_wrench(&self, world: &SimWorld) -> Wrench {
         let params = &world.physics.integration_parameters;
