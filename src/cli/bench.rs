@@ -1,6 +1,5 @@
 //! `roboloop bench`: this machine's renderer and closed-loop speeds.
 
-use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -45,11 +44,5 @@ pub fn execute(args: Args) -> anyhow::Result<ExitCode> {
     let models: Vec<(&std::path::Path, [u32; 2])> =
         models.iter().map(|(p, s)| (p.as_path(), *s)).collect();
     let report = roboloop::tools::bench::run_bench(&scenes, &models, backend)?;
-    let text = if json {
-        serde_json::to_string_pretty(&report)? + "\n"
-    } else {
-        report.table()
-    };
-    let _ = write!(std::io::stdout(), "{text}");
-    Ok(ExitCode::SUCCESS)
+    super::print_json_or_table(json, &report, || report.table())
 }

@@ -1,6 +1,5 @@
 //! `roboloop camera-study`: the bird's-eye mask's sensitivity to camera rotation.
 
-use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -57,11 +56,5 @@ pub fn execute(args: Args) -> anyhow::Result<ExitCode> {
     };
     let report = roboloop::tools::camera_study::run_study(&model, &options)
         .with_context(|| format!("camera study of {}", scene.display()))?;
-    let text = if json {
-        serde_json::to_string_pretty(&report)? + "\n"
-    } else {
-        report.table()
-    };
-    let _ = write!(std::io::stdout(), "{text}");
-    Ok(ExitCode::SUCCESS)
+    super::print_json_or_table(json, &report, || report.table())
 }

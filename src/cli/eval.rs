@@ -1,6 +1,5 @@
 //! `roboloop eval`: segmentation models scored on a dataset.
 
-use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -31,11 +30,5 @@ pub fn execute(args: Args) -> anyhow::Result<ExitCode> {
         json,
     } = args;
     let rows = roboloop::tools::learn::run_eval(&models, &data, split.as_deref())?;
-    let text = if json {
-        serde_json::to_string_pretty(&rows)? + "\n"
-    } else {
-        roboloop::tools::learn::eval_table(&rows)
-    };
-    let _ = write!(std::io::stdout(), "{text}");
-    Ok(ExitCode::SUCCESS)
+    super::print_json_or_table(json, &rows, || roboloop::tools::learn::eval_table(&rows))
 }

@@ -44,6 +44,23 @@ enum Command {
     Generate(generate::Args),
 }
 
+/// Prints `value` as pretty JSON with `json`, else the table `table` makes; a failed
+/// print (a closed pipe) is ignored, the work being done.
+pub fn print_json_or_table(
+    json: bool,
+    value: &impl serde::Serialize,
+    table: impl FnOnce() -> String,
+) -> anyhow::Result<ExitCode> {
+    use std::io::Write;
+    let text = if json {
+        serde_json::to_string_pretty(value)? + "\n"
+    } else {
+        table()
+    };
+    let _ = write!(std::io::stdout(), "{text}");
+    Ok(ExitCode::SUCCESS)
+}
+
 /// A scenario file with its seed override and `--set` assignments.
 #[derive(clap::Args, Debug)]
 pub struct SceneArgs {
