@@ -4,6 +4,7 @@ use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+use roboloop::tools::batch::results::{CORRUPT_FILE, RUNS_FILE};
 use roboloop_sim::render::BackendChoice;
 
 use super::SeedRange;
@@ -11,7 +12,9 @@ use super::SeedRange;
 /// Run every (scenario, configuration, seed) of an experiment in parallel and write
 /// DIR/runs.jsonl (one line per finished run) and DIR/summary.json (success rates with
 /// Wilson 95 % intervals, statistics of every metric). Re-running resumes: finished
-/// runs are skipped. Exit status 1 when any run ended in error.
+/// runs are skipped; lines of runs.jsonl that are not records are moved into
+/// DIR/runs.corrupt.jsonl. One batch per folder at a time (DIR/batch.lock). Exit status
+/// 1 when any run ended in error.
 #[derive(clap::Args, Debug)]
 pub struct Args {
     /// Scenario files (RON).
@@ -40,6 +43,9 @@ pub struct Args {
     /// Render backend: auto, gl, vulkan, metal, dx12.
     #[arg(long, default_value = "auto")]
     backend: BackendChoice,
+    /// Run again the runs recorded as `error`; the new record supersedes the old one.
+    #[arg(long)]
+    retry_errors: bool,
 }
 
 /// Runs the batch.
@@ -53,6 +59,7 @@ pub fn execute(args: Args) -> anyhow::Result<ExitCode> {
         record,
         shard,
         backend,
+        retry_errors,
     } = args;
     let plan = roboloop::tools::batch::BatchPlan::new(&scenes, seeds.0, &sets)?;
     let jobs = jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
@@ -61,18 +68,36 @@ pub fn execute(args: Args) -> anyhow::Result<ExitCode> {
         shard,
         backend,
         record,
+        retry_errors,
     };
     let result = roboloop::tools::batch::run_batch(&plan, options, &out)?;
     let mut stdout = std::io::stdout().lock();
     let _ = write!(stdout, "{}", result.summary.table());
     let _ = writeln!(
         stdout,
-        "{} run(s) done, {} already in {}, {} error(s)",
+        "{} run(s) done ({} retried), {} already in {}, {} error(s)",
         result.ran,
+        result.retried,
         result.skipped,
-        out.join("runs.jsonl").display(),
+        out.join(RUNS_FILE).display(),
         result.errors
     );
+    if result.not_retried > 0 {
+        let _ = writeln!(
+            stdout,
+            "{} error run(s) not retried (--retry-errors runs them again)",
+            result.not_retried
+        );
+    }
+    if !result.set_aside.is_empty() {
+        let _ = writeln!(
+            stdout,
+            "{} line(s) of {} were not records, moved to {}",
+            result.set_aside.len(),
+            RUNS_FILE,
+            out.join(CORRUPT_FILE).display()
+        );
+    }
     Ok(if result.errors > 0 {
         ExitCode::from(1)
     } else {

@@ -15,16 +15,25 @@ pub struct Args {
     /// Folder for the figures [default: DIR/figures].
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Draw a batch folder without the lines of its runs.jsonl that are not records
+    /// (each named on stderr) instead of failing on them.
+    #[arg(long)]
+    skip_corrupt: bool,
 }
 
 /// Draws them.
 pub fn execute(args: Args) -> anyhow::Result<ExitCode> {
-    let Args { dir, out } = args;
+    let Args {
+        dir,
+        out,
+        skip_corrupt,
+    } = args;
+    let options = roboloop::tools::plot::PlotOptions { skip_corrupt };
     let out = out.unwrap_or_else(|| dir.join("figures"));
     // The error's text already ends with its cause (`FILE: why`); `{:#}` would
     // print the cause a second time.
-    let plotted =
-        roboloop::tools::plot::plot(&dir, &out).map_err(|e| anyhow::anyhow!(e.to_string()))?;
+    let plotted = roboloop::tools::plot::plot_with(&dir, &out, options)
+        .map_err(|e| anyhow::anyhow!(e.to_string()))?;
     for note in &plotted.notes {
         eprintln!("note: {note}");
     }

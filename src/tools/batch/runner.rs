@@ -1,7 +1,9 @@
-//! Running a batch: the runs not yet in `runs.jsonl`, in parallel on a rayon pool of
-//! `jobs` threads, each isolated (a panic or an error is recorded as an `error` run and the
-//! batch goes on), each appended to `runs.jsonl` as it finishes.
+//! Running a batch: the runs not yet in `runs.jsonl` (and with `--retry-errors` those
+//! recorded as `error`), in parallel on a rayon pool of `jobs` threads, each isolated (a
+//! panic or an error is recorded as an `error` run and the batch goes on), each appended
+//! to `runs.jsonl` as it finishes, with the folder locked against a second batch.
 
+use std::collections::BTreeMap;
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::Path;
 use std::sync::mpsc;
@@ -18,7 +20,7 @@ use crate::outputs::record::Recorder;
 use crate::outputs::report::write_atomic;
 use crate::run::simulate_recorded;
 use crate::tools::batch::plan::{BatchPlan, RunKey, Shard};
-use crate::tools::batch::results::{ResultsFile, RunRecord};
+use crate::tools::batch::results::{BadLine, ResultsFile, RunRecord, latest_per_key};
 use crate::tools::batch::summary::Summary;
 
 /// How to run a batch.
@@ -32,6 +34,8 @@ pub struct BatchOptions {
     pub backend: BackendChoice,
     /// Write one MCAP recording per run into `DIR/recordings/`.
     pub record: bool,
+    /// Run again the runs whose last record is an `error`; the new record supersedes it.
+    pub retry_errors: bool,
 }
 
 /// What a batch did.
@@ -39,37 +43,96 @@ pub struct BatchOptions {
 pub struct BatchOutcome {
     /// The summary over every run in `runs.jsonl` (earlier ones included).
     pub summary: Summary,
-    /// Runs done now.
+    /// Runs done now (retried ones included).
     pub ran: usize,
-    /// Runs skipped because `runs.jsonl` already had them.
+    /// Runs done now that were retried `error` runs.
+    pub retried: usize,
+    /// Runs skipped because `runs.jsonl` already had them (`error` runs not retried
+    /// included).
     pub skipped: usize,
-    /// Runs in `runs.jsonl` whose outcome is `error`.
+    /// Runs of this batch whose last record is an `error` and that were not run again
+    /// (no `--retry-errors`).
+    pub not_retried: usize,
+    /// Runs in `runs.jsonl` whose last record's outcome is `error`.
     pub errors: usize,
+    /// Lines of `runs.jsonl` that were not records, moved into `runs.corrupt.jsonl`.
+    pub set_aside: Vec<BadLine>,
+}
+
+/// The runs of the plan still to do: those without a record, and with `retry_errors`
+/// those whose last record is an `error`. Also counts the `error` runs retried and not.
+fn to_do(
+    plan: &BatchPlan,
+    options: BatchOptions,
+    records: &[RunRecord],
+) -> (Vec<(usize, usize, RunKey)>, usize, usize) {
+    let latest: BTreeMap<&RunKey, Outcome> = latest_per_key(records)
+        .into_iter()
+        .map(|r| (&r.key, r.outcome))
+        .collect();
+    let (mut retried, mut not_retried) = (0, 0);
+    let todo = plan
+        .keys(options.shard)
+        .into_iter()
+        .filter(|(_, _, k)| match latest.get(k) {
+            None => true,
+            Some(Outcome::Error) if options.retry_errors => {
+                retried += 1;
+                true
+            }
+            Some(Outcome::Error) => {
+                not_retried += 1;
+                false
+            }
+            Some(_) => false,
+        })
+        .collect();
+    (todo, retried, not_retried)
 }
 
 /// Runs the batch into `out_dir` (`runs.jsonl`, `summary.json`), resuming what is there.
+/// Holds the folder's lock throughout: a second batch on `out_dir` is refused.
 pub fn run_batch(
     plan: &BatchPlan,
     options: BatchOptions,
     out_dir: &Path,
 ) -> Result<BatchOutcome, Error> {
     let mut results = ResultsFile::open(out_dir)?;
-    let done: std::collections::BTreeSet<RunKey> =
-        results.records.iter().map(|r| r.key.clone()).collect();
-    let all = plan.keys(options.shard);
-    let total = all.len();
-    let todo: Vec<_> = all
-        .into_iter()
-        .filter(|(_, _, k)| !done.contains(k))
-        .collect();
-    let skipped = total - todo.len();
+    let total = plan.keys(options.shard).len();
+    let (todo, retried, not_retried) = to_do(plan, options, &results.records);
+    let ran = todo.len();
+    run_all(plan, options, out_dir, &todo, &mut results)?;
+    let summary = Summary::of(&results.records);
+    write_summary(&summary, out_dir)?;
+    let errors = latest_per_key(&results.records)
+        .iter()
+        .filter(|r| r.outcome == Outcome::Error)
+        .count();
+    Ok(BatchOutcome {
+        summary,
+        ran,
+        retried,
+        skipped: total - ran,
+        not_retried,
+        errors,
+        set_aside: std::mem::take(&mut results.set_aside),
+    })
+}
+
+/// Runs `todo` on the pool, appending each record to `results` as it finishes.
+fn run_all(
+    plan: &BatchPlan,
+    options: BatchOptions,
+    out_dir: &Path,
+    todo: &[(usize, usize, RunKey)],
+    results: &mut ResultsFile,
+) -> Result<(), Error> {
     let bar = ProgressBar::new(todo.len() as u64);
     bar.set_style(
         ProgressStyle::with_template("{bar:40} {pos}/{len} runs, ETA {eta} {msg}")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     let (sender, receiver) = mpsc::channel::<RunRecord>();
-    let ran = todo.len();
     let mut write_error = None;
     // A scoped pool: its threads are joined (thread-locals destroyed) before this returns.
     // With a plain pool they could still be exiting when the process does, and Mesa's GL
@@ -106,22 +169,7 @@ pub fn run_batch(
         });
     pooled.map_err(|e| Error::Unsupported(format!("thread pool: {e}")))?;
     bar.finish_and_clear();
-    if let Some(e) = write_error {
-        return Err(e);
-    }
-    let summary = Summary::of(&results.records);
-    write_summary(&summary, out_dir)?;
-    let errors = results
-        .records
-        .iter()
-        .filter(|r| r.outcome == Outcome::Error)
-        .count();
-    Ok(BatchOutcome {
-        summary,
-        ran,
-        skipped,
-        errors,
-    })
+    write_error.map_or(Ok(()), Err)
 }
 
 /// The file name of a run's recording: scenario name, a digest of the configuration

@@ -7,7 +7,7 @@ use std::fmt::Write as _;
 use serde::{Deserialize, Serialize};
 
 use crate::engine::tick::Outcome;
-use crate::tools::batch::results::RunRecord;
+use crate::tools::batch::results::{RunRecord, latest_per_key};
 
 /// Statistics of one metric over the runs that report it.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -96,16 +96,14 @@ fn stats(mut values: Vec<f64>) -> MetricStats {
 }
 
 impl Summary {
-    /// The summary of `records`, whatever their order; duplicates of a key count once.
+    /// The summary of `records`, in the order they were written: a key recorded more than
+    /// once counts once, with its last record (a run retried with `--retry-errors`
+    /// supersedes its `error` record).
     pub fn of(records: &[RunRecord]) -> Self {
-        let mut by_key: BTreeMap<_, &RunRecord> = BTreeMap::new();
-        for r in records {
-            by_key.entry(&r.key).or_insert(r);
-        }
         let mut groups: BTreeMap<(String, String), Vec<&RunRecord>> = BTreeMap::new();
-        for (key, r) in by_key {
+        for r in latest_per_key(records) {
             groups
-                .entry((key.scenario.clone(), key.config.clone()))
+                .entry((r.key.scenario.clone(), r.key.config.clone()))
                 .or_default()
                 .push(r);
         }

@@ -27,8 +27,21 @@ pub struct Plotted {
     pub notes: Vec<String>,
 }
 
+/// How `plot` treats its inputs.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct PlotOptions {
+    /// Draw a batch folder whose `runs.jsonl` has corrupt lines without them (each named
+    /// in a note) instead of failing.
+    pub skip_corrupt: bool,
+}
+
 /// Writes the figures of the run or batch folder `dir` into `out_dir` (created if needed).
 pub fn plot(dir: &Path, out_dir: &Path) -> Result<Plotted, Error> {
+    plot_with(dir, out_dir, PlotOptions::default())
+}
+
+/// [`plot`] with options.
+pub fn plot_with(dir: &Path, out_dir: &Path, options: PlotOptions) -> Result<Plotted, Error> {
     if !dir.is_dir() {
         return Err(Error::Io {
             path: dir.to_path_buf(),
@@ -54,12 +67,12 @@ pub fn plot(dir: &Path, out_dir: &Path) -> Result<Plotted, Error> {
     if run {
         plot_run(dir, out_dir)
     } else {
-        plot_batch(dir, out_dir)
+        plot_batch(dir, out_dir, options)
     }
 }
 
-fn plot_batch(dir: &Path, out_dir: &Path) -> Result<Plotted, Error> {
-    let (summary, source) = read_summary(dir)?;
+fn plot_batch(dir: &Path, out_dir: &Path, options: PlotOptions) -> Result<Plotted, Error> {
+    let (summary, source, notes) = read_summary(dir, options.skip_corrupt)?;
     let name = source
         .file_name()
         .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
@@ -71,7 +84,7 @@ fn plot_batch(dir: &Path, out_dir: &Path) -> Result<Plotted, Error> {
     )?;
     Ok(Plotted {
         files: files.into(),
-        notes: Vec::new(),
+        notes,
     })
 }
 

@@ -12,7 +12,8 @@ use std::path::{Path, PathBuf};
 use crate::engine::model::Model;
 use crate::error::Error;
 use crate::outputs::report::Report;
-use crate::tools::batch::{RunRecord, Summary};
+use crate::tools::batch::Summary;
+use crate::tools::batch::results::{RUNS_FILE, corrupt_error, read_runs};
 
 /// An error about `path`: what is wrong with its contents.
 pub fn invalid(path: &Path, message: impl Into<String>) -> Error {
@@ -232,18 +233,29 @@ fn read_plans(path: &Path) -> Result<Plans, Error> {
 }
 
 /// A batch folder's summary: `summary.json`, or when it is missing, the summary of
-/// `runs.jsonl`. An empty `runs.jsonl`, a summary without rows, or a malformed line (other
-/// than a torn last line, which a resumed batch redoes) is an error naming the file.
-pub fn read_summary(dir: &Path) -> Result<(Summary, PathBuf), Error> {
-    let runs = dir.join("runs.jsonl");
+/// `runs.jsonl`, with a note for each line of `runs.jsonl` left out. An empty
+/// `runs.jsonl`, a summary without rows, or a corrupt line (any line that is not a record
+/// other than a torn last one, which a resumed batch redoes) unless `skip_corrupt` is an
+/// error naming the file and each `FILE:LINE`.
+pub fn read_summary(
+    dir: &Path,
+    skip_corrupt: bool,
+) -> Result<(Summary, PathBuf, Vec<String>), Error> {
+    let runs = dir.join(RUNS_FILE);
+    let mut notes = Vec::new();
     if runs.is_file() {
-        let records = read_runs(&runs)?;
-        if records.is_empty() {
+        let text = read_runs(&runs)?;
+        let corrupt = text.corrupt();
+        if !skip_corrupt && !corrupt.is_empty() {
+            return Err(corrupt_error(&runs, &corrupt));
+        }
+        notes.extend(text.bad.iter().map(|b| format!("{b}: left out")));
+        if text.records.is_empty() {
             return Err(invalid(&runs, "no finished run in the file"));
         }
         let summary_path = dir.join("summary.json");
         if !summary_path.is_file() {
-            return Ok((Summary::of(&records), runs));
+            return Ok((Summary::of(&text.records), runs, notes));
         }
     }
     let path = dir.join("summary.json");
@@ -251,22 +263,5 @@ pub fn read_summary(dir: &Path) -> Result<(Summary, PathBuf), Error> {
     if summary.groups.is_empty() {
         return Err(invalid(&path, "no rows (groups is empty)"));
     }
-    Ok((summary, path))
-}
-
-fn read_runs(path: &Path) -> Result<Vec<RunRecord>, Error> {
-    let text = read_text(path)?;
-    let mut records = Vec::new();
-    for (i, line) in text.split_inclusive('\n').enumerate() {
-        let Some(line) = line.strip_suffix('\n') else {
-            break; // a torn last line
-        };
-        if line.trim().is_empty() {
-            continue;
-        }
-        let record = serde_json::from_str(line)
-            .map_err(|e| invalid(path, format!("line {}: {e}", i + 1)))?;
-        records.push(record);
-    }
-    Ok(records)
+    Ok((summary, path, notes))
 }

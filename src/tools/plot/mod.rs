@@ -25,4 +25,4 @@ pub mod scene;
 pub mod series;
 pub mod success;
 
-pub use folder::{Plotted, plot};
+pub use folder::{PlotOptions, Plotted, plot, plot_with};
