@@ -204,7 +204,7 @@ fn a_sweep_makes_one_row_per_configuration_and_errors_are_isolated() {
     assert!(
         reasons
             .iter()
-            .all(|r| r.contains("190 is out of range (0, 180)")),
+            .all(|r| r.contains("fov_deg") && r.contains("190 is out of range")),
         "{reasons:?}"
     );
     let _ = std::fs::remove_dir_all(&out);
