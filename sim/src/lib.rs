@@ -31,4 +31,6 @@ pub use robots::quadrotor::{MotorState, Quadrotor, QuadrotorParams};
 pub use scene_view::{LightSpec, SceneView};
 pub use shapes::ShapeSpec;
 pub use workpiece::{SurfaceSamples, Workpiece, WorkpieceSpec};
-pub use world::{BodyTag, Divergence, Motion, PhysicsSettings, SimWorld, StaticObject};
+pub use world::{
+    BodyTag, ClearanceProbe, Divergence, Motion, PhysicsSettings, SimWorld, StaticObject,
+};

@@ -431,6 +431,49 @@ impl SimWorld {
             .min_by(f64::total_cmp)
     }
 
+    /// A [`ClearanceProbe`] over the colliders whose tag `counts` and whose bounds come
+    /// within `radius` of the rectangle `[min, max]` (world x, y, metres).
+    pub fn clearance_probe(
+        &self,
+        min: [f64; 2],
+        max: [f64; 2],
+        radius: f64,
+        counts: impl Fn(&BodyTag) -> bool,
+    ) -> ClearanceProbe<'_> {
+        let (nx, ny) = (PROBE_BUCKETS, PROBE_BUCKETS);
+        let size = [
+            ((max[0] - min[0]) / nx as f64).max(1e-6),
+            ((max[1] - min[1]) / ny as f64).max(1e-6),
+        ];
+        let mut probe = ClearanceProbe {
+            min,
+            size,
+            buckets: vec![Vec::new(); nx * ny],
+            colliders: Vec::new(),
+        };
+        for t in self.tags.iter().filter(|t| counts(t)) {
+            let Some(c) = self.physics.colliders.get(t.collider) else {
+                continue;
+            };
+            let b = c.compute_aabb();
+            let lo = [f64::from(b.mins.x) - radius, f64::from(b.mins.y) - radius];
+            let hi = [f64::from(b.maxs.x) + radius, f64::from(b.maxs.y) + radius];
+            if hi[0] < min[0] || hi[1] < min[1] || lo[0] > max[0] || lo[1] > max[1] {
+                continue;
+            }
+            let k = probe.colliders.len();
+            probe.colliders.push(c);
+            let (i0, j0) = probe.bucket(lo);
+            let (i1, j1) = probe.bucket(hi);
+            for j in j0..=j1 {
+                for i in i0..=i1 {
+                    probe.buckets[j * nx + i].push(k);
+                }
+            }
+        }
+        probe
+    }
+
     /// A byte snapshot of the whole world.
     pub fn snapshot(&self) -> Result<Vec<u8>, SimError> {
         bincode::serde::encode_to_vec(self, bincode::config::standard())
@@ -463,6 +506,41 @@ impl MovingBody {
                 pose
             }
         }
+    }
+}
+
+/// Buckets per side of a [`ClearanceProbe`].
+const PROBE_BUCKETS: usize = 128;
+
+/// Point clearance queries over a fixed set of colliders, bucketed on a uniform grid in
+/// (x, y) so that a query looks only at the colliders near it (a map of 10^5 cells over a
+/// road of thousands of painted dashes stays fast).
+pub struct ClearanceProbe<'a> {
+    min: [f64; 2],
+    size: [f64; 2],
+    /// Per bucket (row-major), indices into `colliders`.
+    buckets: Vec<Vec<usize>>,
+    colliders: Vec<&'a rapier3d::geometry::Collider>,
+}
+
+impl ClearanceProbe<'_> {
+    fn bucket(&self, p: [f64; 2]) -> (usize, usize) {
+        let cell = |k: usize| {
+            let v = ((p[k] - self.min[k]) / self.size[k]).floor();
+            v.clamp(0.0, (PROBE_BUCKETS - 1) as f64) as usize
+        };
+        (cell(0), cell(1))
+    }
+
+    /// Whether a collider of the probe lies within `radius` of `point` (world frame,
+    /// metres); `radius` is at most the one the probe was made with.
+    pub fn within(&self, point: nalgebra::Point3<f64>, radius: f64) -> bool {
+        let (i, j) = self.bucket([point.x, point.y]);
+        let p = rapier3d::math::Vector::new(point.x as f32, point.y as f32, point.z as f32);
+        self.buckets[j * PROBE_BUCKETS + i].iter().any(|&k| {
+            let c = self.colliders[k];
+            f64::from(c.shape().distance_to_point(c.position(), p, true)) <= radius
+        })
     }
 }
 

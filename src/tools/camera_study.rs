@@ -241,13 +241,15 @@ pub fn sample_poses(
     let mut map = GridMap::new([-0.5 * sx, -0.5 * sy], resolution_m, width, height)
         .map_err(|e| Error::Unsupported(format!("camera study map: {e}")))?;
     let geometry = *map.geometry();
+    let lo = geometry.cell_to_world(geometry.cell(0));
+    let hi = geometry.cell_to_world(geometry.cell(geometry.len() - 1));
+    let probe = world.clearance_probe(lo, hi, 0.5 * resolution_m, |t| {
+        t.class != SemanticClass::Floor && t.robot.is_none()
+    });
     for i in 0..geometry.len() {
         let cell = geometry.cell(i);
         let [x, y] = geometry.cell_to_world(cell);
-        let d = world.point_clearance(Point3::new(x, y, 0.05), |t| {
-            t.class != SemanticClass::Floor && t.robot.is_none()
-        });
-        if d.is_some_and(|d| d <= 0.5 * resolution_m) {
+        if probe.within(Point3::new(x, y, 0.05), 0.5 * resolution_m) {
             map.set_obstacle(cell);
         }
     }

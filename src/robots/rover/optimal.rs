@@ -24,13 +24,15 @@ pub fn optimal_path_length_m(world: &SimWorld, robot: &RoverModel) -> Option<f64
     let geometry = *map.geometry();
     // Probe just above the floor, where the robot's footprint is.
     let z = 0.05;
+    let lo = geometry.cell_to_world(geometry.cell(0));
+    let hi = geometry.cell_to_world(geometry.cell(geometry.len() - 1));
+    let probe = world.clearance_probe(lo, hi, 0.5 * res, |t| {
+        t.class != SemanticClass::Floor && t.robot.is_none()
+    });
     for i in 0..geometry.len() {
         let cell = geometry.cell(i);
         let [x, y] = geometry.cell_to_world(cell);
-        let d = world.point_clearance(Point3::new(x, y, z), |t| {
-            t.class != SemanticClass::Floor && t.robot.is_none()
-        });
-        if d.is_some_and(|d| d <= 0.5 * res) {
+        if probe.within(Point3::new(x, y, z), 0.5 * res) {
             map.set_obstacle(cell);
         }
     }
