@@ -4,6 +4,10 @@ use std::path::Path;
 
 use crate::error::SimError;
 
+/// The largest vertex coordinate a mesh may have after scaling, metres: the physics runs
+/// in f32, whose resolution at 10^5 m is 8 mm.
+pub const MAX_COORD_M: f64 = 1e5;
+
 /// A loaded triangle mesh, metres, in the file's frame times the requested scale.
 #[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct MeshData {
@@ -14,7 +18,8 @@ pub struct MeshData {
 }
 
 impl MeshData {
-    /// Reads every object of an OBJ file into one mesh, scaled uniformly.
+    /// Reads every object of an OBJ file into one mesh, scaled uniformly. Rejects files with out-of-range faces, non-finite or too large coordinates, or no
+    /// triangle of non-zero area.
     pub fn load_obj(path: &Path, scale: f64) -> Result<Self, SimError> {
         let err = |message: String| SimError::Mesh {
             path: path.to_path_buf(),
@@ -38,7 +43,13 @@ impl MeshData {
                     p[2] as f64 * scale,
                 ]);
             }
+            let count = (m.positions.len() / 3) as u32;
             for t in m.indices.chunks_exact(3) {
+                if let Some(bad) = t.iter().find(|&&k| k >= count) {
+                    return Err(err(format!(
+                        "a face refers to vertex {bad}, but the object has {count} vertices"
+                    )));
+                }
                 mesh.indices.push([base + t[0], base + t[1], base + t[2]]);
             }
         }
@@ -47,6 +58,23 @@ impl MeshData {
         }
         if mesh.vertices.iter().flatten().any(|c| !c.is_finite()) {
             return Err(err("a vertex coordinate is not finite".into()));
+        }
+        if let Some(c) = mesh
+            .vertices
+            .iter()
+            .flatten()
+            .find(|c| c.abs() > MAX_COORD_M)
+        {
+            return Err(err(format!(
+                "a vertex coordinate is {c} m (scaled); at most {MAX_COORD_M} m"
+            )));
+        }
+        let area2 = |t: &[u32; 3]| {
+            let [a, b, c] = t.map(|k| nalgebra::Vector3::from(mesh.vertices[k as usize]));
+            (b - a).cross(&(c - a)).norm()
+        };
+        if !mesh.indices.iter().any(|t| area2(t) > 1e-12) {
+            return Err(err("every triangle has zero area".into()));
         }
         Ok(mesh)
     }

@@ -94,6 +94,14 @@ pub enum SegnetError {
         /// Tensor name.
         name: String,
     },
+    /// A tensor holds NaN or infinite values (a diverged or corrupted model).
+    #[error("model file: tensor '{name}' has {count} values that are not finite")]
+    NonFinite {
+        /// Tensor name.
+        name: String,
+        /// How many of its values are NaN or infinite.
+        count: usize,
+    },
     /// The file holds a tensor the architecture does not have.
     #[error("model file: unexpected tensor '{name}'")]
     UnexpectedTensor {

@@ -153,11 +153,19 @@ fn read_f32(st: &SafeTensors<'_>, name: &str, shape: &[usize]) -> Result<Vec<f32
             found: view.shape().to_vec(),
         });
     }
-    Ok(view
+    let values: Vec<f32> = view
         .data()
         .chunks_exact(4)
         .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-        .collect())
+        .collect();
+    let count = values.iter().filter(|v| !v.is_finite()).count();
+    if count > 0 {
+        return Err(SegnetError::NonFinite {
+            name: name.into(),
+            count,
+        });
+    }
+    Ok(values)
 }
 
 /// Fills `model`'s parameters from `st`, also returning the names the file has beyond them.
