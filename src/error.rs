@@ -6,7 +6,7 @@ use std::path::PathBuf;
 /// A problem with a scenario file, located in it.
 ///
 /// Displays as `FILE:LINE:COL: FIELD: MESSAGE`, e.g.
-/// `scenes/x.ron:12:5: robots[0].sensors.camera.fov_deg: 190 is out of range (0, 180)`.
+/// `scenes/x.ron:12:5: robots[0].sensors.camera.fov_deg: 190 is out of range [1, 179]`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ScenarioError {
     /// The scenario file.
@@ -72,6 +72,39 @@ pub enum Error {
     /// A feature the scenario asks for that this build cannot run.
     #[error("{0}")]
     Unsupported(String),
+    /// An error of the part of a scenario at `field` (a file it names, a robot), found
+    /// while compiling it; [`crate::engine::model::compile`] turns it into a located
+    /// [`Error::Scenario`].
+    #[error("{field}: {source}")]
+    At {
+        /// The field path, e.g. `robots[0].perception.path`.
+        field: String,
+        /// The cause.
+        source: Box<Error>,
+    },
+}
+
+impl Error {
+    /// This error, attributed to the scenario field `field` (prefixed to a field it
+    /// already names: `robots[1]` then `perception.path`).
+    pub fn at(self, field: &str) -> Self {
+        match self {
+            Error::At {
+                field: inner,
+                source,
+            } => {
+                let sep = if inner.starts_with('[') { "" } else { "." };
+                Error::At {
+                    field: format!("{field}{sep}{inner}"),
+                    source,
+                }
+            }
+            other => Error::At {
+                field: field.to_string(),
+                source: Box::new(other),
+            },
+        }
+    }
 }
 
 impl From<ScenarioError> for Error {

@@ -30,6 +30,14 @@ pub fn prepare_with(path: &Path, seed: Option<u64>, sets: &[Assignment]) -> Resu
     compile(scenario, path)
 }
 
+/// Everything before a run's first step: [`prepare_with`], then the initial world built
+/// (and dropped). `roboloop check` runs this, so a file it accepts is one a run starts on.
+pub fn preflight(path: &Path, seed: Option<u64>, sets: &[Assignment]) -> Result<Model, Error> {
+    let model = prepare_with(path, seed, sets)?;
+    RunState::initial(&model)?;
+    Ok(model)
+}
+
 /// Loads and validates a scenario file with `--set` assignments applied.
 pub fn load_with(path: &Path, sets: &[Assignment]) -> Result<scenario::Scenario, Error> {
     let scenario = scenario::load(path)?;

@@ -68,7 +68,7 @@ fn fov_out_of_range_names_line_column_and_field() {
     assert_eq!(
         errs,
         vec![format!(
-            "tests/data/scenarios/case.ron:{line}:{col}: robots[0].sensors.camera.fov_deg: 190 is out of range (0, 180)"
+            "tests/data/scenarios/case.ron:{line}:{col}: robots[0].sensors.camera.fov_deg: 190 is out of range [1, 179]"
         )]
     );
 }
@@ -106,9 +106,17 @@ fn rate_that_does_not_divide_the_physics_rate_is_rejected() {
 #[test]
 fn non_positive_dt_is_rejected() {
     let src = variant("dt_secs: 0.004166666666666667", "dt_secs: 0.0");
-    assert_one(&src, "dt_secs", "physics.dt_secs: 0 must be positive");
+    assert_one(
+        &src,
+        "dt_secs",
+        "physics.dt_secs: 0 is out of range [1e-5, 0.1] s",
+    );
     let src = variant("dt_secs: 0.004166666666666667", "dt_secs: -0.01");
-    assert_one(&src, "dt_secs", "physics.dt_secs: -0.01 must be positive");
+    assert_one(
+        &src,
+        "dt_secs",
+        "physics.dt_secs: -0.01 is out of range [1e-5, 0.1] s",
+    );
 }
 
 #[test]
@@ -205,7 +213,7 @@ fn the_cli_exits_non_zero_with_one_message_per_problem() {
         assert!(!out.status.success(), "{sub} must fail");
         let stderr = String::from_utf8_lossy(&out.stderr);
         assert!(
-            stderr.contains("bad_fov.ron:") && stderr.contains("190 is out of range (0, 180)"),
+            stderr.contains("bad_fov.ron:") && stderr.contains("190 is out of range [1, 179]"),
             "{sub}: {stderr}"
         );
         assert!(!stderr.contains("panicked"), "{stderr}");

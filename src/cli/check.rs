@@ -1,4 +1,9 @@
 //! `roboloop check`: validate scenario files without running them.
+//!
+//! `check` does everything `run` does before its first step: it parses and validates the
+//! file, compiles it (a generated world drawn from its seed, the meshes and model files it
+//! names read and checked) and builds the initial world. A file `check` accepts is one
+//! `run` starts on.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -20,12 +25,12 @@ pub struct Args {
 pub fn execute(args: Args) -> anyhow::Result<ExitCode> {
     let mut bad = 0;
     for file in &args.files {
-        match roboloop::run::load_with(file, &args.overrides.sets) {
-            Ok(s) => println!(
+        match roboloop::run::preflight(file, None, &args.overrides.sets) {
+            Ok(m) => println!(
                 "{}: ok ({}, {} robot(s))",
                 file.display(),
-                s.name,
-                s.robots.len()
+                m.scenario.name,
+                m.robots.len()
             ),
             Err(e) => {
                 bad += 1;

@@ -46,8 +46,20 @@ pub struct Model {
     pub robots: Vec<RobotModel>,
 }
 
-/// Compiles a validated scenario. `source` is its file (for relative asset paths).
+/// Compiles a validated scenario. `source` is its file (for relative asset paths). A
+/// problem with a part of it (a mesh or model file it names, a robot) is reported at the
+/// line of `source` that holds that part.
 pub fn compile(scenario: Scenario, source: &Path) -> Result<Model, Error> {
+    compile_parts(scenario, source).map_err(|e| match e {
+        Error::At {
+            field,
+            source: cause,
+        } => crate::scenario::load::located(source, field, cause.to_string()).into(),
+        other => other,
+    })
+}
+
+fn compile_parts(scenario: Scenario, source: &Path) -> Result<Model, Error> {
     // A template draws its world from the seed first.
     let scenario = if scenario.generator.is_some() {
         crate::scenario::generate::expand(&scenario, source)?
@@ -57,11 +69,12 @@ pub fn compile(scenario: Scenario, source: &Path) -> Result<Model, Error> {
     let dt = scenario.physics.dt_secs;
     let base = asset_base(source);
     let mut objects = walls(&scenario);
-    for o in &scenario.world.obstacles {
+    for (i, o) in scenario.world.obstacles.iter().enumerate() {
         let mesh = match &o.shape {
-            ShapeSpec::Mesh { path, scale, .. } => {
-                Some(MeshData::load_obj(&base.join(path), *scale)?)
-            }
+            ShapeSpec::Mesh { path, scale, .. } => Some(
+                MeshData::load_obj(&base.join(path), *scale)
+                    .map_err(|e| Error::from(e).at(&format!("world.obstacles[{i}].shape.path")))?,
+            ),
             _ => None,
         };
         let [r, p, y] = o.rpy_deg.map(f64::to_radians);
@@ -87,7 +100,8 @@ pub fn compile(scenario: Scenario, source: &Path) -> Result<Model, Error> {
             if scenario.randomization.road_shape {
                 spec.seed = spec.seed.wrapping_add(scenario.seed);
             }
-            let road = roboloop_sim::RoadWorld::build(&spec)?;
+            let road = roboloop_sim::RoadWorld::build(&spec)
+                .map_err(|e| Error::from(e).at("world.road"))?;
             // The road's first object is its grass; an explicit ground replaces it.
             let skip = usize::from(scenario.world.ground.is_some());
             objects.extend(road.objects.iter().skip(skip).cloned());
@@ -97,11 +111,15 @@ pub fn compile(scenario: Scenario, source: &Path) -> Result<Model, Error> {
     };
     let total_steps = (scenario.duration_secs / dt).round() as u64;
     // Ordered by kind, each kind in file order (the sort is stable).
-    let mut specs: Vec<&crate::scenario::RobotSpec> = scenario.robots.iter().collect();
-    specs.sort_by_key(|r| r.kind.rank());
+    let mut specs: Vec<(usize, &crate::scenario::RobotSpec)> =
+        scenario.robots.iter().enumerate().collect();
+    specs.sort_by_key(|(_, r)| r.kind.rank());
     let robots = specs
         .into_iter()
-        .map(|r| RobotModel::compile(&scenario, r, road.as_ref(), &base))
+        .map(|(i, r)| {
+            RobotModel::compile(&scenario, r, road.as_ref(), &base)
+                .map_err(|e| e.at(&format!("robots[{i}]")))
+        })
         .collect::<Result<Vec<_>, _>>()?;
     let ground = scenario
         .world

@@ -37,7 +37,10 @@ impl RunState {
             .robots
             .iter()
             .enumerate()
-            .map(|(i, r)| r.spawn(&mut world, i, model.scenario.seed))
+            .map(|(i, r)| {
+                r.spawn(&mut world, i, model.scenario.seed)
+                    .map_err(|e| locate_robot_error(model, r.name(), e))
+            })
             .collect::<Result<Vec<_>, _>>()?;
         Ok(Self {
             world,
@@ -63,4 +66,12 @@ impl RunState {
             .map(|(state, _)| state)
             .map_err(|e| Error::Snapshot(e.to_string()))
     }
+}
+
+/// A robot's spawn error, located at the robot's entry in the scenario file.
+fn locate_robot_error(model: &Model, name: &str, e: Error) -> Error {
+    let Some(i) = model.scenario.robots.iter().position(|r| r.name == name) else {
+        return e;
+    };
+    crate::scenario::load::located(&model.source, format!("robots[{i}]"), e.to_string()).into()
 }

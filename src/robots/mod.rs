@@ -370,9 +370,9 @@ impl RobotModel {
     ) -> Result<Self, Error> {
         let perception = match &r.perception {
             PerceptionSpec::GroundTruth => Perception::GroundTruth,
-            PerceptionSpec::Model { path } => {
-                Perception::Model(segmentation::load_shared(&base.join(path))?)
-            }
+            PerceptionSpec::Model { path } => Perception::Model(
+                segmentation::load_shared(&base.join(path)).map_err(|e| e.at("perception.path"))?,
+            ),
         };
         let default_class = match r.kind {
             RobotKind::DiffDrive(_) => SemanticClass::Floor,

@@ -15,23 +15,53 @@ use crate::scenario::validate;
 pub fn ron_options() -> ron::Options {
     ron::Options::default()
         .with_default_extension(Extensions::IMPLICIT_SOME | Extensions::UNWRAP_VARIANT_NEWTYPES)
+        .with_recursion_limit(2 * MAX_NESTING)
 }
+
+/// The largest scenario file read, bytes. The shipped scenes are under 20 KB and a
+/// generated world's RON under 100 KB; a bound keeps a wrong file (a log, a dataset)
+/// from being read whole.
+pub const MAX_FILE_BYTES: u64 = 4 << 20;
+
+/// The deepest nesting of `(`, `[` and `{` a scenario may have. The shipped scenes nest
+/// at most 9 deep; the bound keeps the recursive parsers' stacks small, whatever the input.
+pub const MAX_NESTING: usize = 64;
 
 /// Reads, parses and validates a scenario file. Relative asset paths in it are relative to
 /// the file's folder.
 pub fn load(path: &Path) -> Result<Scenario, Error> {
-    let src = std::fs::read_to_string(path).map_err(|e| ScenarioError {
+    let unreadable = |message: String| ScenarioError {
         file: path.to_path_buf(),
         line_col: None,
         field: None,
-        message: format!("cannot read the scenario file: {e}"),
-    })?;
+        message,
+    };
+    let size = std::fs::metadata(path)
+        .map_err(|e| unreadable(format!("cannot read the scenario file: {e}")))?
+        .len();
+    if size > MAX_FILE_BYTES {
+        return Err(unreadable(format!(
+            "the file is {size} bytes; a scenario is at most {MAX_FILE_BYTES} bytes"
+        ))
+        .into());
+    }
+    let src = std::fs::read_to_string(path)
+        .map_err(|e| unreadable(format!("cannot read the scenario file: {e}")))?;
     parse_str(&src, path)
 }
 
 /// Parses and validates scenario text; `path` names it in errors and anchors relative
 /// asset paths.
 pub fn parse_str(src: &str, path: &Path) -> Result<Scenario, Error> {
+    if let Some(pos) = too_deep(src, MAX_NESTING) {
+        return Err(ScenarioError {
+            file: path.to_path_buf(),
+            line_col: Some((pos.line, pos.col)),
+            field: None,
+            message: format!("nested more than {MAX_NESTING} levels deep"),
+        }
+        .into());
+    }
     let locations = Locations::scan(src);
     let scenario: Scenario = ron_options().from_str(src).map_err(|e| {
         let pos = Position {
@@ -41,7 +71,7 @@ pub fn parse_str(src: &str, path: &Path) -> Result<Scenario, Error> {
         ScenarioError {
             file: path.to_path_buf(),
             line_col: Some((pos.line, pos.col)),
-            field: locations.path_at(pos).map(str::to_string),
+            field: syntax_field(&e.code, locations.path_at(pos)),
             message: e.code.to_string(),
         }
     })?;
@@ -61,6 +91,101 @@ pub fn parse_str(src: &str, path: &Path) -> Result<Scenario, Error> {
             })
             .collect(),
     ))
+}
+
+/// The field a parse error is about: the innermost field around it, and for an unknown,
+/// missing or repeated field, that field's own path.
+fn syntax_field(code: &ron::Error, around: Option<&str>) -> Option<String> {
+    let name = match code {
+        ron::Error::NoSuchStructField { found, .. } => found.as_str(),
+        ron::Error::MissingStructField { field, .. }
+        | ron::Error::DuplicateStructField { field, .. } => field,
+        _ => return around.map(str::to_string),
+    };
+    Some(match around {
+        Some(p) if p == name || p.ends_with(&format!(".{name}")) => p.to_string(),
+        Some(p) => format!("{p}.{name}"),
+        None => name.to_string(),
+    })
+}
+
+/// A problem with `field` of the scenario file `path`, located at the line that writes
+/// it (or its nearest written ancestor).
+pub fn located(path: &Path, field: String, message: String) -> ScenarioError {
+    let line_col = std::fs::read_to_string(path)
+        .ok()
+        .filter(|src| too_deep(src, MAX_NESTING).is_none())
+        .and_then(|src| Locations::scan(&src).find(&field))
+        .map(|p| (p.line, p.col));
+    ScenarioError {
+        file: path.to_path_buf(),
+        line_col,
+        field: Some(field),
+        message,
+    }
+}
+
+/// Where `src` first nests deeper than `limit` brackets, outside strings and comments.
+fn too_deep(src: &str, limit: usize) -> Option<Position> {
+    let mut depth = 0usize;
+    let mut pos = Position { line: 1, col: 1 };
+    let mut chars = src.chars().peekable();
+    let mut in_string = false;
+    let mut line_comment = false;
+    let mut block_comments = 0usize;
+    while let Some(c) = chars.next() {
+        let here = pos;
+        if c == '\n' {
+            pos.line += 1;
+            pos.col = 1;
+            line_comment = false;
+        } else {
+            pos.col += 1;
+        }
+        let next = chars.peek().copied();
+        if line_comment {
+            continue;
+        }
+        if block_comments > 0 {
+            if c == '*' && next == Some('/') {
+                block_comments -= 1;
+                chars.next();
+                pos.col += 1;
+            } else if c == '/' && next == Some('*') {
+                block_comments += 1;
+                chars.next();
+                pos.col += 1;
+            }
+            continue;
+        }
+        if in_string {
+            if c == '\\' {
+                chars.next();
+                pos.col += 1;
+            } else if c == '"' {
+                in_string = false;
+            }
+            continue;
+        }
+        match (c, next) {
+            ('"', _) => in_string = true,
+            ('/', Some('/')) => line_comment = true,
+            ('/', Some('*')) => {
+                block_comments += 1;
+                chars.next();
+                pos.col += 1;
+            }
+            ('(' | '[' | '{', _) => {
+                depth += 1;
+                if depth > limit {
+                    return Some(here);
+                }
+            }
+            (')' | ']' | '}', _) => depth = depth.saturating_sub(1),
+            _ => {}
+        }
+    }
+    None
 }
 
 /// The folder that relative asset paths of a scenario file start from.

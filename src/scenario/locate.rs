@@ -32,6 +32,10 @@ struct Entry {
 #[derive(Clone, Debug, Default)]
 pub struct Locations {
     entries: Vec<Entry>,
+    /// Every scalar that reads as a number (`1.5`, `-3`, `NaN`, `inf`): path and token.
+    numbers: Vec<(String, String)>,
+    /// Where the document's value starts.
+    root: Option<Position>,
 }
 
 impl Locations {
@@ -42,22 +46,34 @@ impl Locations {
             i: 0,
             pos: Position { line: 1, col: 1 },
             out: Vec::new(),
+            numbers: Vec::new(),
         };
+        scanner.skip_trivia();
+        let root = scanner.peek().map(|_| scanner.pos);
         scanner.value("");
         Self {
             entries: scanner.out,
+            numbers: scanner.numbers,
+            root,
         }
     }
 
+    /// Every numeric scalar in the document, with its field path, in document order.
+    pub fn numbers(&self) -> impl Iterator<Item = (String, &str)> {
+        self.numbers.iter().map(|(p, t)| (p.clone(), t.as_str()))
+    }
+
     /// Where `path` starts; for a path that is not written in the file (a defaulted field)
-    /// the position of its nearest written ancestor.
+    /// the position of its nearest written ancestor, or of the document itself.
     pub fn find(&self, path: &str) -> Option<Position> {
         let mut p = path;
         loop {
             if let Some(e) = self.entries.iter().find(|e| e.path == p) {
                 return Some(e.start);
             }
-            let cut = p.rfind(['.', '['])?;
+            let Some(cut) = p.rfind(['.', '[']) else {
+                return self.root;
+            };
             p = &p[..cut];
         }
     }
@@ -77,6 +93,7 @@ struct Scanner {
     i: usize,
     pos: Position,
     out: Vec<Entry>,
+    numbers: Vec<(String, String)>,
 }
 
 impl Scanner {
@@ -190,20 +207,27 @@ impl Scanner {
             }
             Some('r') if matches!(self.peek_at(1), Some('"' | '#')) => self.raw_string(),
             Some(c) if c.is_alphabetic() || c == '_' => {
-                self.ident();
+                let name = self.ident();
                 self.skip_trivia();
-                if self.peek() == Some('(') {
+                if matches!(name.as_str(), "NaN" | "inf") {
+                    self.numbers.push((path.to_string(), name));
+                } else if self.peek() == Some('(') {
                     // An enum variant or `Some(..)`: transparent for paths, including
                     // the single value of a newtype variant.
                     self.group_with(path, ')', true);
                 }
             }
             Some(_) => {
+                let start = self.i;
                 while self
                     .peek()
                     .is_some_and(|c| !c.is_whitespace() && !",)]}".contains(c))
                 {
                     self.bump();
+                }
+                let token: String = self.chars[start..self.i].iter().collect();
+                if token.starts_with(|c: char| c.is_ascii_digit() || "+-.".contains(c)) {
+                    self.numbers.push((path.to_string(), token));
                 }
             }
             None => {}
