@@ -61,6 +61,7 @@ fn a_trained_model_runs_in_the_loop_deterministically() {
     let out = dir.join("tiny.safetensors");
     let options = TrainOptions {
         data: dir.clone(),
+        more_data: Vec::new(),
         arch: Arch::BinarySegnet,
         width: 8,
         epochs: 2,

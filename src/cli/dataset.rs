@@ -59,6 +59,11 @@ pub struct Args {
     /// and validation blocks' (docs/protocol.md).
     #[arg(long)]
     test_block: bool,
+    /// Drive each run with the scenario's own perception (e.g. a model set by --set)
+    /// instead of the labels: the pairs are then the frames that perception meets when it
+    /// drives itself (DAgger's data), still labelled by the renderer.
+    #[arg(long)]
+    keep_perception: bool,
     #[command(flatten)]
     overrides: Overrides,
 }
@@ -79,6 +84,7 @@ pub fn execute(args: Args) -> anyhow::Result<ExitCode> {
         out,
         backend,
         test_block,
+        keep_perception,
         overrides,
     } = args;
     if !(0.0..=1.0).contains(&composite) {
@@ -102,6 +108,7 @@ pub fn execute(args: Args) -> anyhow::Result<ExitCode> {
         wide_colours,
         sets: roboloop::scenario::overrides::pairs(&overrides.sets),
         test_block,
+        keep_perception,
         ..Default::default()
     };
     if let Some(names) = floor_textures {

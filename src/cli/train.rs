@@ -10,9 +10,9 @@ use anyhow::Context;
 /// checkpoint after each epoch next to the output (FILE.ckpt.safetensors).
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// Dataset folder (from `roboloop dataset`).
-    #[arg(long)]
-    data: PathBuf,
+    /// Dataset folder (from `roboloop dataset`); repeat to train on several.
+    #[arg(long, required = true)]
+    data: Vec<PathBuf>,
     /// binary_segnet, real_segnet or irdc.
     #[arg(long, default_value = "binary_segnet")]
     arch: String,
@@ -83,8 +83,11 @@ pub fn execute(args: Args) -> anyhow::Result<ExitCode> {
     let arch = roboloop_perception::segnet::Arch::from_name(&arch).with_context(|| {
         format!("--arch: unknown architecture '{arch}' (binary_segnet, real_segnet, irdc)")
     })?;
+    let mut data = data.into_iter();
+    let first = data.next().context("--data: no dataset folder given")?;
     let options = roboloop::tools::learn::TrainOptions {
-        data,
+        data: first,
+        more_data: data.collect(),
         arch,
         width,
         epochs,

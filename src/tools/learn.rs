@@ -27,6 +27,8 @@ use crate::tools::dataset;
 pub struct TrainOptions {
     /// The dataset directory (from `roboloop dataset`).
     pub data: PathBuf,
+    /// More dataset directories whose pairs (and validation pairs) are added to `data`'s.
+    pub more_data: Vec<PathBuf>,
     /// The architecture.
     pub arch: Arch,
     /// Base width in channels.
@@ -70,7 +72,10 @@ fn model_err(path: &Path) -> impl FnOnce(roboloop_perception::segnet::SegnetErro
 /// Trains a model on a dataset, saving a checkpoint after each epoch and the model at the
 /// end (both atomically). Returns the trained model.
 pub fn run_train(options: &TrainOptions) -> Result<TrainedModel, Error> {
-    let loaded = dataset::load(&options.data)?;
+    let mut loaded = dataset::load(&options.data)?;
+    for dir in &options.more_data {
+        loaded.append(dataset::load(dir)?).map_err(model_err(dir))?;
+    }
     // The protocol: the reserved test block scores a model, it never trains one.
     if loaded.manifest.frames.iter().any(|f| f.split == "test") {
         return Err(Error::Unsupported(format!(

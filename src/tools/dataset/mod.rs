@@ -73,6 +73,9 @@ pub struct DatasetOptions {
     /// Generated scenarios only: take the worlds from the reserved test block (the pairs
     /// that score a shipped model once; never train or choose on them).
     pub test_block: bool,
+    /// Drive with the scenario's own perception rather than the labels (the pairs are
+    /// labelled by the renderer either way).
+    pub keep_perception: bool,
 }
 
 impl Default for DatasetOptions {
@@ -95,6 +98,7 @@ impl Default for DatasetOptions {
             wide_colours: 0.0,
             sets: Vec::new(),
             test_block: false,
+            keep_perception: false,
         }
     }
 }
@@ -251,9 +255,11 @@ fn render_run(
         randomize(&mut sc, seed, options);
         widen_colours(&mut sc, seed, options);
     }
-    for r in &mut sc.robots {
-        // The dataset is made from the labels, whatever the scenario runs on.
-        r.perception = scenario::PerceptionSpec::GroundTruth;
+    if !options.keep_perception {
+        for r in &mut sc.robots {
+            // The runs drive on the labels, whatever the scenario runs on.
+            r.perception = scenario::PerceptionSpec::GroundTruth;
+        }
     }
     let model = compile(sc, scene)?;
     let mut state = RunState::initial(&model)?;
@@ -399,6 +405,24 @@ pub struct LoadedDataset {
     pub validation: Vec<usize>,
     /// The manifest.
     pub manifest: Manifest,
+}
+
+impl LoadedDataset {
+    /// Adds `other`'s pairs after this one's (its manifest entries keep paths relative to
+    /// its own folder). Fails when the frame sizes differ.
+    pub fn append(
+        &mut self,
+        other: LoadedDataset,
+    ) -> Result<(), roboloop_perception::segnet::SegnetError> {
+        let offset = self.data.samples.len();
+        let mut samples = std::mem::take(&mut self.data.samples);
+        samples.extend(other.data.samples);
+        self.data = Dataset::new(self.data.width, self.data.height, samples)?;
+        self.validation
+            .extend(other.validation.into_iter().map(|i| i + offset));
+        self.manifest.frames.extend(other.manifest.frames);
+        Ok(())
+    }
 }
 
 /// Reads `dir/manifest.json` and every pair it lists.
