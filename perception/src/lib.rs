@@ -23,6 +23,7 @@
 //! plane is z = 0 of the world, or of the robot base frame for robot-centred maps.
 
 pub mod birdseye;
+pub mod boundary_score;
 pub mod camera;
 pub mod checkerboard;
 pub mod components;
@@ -39,6 +40,7 @@ pub mod segnet;
 mod test_support;
 
 pub use birdseye::{BevGrid, BevProjector, BevSpec, CellObservation, ObstacleMode};
+pub use boundary_score::bf_score;
 pub use camera::{GrayImage, Intrinsics};
 pub use checkerboard::{
     CheckerboardSpec, CornerParams, GroundCalibration, calibrate_ground_homography,

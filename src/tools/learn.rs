@@ -199,6 +199,11 @@ pub struct EvalRow {
     pub dice: f64,
     /// Mean IoU over both classes.
     pub miou: f64,
+    /// Mean over the frames of the boundary F1 score (BFScore) at 0.75 % of the image
+    /// diagonal.
+    pub bf_score: f64,
+    /// Wall time to read, check and prepare the model file, milliseconds.
+    pub load_ms: f64,
     /// Median wall time per frame on one thread, milliseconds.
     pub latency_ms: f64,
     /// Frames per second on one thread (from the mean time).
@@ -246,8 +251,12 @@ pub fn run_eval(
     models
         .iter()
         .map(|path| {
+            let t = Instant::now();
             let m = load_shared(path)?;
-            pool.install(|| eval_one(&m, &loaded.data))
+            let load_ms = t.elapsed().as_secs_f64() * 1e3;
+            let mut row = pool.install(|| eval_one(&m, &loaded.data))?;
+            row.load_ms = load_ms;
+            Ok(row)
         })
         .collect()
 }
@@ -262,6 +271,8 @@ fn eval_one(
     let mut total = Confusion::default();
     let mut times = Vec::with_capacity(data.samples.len());
     let mut rgba = Vec::new();
+    let tolerance = roboloop_perception::boundary_score::default_tolerance_px(w, h);
+    let mut bf_sum = 0.0;
     // One untimed frame first: buffers are sized and caches warm.
     if let Some(s) = data.samples.first() {
         to_rgba(&s.rgb, &mut rgba);
@@ -273,6 +284,7 @@ fn eval_one(
         seg.segment(&rgba, w, h, &mut mask)?;
         times.push(t.elapsed().as_secs_f64() * 1e3);
         total.add_masks(&mask, &s.label)?;
+        bf_sum += roboloop_perception::bf_score(&mask, &s.label, tolerance)?;
     }
     let mean = times.iter().sum::<f64>() / times.len().max(1) as f64;
     times.sort_by(f64::total_cmp);
@@ -290,6 +302,8 @@ fn eval_one(
         iou: total.iou_positive().unwrap_or(f64::NAN),
         dice: total.dice_positive().unwrap_or(f64::NAN),
         miou: total.mean_iou().unwrap_or(f64::NAN),
+        bf_score: bf_sum / data.samples.len().max(1) as f64,
+        load_ms: f64::NAN,
         latency_ms: median,
         throughput_fps: 1e3 / mean,
         parameters: m.net.parameter_count(),
@@ -309,7 +323,7 @@ fn to_rgba(rgb: &[u8], out: &mut Vec<u8>) {
 /// The evaluation table as text.
 pub fn eval_table(rows: &[EvalRow]) -> String {
     let mut s = format!(
-        "{:<40} {:<14} {:>5} {:>8} {:>7} {:>7} {:>7} {:>8} {:>8} {:>9} {:>10}\n",
+        "{:<40} {:<14} {:>5} {:>8} {:>7} {:>7} {:>7} {:>7} {:>8} {:>8} {:>8} {:>9} {:>10} {:>10}\n",
         "model",
         "arch",
         "width",
@@ -317,17 +331,20 @@ pub fn eval_table(rows: &[EvalRow]) -> String {
         "IoU",
         "Dice",
         "mIoU",
+        "BF",
         "ms/frame",
         "frames/s",
+        "load ms",
         "params",
-        "size B"
+        "size B",
+        "file B"
     );
     for r in rows {
         let name = Path::new(&r.model)
             .file_name()
             .map_or(r.model.clone(), |n| n.to_string_lossy().into_owned());
         s.push_str(&format!(
-            "{:<40} {:<14} {:>5} {:>8.4} {:>7.4} {:>7.4} {:>7.4} {:>8.3} {:>8.1} {:>9} {:>10}\n",
+            "{:<40} {:<14} {:>5} {:>8.4} {:>7.4} {:>7.4} {:>7.4} {:>7.4} {:>8.3} {:>8.1} {:>8.1} {:>9} {:>10} {:>10}\n",
             name,
             r.arch,
             r.width,
@@ -335,10 +352,13 @@ pub fn eval_table(rows: &[EvalRow]) -> String {
             r.iou,
             r.dice,
             r.miou,
+            r.bf_score,
             r.latency_ms,
             r.throughput_fps,
+            r.load_ms,
             r.parameters,
-            r.size_bytes
+            r.size_bytes,
+            r.file_bytes
         ));
     }
     s
