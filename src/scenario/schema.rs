@@ -451,6 +451,12 @@ pub struct NavigationSpec {
     /// close a gap. With the floor model on `mr_scenario2.ron` such errors had closed the
     /// passages in the perceived map, and A* found no path in up to 90 % of its plans.
     pub far_occupied_probability: f32,
+    /// Each obstacle boundary seen in a frame is extended this far towards the camera,
+    /// metres (0). The bird's-eye view places an obstacle where the floor ends in the
+    /// image; an obstacle whose widest part overhangs its floor contact (a ball, a capsule
+    /// lying down) then lands up to its overhang behind its near side. This conservative
+    /// rule marks the cells that far in front of the boundary as obstacles.
+    pub obstacle_overhang_m: f64,
     /// A periodic replan keeps the current path unless the new path's cost (A*'s safety
     /// cost, from the robot to the goal) is lower by more than this fraction of it (as
     /// TEB's `selection_cost_hysteresis`); a replan after DWA found the way blocked always
@@ -480,6 +486,7 @@ impl Default for NavigationSpec {
             occupied_probability: 0.85,
             confident_range_m: 0.6,
             far_occupied_probability: 0.62,
+            obstacle_overhang_m: 0.0,
             replan_hysteresis: 0.25,
             inflation: roboloop_control::InflationParams::default(),
             astar: roboloop_control::AStarParams::default(),

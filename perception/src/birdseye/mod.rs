@@ -203,6 +203,8 @@ pub struct BevProjector {
     /// The cells [`BevProjector::project`] can mark other than unknown, in increasing
     /// order: those with a pixel (and, for [`ObstacleMode::NearestBoundary`], a ray).
     visible: Vec<u32>,
+    /// See [`BevProjector::with_overhang_m`].
+    overhang_m: f64,
 }
 
 impl BevProjector {
@@ -248,7 +250,26 @@ impl BevProjector {
             lookup,
             rays,
             visible,
+            overhang_m: 0.0,
         })
+    }
+
+    /// With [`ObstacleMode::NearestBoundary`], each ray's obstacle boundary is extended
+    /// `overhang_m` towards the camera: the cells within that distance in front of it are
+    /// obstacles, not free. The boundary is where the floor ends in the image, which for
+    /// an obstacle whose widest part overhangs its floor contact (a ball, a capsule lying
+    /// down) is the ground point behind the overhang that the silhouette's lower edge
+    /// projects to: the floor under the overhang is hidden, so the overhang itself is
+    /// never seen on the floor. A conservative rule, not a measurement: 0 (the default)
+    /// places obstacles at the boundary. Fails on a negative or non-finite distance.
+    pub fn with_overhang_m(mut self, overhang_m: f64) -> Result<Self> {
+        if !(overhang_m.is_finite() && overhang_m >= 0.0) {
+            return Err(PerceptionError::InvalidParameter(format!(
+                "overhang {overhang_m} m must be finite and not negative"
+            )));
+        }
+        self.overhang_m = overhang_m;
+        Ok(self)
     }
 
     /// The grid geometry and rules.
@@ -365,7 +386,7 @@ impl BevProjector {
                     let i = i as usize;
                     let (ray, range) = (rays.cell_ray[i], rays.cell_range_m[i]);
                     let boundary = rays.boundary_m[ray as usize];
-                    out.cells[i] = if range + half < boundary {
+                    out.cells[i] = if range + half < boundary - self.overhang_m {
                         CellObservation::Free
                     } else if range - half <= boundary {
                         CellObservation::Obstacle

@@ -266,3 +266,36 @@ fn only_visible_cells_are_observed_and_a_stale_grid_is_reset() {
         }
     }
 }
+
+#[test]
+fn an_overhang_margin_moves_the_obstacle_band_towards_the_camera() {
+    // Floor up to x = 1.2 m; with a 0.15 m overhang the obstacle band starts near 1.05 m.
+    let (_, _, h) = robot_camera(160, 120);
+    let mask = mask_of(&h, 160, 120, |g| g.x < 1.2);
+    let band = |overhang: f64| {
+        let mut p = BevProjector::new(spec(ObstacleMode::NearestBoundary), 160, 120, &h)
+            .expect("valid")
+            .with_overhang_m(overhang)
+            .expect("valid overhang");
+        let mut g = p.new_grid();
+        p.project(&mask, &mut g).expect("ok");
+        let xs: Vec<f64> = (0..200)
+            .flat_map(|iy| (0..200).map(move |ix| (ix, iy)))
+            .filter(|&(ix, iy)| {
+                g.get(ix, iy) == Some(CellObservation::Obstacle)
+                    && g.spec.cell_center(ix, iy).y.abs() < 0.05
+            })
+            .map(|(ix, iy)| g.spec.cell_center(ix, iy).x)
+            .collect();
+        let lo = xs.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = xs.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        (lo, hi)
+    };
+    let (lo0, hi0) = band(0.0);
+    let (lo, hi) = band(0.15);
+    assert!((1.15..1.25).contains(&lo0), "{lo0}");
+    assert!((lo0 - 0.15 - lo).abs() < 0.03, "{lo} vs {lo0}");
+    assert_eq!(hi, hi0, "the far side of the band does not move");
+    let p = BevProjector::new(spec(ObstacleMode::NearestBoundary), 160, 120, &h).expect("valid");
+    assert!(p.with_overhang_m(f64::NAN).is_err());
+}

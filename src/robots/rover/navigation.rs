@@ -146,7 +146,8 @@ impl NavScratch {
             ),
         };
         let h = ground_homography(robot)?;
-        let projector = BevProjector::new(spec, camera.spec.width_px, camera.spec.height_px, &h)?;
+        let projector = BevProjector::new(spec, camera.spec.width_px, camera.spec.height_px, &h)?
+            .with_overhang_m(nav.tuning.obstacle_overhang_m)?;
         let bev = projector.new_grid();
         let view_cells = (0..spec.cells_y)
             .flat_map(|iy| (0..spec.cells_x).map(move |ix| (ix, iy)))

@@ -211,6 +211,12 @@ fn check_navigation(c: &mut Checker, q: &str, n: &NavigationSpec) {
     );
     c.non_negative(&format!("{q}.confident_range_m"), n.confident_range_m);
     c.non_negative(&format!("{q}.replan_hysteresis"), n.replan_hysteresis);
+    c.closed_range(
+        &format!("{q}.obstacle_overhang_m"),
+        n.obstacle_overhang_m,
+        0.0,
+        0.5,
+    );
     c.open_range(
         &format!("{q}.far_occupied_probability"),
         n.far_occupied_probability as f64,
