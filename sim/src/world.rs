@@ -145,6 +145,10 @@ pub struct SimWorld {
     pub physics: PhysicsWorld,
     tags: Vec<BodyTag>,
     moving: Vec<MovingBody>,
+    /// Why a physics step failed (rapier panicked), once one has: the world is then
+    /// stopped and [`SimWorld::check_finite`] reports it.
+    #[serde(default)]
+    step_failure: Option<String>,
 }
 
 impl SimWorld {
@@ -164,6 +168,7 @@ impl SimWorld {
             physics,
             tags: Vec::new(),
             moving: Vec::new(),
+            step_failure: None,
         }
     }
 
@@ -290,8 +295,25 @@ impl SimWorld {
     }
 
     /// Advances the physics by one `dt`.
+    ///
+    /// A state that has gone non-finite can make rapier panic inside the step (a joint
+    /// motor clamping against NaN limits, say, when an arm starts inside a wall). The
+    /// panic is caught: the world stops stepping and [`SimWorld::check_finite`] reports
+    /// the failure, so the run ends by name instead of the process aborting.
     pub fn step(&mut self) {
-        self.physics.step();
+        if self.step_failure.is_some() {
+            return;
+        }
+        let physics = &mut self.physics;
+        if let Err(panic) = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| physics.step()))
+        {
+            let message = panic
+                .downcast_ref::<&str>()
+                .map(|s| (*s).to_string())
+                .or_else(|| panic.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "no message".into());
+            self.step_failure = Some(message);
+        }
     }
 
     /// Pose of a body, `world_from_body`.
@@ -312,6 +334,13 @@ impl SimWorld {
     /// non-finite during a step (rolls it back and disables it); such a body is reported
     /// here too, so a run never goes on with a silently frozen body.
     pub fn check_finite(&self) -> Result<(), Divergence> {
+        if self.step_failure.is_some() {
+            return Err(Divergence {
+                body: "(any)".into(),
+                quantity: "state",
+                value: "non-finite (rapier's step panicked on it)",
+            });
+        }
         let quarantined = self.physics.quarantine().bodies();
         if let Some(tag) = self.tags.iter().find(|t| quarantined.contains(&t.body)) {
             return Err(Divergence {
