@@ -56,11 +56,9 @@ pub fn apply(
     if assignments.is_empty() {
         return Ok(base.clone());
     }
-    let located = |field: &str, message: String| ScenarioError {
-        file: file.to_path_buf(),
-        line_col: None,
-        field: Some(field.to_string()),
-        message,
+    // Located at the field's line in the file (or its nearest written parent).
+    let located = |field: &str, message: String| -> ScenarioError {
+        crate::scenario::load::located(file, field.to_string(), message)
     };
     let mut value = serde_json::to_value(base).map_err(|e| located("", e.to_string()))?;
     for (path, raw) in assignments {
