@@ -72,6 +72,13 @@ fn model_err(path: &Path) -> impl FnOnce(roboloop_perception::segnet::SegnetErro
 /// Trains a model on a dataset, saving a checkpoint after each epoch and the model at the
 /// end (both atomically). Returns the trained model.
 pub fn run_train(options: &TrainOptions) -> Result<TrainedModel, Error> {
+    // The output's folder first: a missing one must not cost an epoch of training.
+    if let Some(dir) = options.out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|source| Error::Io {
+            path: dir.to_path_buf(),
+            source,
+        })?;
+    }
     let mut loaded = dataset::load(&options.data)?;
     for dir in &options.more_data {
         loaded.append(dataset::load(dir)?).map_err(model_err(dir))?;
