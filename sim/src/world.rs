@@ -305,7 +305,8 @@ impl SimWorld {
             return;
         }
         let physics = &mut self.physics;
-        if let Err(panic) = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| physics.step()))
+        if let Err(panic) =
+            std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| physics.step()))
         {
             let message = panic
                 .downcast_ref::<&str>()
