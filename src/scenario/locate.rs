@@ -395,7 +395,12 @@ Scenario(
         let loc = Locations::scan(DOC);
         let p = loc.find("robots[0].sensors.camera.rate_hz");
         assert_eq!(p.map(|p| (p.line, p.col)), Some((8, 23)));
-        assert_eq!(loc.find("nothing.here"), None);
+        // No written ancestor: the document's own start.
+        assert_eq!(
+            loc.find("nothing.here").map(|p| (p.line, p.col)),
+            Some((2, 1))
+        );
+        assert_eq!(Locations::scan("  // only a comment\n").find("x"), None);
     }
 
     #[test]
