@@ -73,7 +73,7 @@ pub enum Error {
     #[error("{0}")]
     Unsupported(String),
     /// An error of the part of a scenario at `field` (a file it names, a robot), found
-    /// while compiling it; [`crate::engine::model::compile`] turns it into a located
+    /// while compiling it; `engine::model::compile` turns it into a located
     /// [`Error::Scenario`].
     #[error("{field}: {source}")]
     At {
