@@ -223,7 +223,10 @@ fn model_parts() -> (serde_json::Map<String, serde_json::Value>, Vec<u8>) {
     .expect("shipped model");
     let n = u64::from_le_bytes(bytes[..8].try_into().expect("8 bytes")) as usize;
     let header: serde_json::Value = serde_json::from_slice(&bytes[8..8 + n]).expect("header");
-    (header.as_object().expect("an object").clone(), bytes[8 + n..].to_vec())
+    (
+        header.as_object().expect("an object").clone(),
+        bytes[8 + n..].to_vec(),
+    )
 }
 
 fn assemble(header: &serde_json::Map<String, serde_json::Value>, data: &[u8]) -> Vec<u8> {
@@ -309,7 +312,9 @@ fn broken_model_files_are_refused_by_check_at_the_line_that_names_them() {
     variants.push(("NaN weights", {
         let mut b = good.clone();
         let start = b.len() - data.len(); // header length, header, then data
-        let offset = header[&name]["data_offsets"][0].as_u64().expect("an offset") as usize;
+        let offset = header[&name]["data_offsets"][0]
+            .as_u64()
+            .expect("an offset") as usize;
         b[start + offset..start + offset + 4].copy_from_slice(&f32::NAN.to_le_bytes());
         b
     }));
