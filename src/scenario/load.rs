@@ -23,9 +23,7 @@ pub fn ron_options() -> ron::Options {
 /// from being read whole.
 pub const MAX_FILE_BYTES: u64 = 4 << 20;
 
-/// The deepest nesting of `(`, `[` and `{` a scenario may have. The shipped scenes nest
-/// at most 9 deep; the bound keeps the recursive parsers' stacks small, whatever the input.
-pub const MAX_NESTING: usize = 64;
+pub use crate::scenario::locate::MAX_NESTING;
 
 /// Reads, parses and validates a scenario file. Relative asset paths in it are relative to
 /// the file's folder.
@@ -53,7 +51,8 @@ pub fn load(path: &Path) -> Result<Scenario, Error> {
 /// Parses and validates scenario text; `path` names it in errors and anchors relative
 /// asset paths.
 pub fn parse_str(src: &str, path: &Path) -> Result<Scenario, Error> {
-    if let Some(pos) = too_deep(src, MAX_NESTING) {
+    let locations = Locations::scan(src);
+    if let Some(pos) = locations.too_deep() {
         return Err(ScenarioError {
             file: path.to_path_buf(),
             line_col: Some((pos.line, pos.col)),
@@ -62,7 +61,6 @@ pub fn parse_str(src: &str, path: &Path) -> Result<Scenario, Error> {
         }
         .into());
     }
-    let locations = Locations::scan(src);
     let scenario: Scenario = ron_options().from_str(src).map_err(|e| {
         let pos = Position {
             line: e.span.start.line,
@@ -114,7 +112,6 @@ fn syntax_field(code: &ron::Error, around: Option<&str>) -> Option<String> {
 pub fn located(path: &Path, field: String, message: String) -> ScenarioError {
     let line_col = std::fs::read_to_string(path)
         .ok()
-        .filter(|src| too_deep(src, MAX_NESTING).is_none())
         .and_then(|src| Locations::scan(&src).find(&field))
         .map(|p| (p.line, p.col));
     ScenarioError {
@@ -123,69 +120,6 @@ pub fn located(path: &Path, field: String, message: String) -> ScenarioError {
         field: Some(field),
         message,
     }
-}
-
-/// Where `src` first nests deeper than `limit` brackets, outside strings and comments.
-fn too_deep(src: &str, limit: usize) -> Option<Position> {
-    let mut depth = 0usize;
-    let mut pos = Position { line: 1, col: 1 };
-    let mut chars = src.chars().peekable();
-    let mut in_string = false;
-    let mut line_comment = false;
-    let mut block_comments = 0usize;
-    while let Some(c) = chars.next() {
-        let here = pos;
-        if c == '\n' {
-            pos.line += 1;
-            pos.col = 1;
-            line_comment = false;
-        } else {
-            pos.col += 1;
-        }
-        let next = chars.peek().copied();
-        if line_comment {
-            continue;
-        }
-        if block_comments > 0 {
-            if c == '*' && next == Some('/') {
-                block_comments -= 1;
-                chars.next();
-                pos.col += 1;
-            } else if c == '/' && next == Some('*') {
-                block_comments += 1;
-                chars.next();
-                pos.col += 1;
-            }
-            continue;
-        }
-        if in_string {
-            if c == '\\' {
-                chars.next();
-                pos.col += 1;
-            } else if c == '"' {
-                in_string = false;
-            }
-            continue;
-        }
-        match (c, next) {
-            ('"', _) => in_string = true,
-            ('/', Some('/')) => line_comment = true,
-            ('/', Some('*')) => {
-                block_comments += 1;
-                chars.next();
-                pos.col += 1;
-            }
-            ('(' | '[' | '{', _) => {
-                depth += 1;
-                if depth > limit {
-                    return Some(here);
-                }
-            }
-            (')' | ']' | '}', _) => depth = depth.saturating_sub(1),
-            _ => {}
-        }
-    }
-    None
 }
 
 /// The folder that relative asset paths of a scenario file start from.

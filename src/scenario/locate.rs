@@ -36,7 +36,13 @@ pub struct Locations {
     numbers: Vec<(String, String)>,
     /// Where the document's value starts.
     root: Option<Position>,
+    /// Where the nesting first went deeper than [`MAX_NESTING`] (the scan stopped there).
+    too_deep: Option<Position>,
 }
+
+/// The deepest nesting of `(`, `[` and `{` a scenario may have. The shipped scenes nest
+/// at most 9 deep; the bound keeps the recursive parsers' stacks small, whatever the input.
+pub const MAX_NESTING: usize = 64;
 
 impl Locations {
     /// Scans a RON document.
@@ -47,6 +53,8 @@ impl Locations {
             pos: Position { line: 1, col: 1 },
             out: Vec::new(),
             numbers: Vec::new(),
+            depth: 0,
+            too_deep: None,
         };
         scanner.skip_trivia();
         let root = scanner.peek().map(|_| scanner.pos);
@@ -55,7 +63,14 @@ impl Locations {
             entries: scanner.out,
             numbers: scanner.numbers,
             root,
+            too_deep: scanner.too_deep,
         }
+    }
+
+    /// Where the document first nests deeper than [`MAX_NESTING`], if it does; the
+    /// fields after that point are not located.
+    pub fn too_deep(&self) -> Option<Position> {
+        self.too_deep
     }
 
     /// Every numeric scalar in the document, with its field path, in document order.
@@ -94,9 +109,22 @@ struct Scanner {
     pos: Position,
     out: Vec<Entry>,
     numbers: Vec<(String, String)>,
+    depth: usize,
+    too_deep: Option<Position>,
 }
 
 impl Scanner {
+    /// Enters a bracket; past [`MAX_NESTING`] records where and ends the scan.
+    fn enter(&mut self) -> bool {
+        self.depth += 1;
+        if self.depth > MAX_NESTING {
+            self.too_deep = Some(self.pos);
+            self.i = self.chars.len();
+            return false;
+        }
+        true
+    }
+
     fn peek(&self) -> Option<char> {
         self.chars.get(self.i).copied()
     }
@@ -241,6 +269,13 @@ impl Scanner {
 
     /// With `newtype`, a first element that is not a field keeps the parent's path.
     fn group_with(&mut self, path: &str, close: char, newtype: bool) {
+        if self.enter() {
+            self.group_body(path, close, newtype);
+        }
+        self.depth -= 1;
+    }
+
+    fn group_body(&mut self, path: &str, close: char, newtype: bool) {
         self.bump();
         let mut index = 0;
         loop {
@@ -287,6 +322,13 @@ impl Scanner {
     }
 
     fn map(&mut self, path: &str) {
+        if self.enter() {
+            self.map_body(path);
+        }
+        self.depth -= 1;
+    }
+
+    fn map_body(&mut self, path: &str) {
         self.bump();
         loop {
             self.skip_trivia();
