@@ -145,10 +145,10 @@ pub struct SimWorld {
     pub physics: PhysicsWorld,
     tags: Vec<BodyTag>,
     moving: Vec<MovingBody>,
-    /// Why a physics step failed (rapier panicked), once one has: the world is then
-    /// stopped and [`SimWorld::check_finite`] reports it.
+    /// A physics step failed (rapier panicked; the default hook printed why): the world
+    /// is then stopped and [`SimWorld::check_finite`] reports it.
     #[serde(default)]
-    step_failure: Option<String>,
+    step_failed: bool,
 }
 
 impl SimWorld {
@@ -168,7 +168,7 @@ impl SimWorld {
             physics,
             tags: Vec::new(),
             moving: Vec::new(),
-            step_failure: None,
+            step_failed: false,
         }
     }
 
@@ -301,20 +301,12 @@ impl SimWorld {
     /// panic is caught: the world stops stepping and [`SimWorld::check_finite`] reports
     /// the failure, so the run ends by name instead of the process aborting.
     pub fn step(&mut self) {
-        if self.step_failure.is_some() {
+        if self.step_failed {
             return;
         }
         let physics = &mut self.physics;
-        if let Err(panic) =
-            std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| physics.step()))
-        {
-            let message = panic
-                .downcast_ref::<&str>()
-                .map(|s| (*s).to_string())
-                .or_else(|| panic.downcast_ref::<String>().cloned())
-                .unwrap_or_else(|| "no message".into());
-            self.step_failure = Some(message);
-        }
+        self.step_failed =
+            std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| physics.step())).is_err();
     }
 
     /// Pose of a body, `world_from_body`.
@@ -335,7 +327,7 @@ impl SimWorld {
     /// non-finite during a step (rolls it back and disables it); such a body is reported
     /// here too, so a run never goes on with a silently frozen body.
     pub fn check_finite(&self) -> Result<(), Divergence> {
-        if self.step_failure.is_some() {
+        if self.step_failed {
             return Err(Divergence {
                 body: "(any)".into(),
                 quantity: "state",
