@@ -9,6 +9,8 @@
 //!   [`robots::Robot`] trait;
 //! - [`outputs`]: `report.json`, `trace.csv` and MCAP recordings;
 //! - [`run`]: one run from t = 0 to its end, writing the outputs;
+//! - [`session`]: a run advanced by the caller, who supplies masks and commands
+//!   (`perception: External`, `controller: External`; the Python package's face);
 //! - [`tools`]: batches and sweeps, datasets and training, benchmarks, the camera study,
 //!   frame rendering and figures.
 //!
@@ -23,6 +25,7 @@ pub mod rng;
 pub mod robots;
 pub mod run;
 pub mod scenario;
+pub mod session;
 pub mod tools;
 
 pub use engine::model::Model;

@@ -1,7 +1,7 @@
 //! The `roboloop` package's modules form layers, and a module uses only its own layer's
 //! module and the layers below it, so there is no import circle between them:
 //!
-//! `error`, `rng` < `scenario` < `robots` < `engine` < `outputs` < `run` < `tools`
+//! `error`, `rng` < `scenario` < `robots` < `engine` < `outputs` < `run`, `session` < `tools`
 //!
 //! (the binary's `cli/` sits above them all). Inside `robots/`, a kind's folder uses the
 //! shared `robots` items and never another kind. Test code (`#[cfg(test)]` modules and
@@ -16,7 +16,7 @@ const LAYERS: [&[&str]; 7] = [
     &["robots"],
     &["engine"],
     &["outputs"],
-    &["run"],
+    &["run", "session"],
     &["tools"],
 ];
 

@@ -322,6 +322,11 @@ impl SimWorld {
         self.physics.bodies.get(body).map(|b| from_vec3(b.linvel()))
     }
 
+    /// Angular velocity of a body, rad/s, world frame.
+    pub fn body_angvel(&self, body: RigidBodyHandle) -> Option<Vector3<f64>> {
+        self.physics.bodies.get(body).map(|b| from_vec3(b.angvel()))
+    }
+
     /// The first non-finite pose or velocity of any tagged body, if any (MuJoCo's
     /// `mj_checkPos`/`mj_checkVel`). rapier 0.36 itself quarantines a body whose state went
     /// non-finite during a step (rolls it back and disables it); such a body is reported

@@ -110,8 +110,24 @@ pub struct Ending {
 /// Advances the run by one physics step; returns the ending once the run is over.
 /// `rig` holds the renderer and the robots' scratch (`None` when no robot takes frames).
 ///
-/// Each stage runs on every robot in the model's order (rovers, quadrotors, arms).
+/// Each stage runs on every robot in the model's order (rovers, quadrotors, arms). The
+/// tick is [`tick_sense`], [`tick_perceive`] and [`tick_act`] in a row; a caller that feeds
+/// the loop from outside (`session::Session`: masks for `perception: External`, commands
+/// for `controller: External`) runs them one by one and supplies its inputs in between.
 pub fn tick(
+    model: &Model,
+    state: &mut RunState,
+    rig: Option<&mut SensorRig>,
+    timers: &mut StageTimers,
+) -> Option<Ending> {
+    let mut rig = rig;
+    tick_sense(model, state, rig.as_deref_mut(), timers)
+        .or_else(|| tick_perceive(model, state, rig.as_deref_mut(), timers))
+        .or_else(|| tick_act(model, state, rig, timers))
+}
+
+/// The first part of a tick: sensors read and the cameras that are due shoot.
+pub fn tick_sense(
     model: &Model,
     state: &mut RunState,
     rig: Option<&mut SensorRig>,
@@ -122,25 +138,46 @@ pub fn tick(
     if state.robots.len() != model.robots.len() {
         return Some(error_ending(mismatch("(any)").to_string()));
     }
-    let ctx = StepContext {
-        n,
-        dt_secs: model.dt_secs,
-        road: model.road.as_ref(),
-    };
     timers.time(Stage::Sense, || sense(model, state));
-    let mut rig = rig;
-    if let Some(rig) = rig.as_deref_mut() {
+    if let Some(rig) = rig {
         let captured = timers.time(Stage::Sense, || rig.capture(model, state, n));
         if let Err(e) = captured {
             return Some(error_ending(format!("sensing failed at t={t:.3} s: {e}")));
         }
-        if let Err(e) = timers.time(Stage::Perceive, || perceive(model, state, rig, &ctx)) {
-            return Some(error_ending(format!(
-                "perception failed at t={t:.3} s: {e}"
-            )));
-        }
     }
-    timers.time(Stage::Plan, || plan(model, state, rig.as_deref_mut(), &ctx));
+    None
+}
+
+/// The second part of a tick: the frames become masks and maps, and the planners run.
+pub fn tick_perceive(
+    model: &Model,
+    state: &mut RunState,
+    rig: Option<&mut SensorRig>,
+    timers: &mut StageTimers,
+) -> Option<Ending> {
+    let t = state.time_secs(model);
+    let ctx = context(model, state);
+    let mut rig = rig;
+    if let Some(rig) = rig.as_deref_mut()
+        && let Err(e) = timers.time(Stage::Perceive, || perceive(model, state, rig, &ctx))
+    {
+        return Some(error_ending(format!(
+            "perception failed at t={t:.3} s: {e}"
+        )));
+    }
+    timers.time(Stage::Plan, || plan(model, state, rig, &ctx));
+    None
+}
+
+/// The last part of a tick: the controllers, the actuators, the physics step and the
+/// evaluation at the new step.
+pub fn tick_act(
+    model: &Model,
+    state: &mut RunState,
+    rig: Option<&mut SensorRig>,
+    timers: &mut StageTimers,
+) -> Option<Ending> {
+    let ctx = context(model, state);
     if let Err(why) = timers.time(Stage::Control, || control(model, state, rig, &ctx)) {
         return Some(error_ending(why));
     }
@@ -152,6 +189,14 @@ pub fn tick(
         state.world.step();
     });
     timers.time(Stage::Evaluate, || evaluate(model, state, &ctx))
+}
+
+fn context<'m>(model: &'m Model, state: &RunState) -> StepContext<'m> {
+    StepContext {
+        n: state.step,
+        dt_secs: model.dt_secs,
+        road: model.road.as_ref(),
+    }
 }
 
 fn error_ending(reason: String) -> Ending {

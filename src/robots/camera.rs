@@ -56,6 +56,8 @@ pub enum Perception {
     GroundTruth,
     /// A trained model, shared read-only by every run in the process that loads it.
     Model(std::sync::Arc<LoadedModel>),
+    /// The caller's masks ([`CameraOutput::set_external_mask`]).
+    External,
 }
 
 /// One robot's camera output.
@@ -72,6 +74,10 @@ pub struct CameraOutput {
     /// Frames taken into this output since the rig was built (the tools that save or
     /// record frames compare it with what they last saw).
     pub frames: u64,
+    /// Whether the masks come from the caller (`perception: External`).
+    pub external: bool,
+    /// With `external`: the latest frame still waits for the caller's mask.
+    pub mask_due: bool,
     scratch: Vec<f32>,
 }
 
@@ -79,7 +85,7 @@ impl CameraOutput {
     /// Empty buffers for `camera`, with a segmenter when `perception` has a model.
     pub fn new(camera: &CameraModel, perception: &Perception) -> Result<Self, Error> {
         let segmenter = match perception {
-            Perception::GroundTruth => None,
+            Perception::GroundTruth | Perception::External => None,
             Perception::Model(m) => Some(Segmenter::new(
                 m,
                 camera.spec.width_px,
@@ -92,8 +98,34 @@ impl CameraOutput {
             truth: Mask::default(),
             segmenter,
             frames: 0,
+            external: matches!(perception, Perception::External),
+            mask_due: false,
             scratch: Vec::new(),
         })
+    }
+
+    /// The caller's mask for the latest frame (`perception: External`): one byte per
+    /// pixel, row-major, non-zero for the positive class, frame-sized.
+    pub fn set_external_mask(&mut self, mask: &[u8]) -> Result<(), String> {
+        if !self.external {
+            return Err("its perception is not External, so it takes no masks".into());
+        }
+        let (w, h) = (self.frame.width as usize, self.frame.height as usize);
+        if mask.len() != w * h {
+            return Err(format!(
+                "the mask has {} values; the frame is {w} x {h} = {} pixels",
+                mask.len(),
+                w * h
+            ));
+        }
+        self.floor.width = self.frame.width;
+        self.floor.height = self.frame.height;
+        self.floor.data.clear();
+        self.floor
+            .data
+            .extend(mask.iter().map(|&v| u8::from(v != 0)));
+        self.mask_due = false;
+        Ok(())
     }
 
     /// Fills `truth` from the latest frame's labels and `floor` from the segmenter (or the
@@ -103,6 +135,18 @@ impl CameraOutput {
         let f = &self.frame;
         self.truth
             .set_from_class_ids(f.width, f.height, &f.class_id, positive_classes)?;
+        if self.external {
+            if self.mask_due {
+                return Err(Error::Unsupported(
+                    "its perception is External and no mask was given for its frame \
+                     (External masks come through roboloop's library (session::Session) or \
+                     its Python package, not the command line)"
+                        .into(),
+                ));
+            }
+            let c = Confusion::from_masks(&self.floor, &self.truth)?;
+            return Ok(Some(c.iou_positive().unwrap_or(1.0)));
+        }
         match self.segmenter.as_mut() {
             None => {
                 self.floor.width = self.truth.width;
@@ -156,6 +200,7 @@ impl Shooter<'_> {
         };
         render::apply_sensor_effects(&mut out.frame, &effects, rng, &mut out.scratch);
         out.frames += 1;
+        out.mask_due = out.external;
         Ok(())
     }
 }

@@ -63,6 +63,119 @@ pub enum Outcome {
     Error,
 }
 
+/// A command from outside the loop, for a robot whose controller is `External`, in the
+/// units of the scenario. It is held until the next one (a zero-order hold).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub enum Command {
+    /// Rover: body velocity, through the rover's wheel kinematics and ramp.
+    Velocity {
+        /// Forward speed, m/s.
+        linear_mps: f64,
+        /// Turn rate, rad/s (counter-clockwise).
+        angular_radps: f64,
+    },
+    /// Rover: wheel speeds, through the ramp.
+    Wheels {
+        /// Left wheel, rad/s.
+        left_radps: f64,
+        /// Right wheel, rad/s.
+        right_radps: f64,
+    },
+    /// Quadrotor: a PX4 offboard velocity setpoint (world frame) with a yaw rate.
+    QuadVelocity {
+        /// Velocity, m/s, world frame (z up).
+        velocity_mps: [f64; 3],
+        /// Yaw rate, rad/s.
+        yaw_rate_radps: f64,
+    },
+    /// Quadrotor: a PX4 offboard position setpoint (world frame) with a heading.
+    QuadPosition {
+        /// Position, m, world frame.
+        position_m: [f64; 3],
+        /// Heading, rad (counter-clockwise from +X).
+        yaw_rad: f64,
+    },
+    /// Arm: a flange twist in the arm's base frame, integrated into the flange target
+    /// that the differential IK follows.
+    ArmTwist {
+        /// Linear velocity, m/s.
+        linear_mps: [f64; 3],
+        /// Angular velocity, rad/s.
+        angular_radps: [f64; 3],
+    },
+}
+
+impl Command {
+    /// Every number of the command.
+    fn values(&self) -> Vec<f64> {
+        match *self {
+            Command::Velocity {
+                linear_mps,
+                angular_radps,
+            } => vec![linear_mps, angular_radps],
+            Command::Wheels {
+                left_radps,
+                right_radps,
+            } => vec![left_radps, right_radps],
+            Command::QuadVelocity {
+                velocity_mps,
+                yaw_rate_radps,
+            } => [&velocity_mps[..], &[yaw_rate_radps]].concat(),
+            Command::QuadPosition {
+                position_m,
+                yaw_rad,
+            } => [&position_m[..], &[yaw_rad]].concat(),
+            Command::ArmTwist {
+                linear_mps,
+                angular_radps,
+            } => [linear_mps, angular_radps].concat(),
+        }
+    }
+
+    /// `Err` with the reason when a number is not finite.
+    pub fn check_finite(&self) -> Result<(), String> {
+        match self.values().iter().position(|v| !v.is_finite()) {
+            Some(i) => Err(format!("command {self:?}: value {i} is not finite")),
+            None => Ok(()),
+        }
+    }
+}
+
+/// What a robot's own sensors and state say about it, for a controller outside the loop
+/// (the Python package's observation).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Observation {
+    /// The body's pose: x, y, z (m), then the quaternion qx, qy, qz, qw. The rover's
+    /// chassis and the quadrotor's body in the world; the arm's flange in its base frame
+    /// (the frame its twists are in).
+    pub pose: [f64; 7],
+    /// Linear (m/s) then angular (rad/s) velocity, in the frame of `pose`.
+    pub velocity: [f64; 6],
+    /// Rover: the wheel encoders (left, right), rad. Quadrotor: the four motor commands,
+    /// 0..1. Arm: the seven joint positions, rad, then the seven joint velocities, rad/s.
+    pub joints: Vec<f64>,
+    /// Arm: the wrist's force (N) then torque (N m), flange frame; zeros for the others.
+    pub wrench: [f64; 6],
+}
+
+impl Observation {
+    /// `pose` from an isometry.
+    pub fn pose_of(p: &Isometry3<f64>) -> [f64; 7] {
+        let t = p.translation.vector;
+        let q = p.rotation.coords;
+        [t.x, t.y, t.z, q.x, q.y, q.z, q.w]
+    }
+}
+
+/// The error of a controller `External` that reached a control instant without a command.
+pub fn no_command(name: &str, t_secs: f64) -> String {
+    format!(
+        "robot '{name}': its controller is External and no command was given for t={t_secs:.3} s \
+         (External commands come through roboloop's library (session::Session) or its \
+         Python package, not the command line)"
+    )
+}
+
 /// One robot's part of `report.json`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RobotReport {
@@ -108,6 +221,9 @@ pub trait Robot {
     /// Its camera, if it has one.
     fn camera(&self) -> Option<&CameraModel>;
 
+    /// Where its camera's masks come from.
+    fn perception(&self) -> &Perception;
+
     /// Spawns the robot into `world` (its index in the model is `index`) and returns its
     /// state at t = 0. `seed` is the run's seed for the robot's own random streams.
     fn spawn(&self, world: &mut SimWorld, index: usize, seed: u64) -> Result<Self::State, Error>;
@@ -139,6 +255,21 @@ pub trait Robot {
         _n: u64,
     ) -> Result<(), Error> {
         Ok(())
+    }
+
+    /// Whether the robot's `External` controller waits for a command at step `n` (its
+    /// control instants while its task runs).
+    fn wants_command(&self, _state: &Self::State, _n: u64) -> bool {
+        false
+    }
+
+    /// Hands a command to the robot's `External` controller; it is used at the next
+    /// control instant. `Err` when the robot takes no commands or not this kind.
+    fn set_command(&self, _state: &mut Self::State, _command: &Command) -> Result<(), String> {
+        Err(format!(
+            "robot '{}': its controller is not External, so it takes no commands",
+            self.name()
+        ))
     }
 
     /// Reads the robot's sensors other than the camera (encoders, ground truth).
@@ -219,12 +350,21 @@ pub trait Robot {
 
     /// Running metrics, for the recording.
     fn metrics_json(&self, state: &Self::State) -> serde_json::Value;
+
+    /// Its pose, velocity and joint readings now.
+    fn observation(&self, state: &Self::State, world: &SimWorld) -> Observation;
+
+    /// The step at which its task ends by running out of time (at most the run's end).
+    fn time_limit_steps(&self) -> u64;
 }
 
 /// What the engine and the tools read from any kind's scratch.
 pub trait KindScratch {
     /// The camera's latest frame and masks, if the robot has a camera.
     fn camera_output(&self) -> Option<&CameraOutput>;
+
+    /// The same, to hand it a mask from outside (`perception: External`).
+    fn camera_output_mut(&mut self) -> Option<&mut CameraOutput>;
 }
 
 /// A compiled robot of any kind.
@@ -373,6 +513,7 @@ impl RobotModel {
             PerceptionSpec::Model { path } => Perception::Model(
                 segmentation::load_shared(&base.join(path)).map_err(|e| e.at("perception.path"))?,
             ),
+            PerceptionSpec::External => Perception::External,
         };
         let default_class = match r.kind {
             RobotKind::DiffDrive(_) => SemanticClass::Floor,
@@ -402,13 +543,19 @@ impl RobotModel {
             )?
             .into(),
             RobotKind::Arm(spec) => {
-                if !matches!(r.controller, ControllerSpec::PegInHole) {
-                    return Err(Error::Unsupported(format!(
-                        "robot '{}': the arm runs the PegInHole controller",
-                        r.name
-                    )));
-                }
-                arm::compile(
+                let external = match &r.controller {
+                    ControllerSpec::PegInHole => None,
+                    ControllerSpec::External(e) => {
+                        Some(period_steps(scenario.physics.dt_secs, e.rate_hz))
+                    }
+                    _ => {
+                        return Err(Error::Unsupported(format!(
+                            "robot '{}': the arm runs the PegInHole or External controller",
+                            r.name
+                        )));
+                    }
+                };
+                let mut arm = arm::compile(
                     &r.name,
                     spec,
                     &scenario.physics,
@@ -416,10 +563,39 @@ impl RobotModel {
                     camera,
                     perception,
                     positive_classes,
-                )?
-                .into()
+                )?;
+                arm.external_period = external;
+                arm.into()
             }
         })
+    }
+
+    /// Whether the robot waits for a command at step `n` ([`Robot::wants_command`]).
+    pub fn wants_command(&self, state: &RobotState, n: u64) -> bool {
+        each_kind!(self, state, |m, s| m.wants_command(s, n), else false)
+    }
+
+    /// Hands a command to the robot ([`Robot::set_command`]); a non-finite one is refused.
+    pub fn set_command(&self, state: &mut RobotState, command: &Command) -> Result<(), String> {
+        command.check_finite()?;
+        each_kind!(self, state, |m, s| m.set_command(s, command),
+            else Err(mismatch(self.name()).to_string()))
+    }
+
+    /// Its observation now ([`Robot::observation`]).
+    pub fn observation(&self, state: &RobotState, world: &SimWorld) -> Observation {
+        each_kind!(self, state, |m, s| m.observation(s, world), else Observation::default())
+    }
+
+    /// Its time limit in steps ([`Robot::time_limit_steps`]).
+    pub fn time_limit_steps(&self) -> u64 {
+        each_kind!(model self, |m| m.time_limit_steps())
+    }
+
+    /// Whether the robot's masks come from the caller (`perception: External`).
+    pub fn external_perception(&self) -> bool {
+        let p = each_kind!(model self, |m| m.perception());
+        matches!(p, Perception::External)
     }
 
     /// The robot's unique name.
@@ -509,6 +685,11 @@ impl RobotScratch {
     /// The camera output inside, if the robot has one.
     pub fn camera_output(&self) -> Option<&CameraOutput> {
         each_kind!(scratch self, |x| x.camera_output())
+    }
+
+    /// The camera output inside, mutable.
+    pub fn camera_output_mut(&mut self) -> Option<&mut CameraOutput> {
+        each_kind!(scratch self, |x| x.camera_output_mut())
     }
 }
 

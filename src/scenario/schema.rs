@@ -341,6 +341,11 @@ pub enum PerceptionSpec {
         /// The model weights.
         path: String,
     },
+    /// The caller supplies the mask for each frame (the library's
+    /// `session::Session::set_mask`, or a Python function through the `roboloop` Python
+    /// package); `mask_iou` scores it against the labels. A command-line run has no
+    /// caller, so it ends with an error at the first frame.
+    External,
 }
 
 /// A robot's controller.
@@ -368,6 +373,25 @@ pub enum ControllerSpec {
         #[serde(default)]
         tuning: GoToGoalParams,
     },
+    /// Commands come from the caller at `rate_hz` (the library's
+    /// `session::Session::set_command`, or the Python package's `step(action)`), held
+    /// between calls; the rest of the loop (sensing, perception, physics, the task) runs
+    /// unchanged. A command-line run has no caller, so it ends with an error at the first
+    /// control instant.
+    External(ExternalSpec),
+}
+
+/// An external controller: the rate its commands are taken at.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExternalSpec {
+    /// Command rate, Hz; must divide the physics rate. For the quadrotor, the offboard
+    /// setpoint rate (it takes off by itself first and takes commands once it holds).
+    pub rate_hz: f64,
+    /// The quadrotor's take-off altitude above the ground, metres (default: the
+    /// RoadFollowing default). Ignored by other kinds.
+    #[serde(default)]
+    pub altitude_m: Option<f64>,
 }
 
 /// Tuning of the quadrotor's road following.

@@ -197,7 +197,9 @@ fn studied_robot(model: &Model) -> Result<(usize, &RoverModel, &CameraModel), Er
 pub fn bev_spec(robot: &RoverModel) -> BevSpec {
     let tuning = match &robot.controller {
         Controller::Navigation(n) => n.tuning.clone(),
-        Controller::GoToGoal(_) => crate::scenario::NavigationSpec::default(),
+        Controller::GoToGoal(_) | Controller::External => {
+            crate::scenario::NavigationSpec::default()
+        }
     };
     let cells = (tuning.view_range_m / tuning.map_resolution_m).ceil() as u32;
     BevSpec {
@@ -231,7 +233,7 @@ pub fn sample_poses(
     };
     let (resolution_m, radius_m) = match &robot.controller {
         Controller::Navigation(n) => (n.tuning.map_resolution_m, n.tuning.dwa.robot_radius_m),
-        Controller::GoToGoal(_) => (0.02, 0.2),
+        Controller::GoToGoal(_) | Controller::External => (0.02, 0.2),
     };
     let world = static_world(model)?;
     let (width, height) = (
@@ -499,6 +501,7 @@ pub fn run_study(model: &Model, options: &StudyOptions) -> Result<StudyReport, E
         perception: match robot.perception {
             crate::robots::Perception::GroundTruth => "labels".into(),
             crate::robots::Perception::Model(_) => "model".into(),
+            crate::robots::Perception::External => "external".into(),
         },
         frames: poses.len(),
         poses: poses.iter().map(|p| [p.x, p.y, p.yaw]).collect(),

@@ -48,7 +48,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::Error;
 use crate::robots::camera::{CameraModel, CameraOutput, Perception, Shooter};
-use crate::robots::{KindScratch, Robot, RobotReport, StepContext, TaskStatus, task_report};
+use crate::robots::{
+    Command, KindScratch, Observation, Robot, RobotReport, StepContext, TaskStatus, no_command,
+    task_report,
+};
 use crate::scenario::ArmTaskSpec;
 
 mod report;
@@ -94,6 +97,9 @@ pub struct ArmModel {
     pub positive_classes: Vec<u8>,
     /// The scan's views and CAD model, with `scan`.
     pub scan: Option<ScanPlan>,
+    /// With controller `External`: the caller's twist is taken every this many steps
+    /// (after the scan, when the arm scans), in place of the peg-in-hole controller.
+    pub external_period: Option<u64>,
 }
 
 /// Compiles the arm `name` from `spec`, for physics steps of `dt_secs` and a scenario of
@@ -192,6 +198,7 @@ pub fn compile(
         perception,
         positive_classes,
         scan,
+        external_period: None,
     })
 }
 
@@ -270,6 +277,10 @@ pub struct ArmState {
     pub scan: Option<ScanState>,
     /// The camera's noise stream.
     pub camera_rng: rand_chacha::ChaCha8Rng,
+    /// The caller's twist for the next command instant (controller `External`).
+    pub external: Option<Command>,
+    /// The flange target the caller's twists move (base frame), once it has sent one.
+    pub external_target: Option<Isometry3<f64>>,
 }
 
 /// The state at t = 0: places the workpiece
@@ -385,6 +396,8 @@ fn initial_state(
         status: TaskStatus::Running,
         scan,
         camera_rng: crate::rng::stream(seed, &format!("camera/{}", m.name)),
+        external: None,
+        external_target: None,
     })
 }
 
@@ -397,6 +410,10 @@ pub struct ArmScratch {
 impl KindScratch for ArmScratch {
     fn camera_output(&self) -> Option<&CameraOutput> {
         Some(&self.out)
+    }
+
+    fn camera_output_mut(&mut self) -> Option<&mut CameraOutput> {
+        Some(&mut self.out)
     }
 }
 

@@ -14,6 +14,10 @@ impl Robot for ArmModel {
         self.camera.as_ref()
     }
 
+    fn perception(&self) -> &Perception {
+        &self.perception
+    }
+
     fn spawn(&self, world: &mut SimWorld, index: usize, seed: u64) -> Result<ArmState, Error> {
         initial_state(world, self, index, seed)
     }
@@ -105,8 +109,32 @@ impl Robot for ArmModel {
         world: &SimWorld,
         ctx: &StepContext<'_>,
     ) -> Result<(), String> {
-        control(self, state, world, ctx.n, ctx.dt_secs);
-        Ok(())
+        control(self, state, world, ctx.n, ctx.dt_secs)
+    }
+
+    fn wants_command(&self, state: &ArmState, n: u64) -> bool {
+        self.external_period.is_some_and(|p| n.is_multiple_of(p))
+            && state.status == TaskStatus::Running
+            && state.scan.as_ref().is_none_or(|s| s.done())
+    }
+
+    fn set_command(&self, state: &mut ArmState, command: &Command) -> Result<(), String> {
+        if self.external_period.is_none() {
+            return Err(format!(
+                "robot '{}': its controller is not External, so it takes no commands",
+                self.name
+            ));
+        }
+        match command {
+            Command::ArmTwist { .. } => {
+                state.external = Some(*command);
+                Ok(())
+            }
+            other => Err(format!(
+                "robot '{}' is an arm: it takes ArmTwist, not {other:?}",
+                self.name
+            )),
+        }
     }
 
     fn actuate(&self, state: &mut ArmState, world: &mut SimWorld, _ctx: &StepContext<'_>) {
@@ -159,5 +187,24 @@ impl Robot for ArmModel {
             "holes_done": m.holes.len(),
             "contact_force_peak_n": m.contact_force_peak_n,
         })
+    }
+
+    /// The flange's velocity is the kinematic model's Jacobian times the joint velocities.
+    fn observation(&self, state: &ArmState, world: &SimWorld) -> Observation {
+        let q = state.panda.joint_positions(world);
+        let qd = state.panda.joint_velocities(world);
+        let twist = self.ik.model.jacobian(&JointVector::from(q)) * JointVector::from(qd);
+        let wrench = state.panda.wrist_wrench(world);
+        let (f, t) = (wrench.force_n, wrench.torque_nm);
+        Observation {
+            pose: Observation::pose_of(&state.panda.flange_pose(world)),
+            velocity: std::array::from_fn(|i| twist[i]),
+            joints: q.iter().chain(&qd).copied().collect(),
+            wrench: [f.x, f.y, f.z, t.x, t.y, t.z],
+        }
+    }
+
+    fn time_limit_steps(&self) -> u64 {
+        self.time_limit_steps
     }
 }

@@ -34,11 +34,17 @@ fn median(values: &mut [f64]) -> f64 {
 /// Control at step `n`: the state machine from the measured flange pose and wrist force,
 /// the IK to its desired flange pose. At the end of each insertion the peg is judged
 /// against the true hole.
-pub(super) fn control(m: &ArmModel, st: &mut ArmState, world: &SimWorld, n: u64, dt_secs: f64) {
+pub(super) fn control(
+    m: &ArmModel,
+    st: &mut ArmState,
+    world: &SimWorld,
+    n: u64,
+    dt_secs: f64,
+) -> Result<(), String> {
     let t = n as f64 * dt_secs;
     if st.status != TaskStatus::Running {
         st.qd_cmd = [0.0; ARM_DOF];
-        return;
+        return Ok(());
     }
     if let (Some(plan), Some(scan)) = (&m.scan, st.scan.as_mut()) {
         if !scan.done() {
@@ -53,7 +59,7 @@ pub(super) fn control(m: &ArmModel, st: &mut ArmState, world: &SimWorld, n: u64,
             } else {
                 st.qd_cmd = [0.0; ARM_DOF];
             }
-            return;
+            return Ok(());
         }
         if scan.result.done_secs.is_none() {
             // The estimates are final: the insertion starts from here.
@@ -66,6 +72,9 @@ pub(super) fn control(m: &ArmModel, st: &mut ArmState, world: &SimWorld, n: u64,
             };
             st.controller = PegInHoleController::new(m.peg_in_hole.clone(), st.estimates.clone());
         }
+    }
+    if let Some(period) = m.external_period {
+        return external_control(m, st, world, n, period, dt_secs);
     }
     let wrench = st.panda.wrist_wrench(world);
     let input = PegInHoleInput {
@@ -135,14 +144,53 @@ pub(super) fn control(m: &ArmModel, st: &mut ArmState, world: &SimWorld, n: u64,
         if st.metrics.done_secs.is_none() {
             st.metrics.done_secs = Some(t);
         }
-        return;
+        return Ok(());
     }
+    follow(m, st, &desired, dt_secs);
+    Ok(())
+}
+
+/// The joint targets that bring the flange to `desired` (base frame), by the IK.
+fn follow(m: &ArmModel, st: &mut ArmState, desired: &Isometry3<f64>, dt_secs: f64) {
     let seed = JointVector::from(st.q_cmd);
-    let sol = m.ik.solve(&desired, &seed);
+    let sol = m.ik.solve(desired, &seed);
     if sol.q.iter().all(|v| v.is_finite()) {
         st.qd_cmd = ((sol.q - seed) / dt_secs.max(1e-9)).into();
         st.q_cmd = sol.q.into();
     }
+}
+
+/// Controller `External`: every `period` steps the caller's flange twist (base frame)
+/// moves the flange target by one period's worth; every step the IK follows the target.
+fn external_control(
+    m: &ArmModel,
+    st: &mut ArmState,
+    world: &SimWorld,
+    n: u64,
+    period: u64,
+    dt_secs: f64,
+) -> Result<(), String> {
+    let mut target = match st.external_target {
+        Some(target) => target,
+        None => st.panda.flange_pose(world),
+    };
+    if n.is_multiple_of(period) {
+        let Some(Command::ArmTwist {
+            linear_mps,
+            angular_radps,
+        }) = st.external.take()
+        else {
+            return Err(no_command(&m.name, n as f64 * dt_secs));
+        };
+        let h = period as f64 * dt_secs;
+        target.translation.vector += Vector3::from(linear_mps) * h;
+        target.rotation =
+            nalgebra::UnitQuaternion::from_scaled_axis(Vector3::from(angular_radps) * h)
+                * target.rotation;
+    }
+    st.external_target = Some(target);
+    follow(m, st, &target, dt_secs);
+    Ok(())
 }
 
 /// Plan: the scan's registration, once every view is in. A registration that fails ends
@@ -189,6 +237,9 @@ pub(super) fn evaluate(m: &ArmModel, st: &mut ArmState, world: &SimWorld, step: 
     if st.status != TaskStatus::Running {
         return;
     }
+    if m.external_period.is_some() {
+        return evaluate_external(m, st, world, step, t);
+    }
     let n = st.truth.len();
     if metrics.done_secs.is_some() {
         let inserted = metrics.holes.iter().filter(|r| r.inserted).count();
@@ -203,5 +254,37 @@ pub(super) fn evaluate(m: &ArmModel, st: &mut ArmState, world: &SimWorld, step: 
             "inserted {inserted} of {n} pegs within {t:.3} s (hole {} unfinished)",
             st.controller.current_hole()
         ));
+    }
+}
+
+/// The task under controller `External`: success once the peg is inserted in any hole
+/// (judged against the true hole like the controller's insertions), failure at the time
+/// limit.
+fn evaluate_external(m: &ArmModel, st: &mut ArmState, world: &SimWorld, step: u64, t: f64) {
+    let scanning = st.scan.as_ref().is_some_and(|s| !s.done());
+    if !scanning {
+        for (hole, h) in st.truth.iter().enumerate() {
+            let (depth, lateral) = peg_vs_hole(&st.panda, world, h);
+            if m.criterion.inserted(depth, lateral) {
+                st.metrics.holes.push(HoleResult {
+                    hole,
+                    outcome: HoleOutcome::Inserted,
+                    inserted: true,
+                    depth_m: depth,
+                    axis_offset_m: lateral,
+                    axis_offset_peak_m: lateral,
+                    search_secs: 0.0,
+                    insertion_secs: 0.0,
+                    insertion_force_peak_n: st.metrics.contact_force_peak_n,
+                    insertion_force_mean_n: 0.0,
+                });
+                st.metrics.done_secs = Some(t);
+                st.status = TaskStatus::Succeeded(t);
+                return;
+            }
+        }
+    }
+    if step >= m.time_limit_steps {
+        st.status = TaskStatus::Failed(format!("no peg inserted within {t:.3} s"));
     }
 }

@@ -95,7 +95,7 @@ fn run(spec: &ArmTaskSpec, seed: u64) -> (std::collections::BTreeMap<String, f64
     let dt = physics.dt_secs;
     let mut step = 0u64;
     while st.status == TaskStatus::Running {
-        control(&model, &mut st, &world, step, dt);
+        control(&model, &mut st, &world, step, dt).expect("no external controller");
         actuate(&mut st, &mut world);
         world.step();
         step += 1;

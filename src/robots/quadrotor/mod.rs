@@ -28,7 +28,8 @@ use serde::{Deserialize, Serialize};
 use crate::error::Error;
 use crate::robots::camera::{CameraModel, CameraOutput, Perception, Shooter, mounted};
 use crate::robots::{
-    KindScratch, Robot, RobotReport, StepContext, TaskStatus, period_steps, task_report,
+    Command, KindScratch, Observation, Robot, RobotReport, StepContext, TaskStatus, no_command,
+    period_steps, task_report,
 };
 
 mod robot;
@@ -50,6 +51,9 @@ pub struct QuadrotorModel {
     pub altitude_m: f64,
     /// Guidance runs every this many physics steps.
     pub guidance_period: u64,
+    /// Whether the setpoints come from the caller (controller `External`) instead of
+    /// RENA and the guidance; they are taken every `guidance_period` steps.
+    pub external: bool,
     /// Start pose on the ground.
     pub start: Isometry3<f64>,
     /// Along-road position of the start, metres.
@@ -137,6 +141,8 @@ pub struct QuadState {
     pub camera_rng: rand_chacha::ChaCha8Rng,
     /// RENA, with its remembered road width.
     pub rena: Rena,
+    /// The caller's setpoint for the next guidance instant (controller `External`).
+    pub external: Option<Command>,
 }
 
 /// Compiles the quadrotor `r` of `scenario`.
@@ -150,11 +156,24 @@ pub fn compile(
     positive_classes: Vec<u8>,
 ) -> Result<QuadrotorModel, Error> {
     let dt = scenario.physics.dt_secs;
-    let crate::scenario::ControllerSpec::RoadFollowing(spec) = &r.controller else {
-        return Err(Error::Unsupported(format!(
-            "robot '{}': a quadrotor flies with the RoadFollowing controller",
-            r.name
-        )));
+    let external_spec;
+    let (spec, external) = match &r.controller {
+        crate::scenario::ControllerSpec::RoadFollowing(spec) => (spec, false),
+        crate::scenario::ControllerSpec::External(e) => {
+            let default = crate::scenario::RoadFollowingSpec::default();
+            external_spec = crate::scenario::RoadFollowingSpec {
+                altitude_m: e.altitude_m.unwrap_or(default.altitude_m),
+                guidance_rate_hz: e.rate_hz,
+                ..default
+            };
+            (&external_spec, true)
+        }
+        _ => {
+            return Err(Error::Unsupported(format!(
+                "robot '{}': a quadrotor flies with the RoadFollowing or External controller",
+                r.name
+            )));
+        }
     };
     let road = road.ok_or_else(|| {
         Error::Unsupported(format!(
@@ -198,6 +217,7 @@ pub fn compile(
         rena: spec.rena.clone(),
         altitude_m: spec.altitude_m,
         guidance_period: period_steps(dt, spec.guidance_rate_hz),
+        external,
         start,
         start_along_m: along,
         camera,
@@ -239,6 +259,7 @@ fn initial_state(
         status: TaskStatus::Running,
         camera_rng: crate::rng::stream(seed, &format!("camera/{}", q.name)),
         rena: Rena::new(q.rena.clone()),
+        external: None,
     })
 }
 
@@ -251,6 +272,10 @@ pub struct QuadScratch {
 impl KindScratch for QuadScratch {
     fn camera_output(&self) -> Option<&CameraOutput> {
         Some(&self.out)
+    }
+
+    fn camera_output_mut(&mut self) -> Option<&mut CameraOutput> {
+        Some(&mut self.out)
     }
 }
 
@@ -282,7 +307,7 @@ fn control(
     road: &RoadWorld,
     n: u64,
     dt_secs: f64,
-) {
+) -> Result<(), String> {
     let t = n as f64 * dt_secs;
     let s = st.body.state(world);
     if n == 0 {
@@ -297,7 +322,7 @@ fn control(
         if matches!(st.stack.mode(), FlightMode::Offboard) {
             let _ = st.stack.commander_mut().hold(&s);
         }
-        return;
+        return Ok(());
     }
     if st.phase == Phase::TakingOff && matches!(st.stack.mode(), FlightMode::Hold { .. }) {
         st.phase = Phase::Following;
@@ -305,10 +330,35 @@ fn control(
         st.metrics.follow_start_along_m = st.metrics.along_m;
     }
     if st.phase != Phase::Following || !n.is_multiple_of(q.guidance_period) {
-        return;
+        return Ok(());
+    }
+    if q.external {
+        let setpoint = match st.external.take() {
+            Some(Command::QuadVelocity {
+                velocity_mps,
+                yaw_rate_radps,
+            }) => TrajectorySetpoint {
+                velocity_mps: Some(Vector3::from(velocity_mps)),
+                yaw_rate_radps: Some(yaw_rate_radps),
+                ..Default::default()
+            },
+            Some(Command::QuadPosition {
+                position_m,
+                yaw_rad,
+            }) => TrajectorySetpoint {
+                position_m: Some(Vector3::from(position_m)),
+                yaw_rad: Some(yaw_rad),
+                ..Default::default()
+            },
+            _ => return Err(no_command(&q.name, t)),
+        };
+        st.metrics.frames += 1;
+        st.metrics.steering.push_heading(pose2(&s).yaw);
+        submit(st, t, setpoint);
+        return Ok(());
     }
     let Some(scratch) = scratch else {
-        return;
+        return Ok(());
     };
     let pose = pose2(&s);
     st.metrics.frames += 1;
@@ -339,6 +389,12 @@ fn control(
             }
         }
     };
+    submit(st, t, setpoint);
+    Ok(())
+}
+
+/// Streams `setpoint` to the offboard interface, entering offboard mode on the first.
+fn submit(st: &mut QuadState, t: f64, setpoint: TrajectorySetpoint) {
     st.stack.submit_setpoint(t, setpoint);
     st.setpoint = Some(setpoint);
     if !matches!(st.stack.mode(), FlightMode::Offboard) {

@@ -14,6 +14,10 @@ impl Robot for QuadrotorModel {
         Some(&self.camera)
     }
 
+    fn perception(&self) -> &Perception {
+        &self.perception
+    }
+
     fn spawn(&self, world: &mut SimWorld, index: usize, seed: u64) -> Result<QuadState, Error> {
         initial_state(world, self, index, seed)
     }
@@ -77,10 +81,38 @@ impl Robot for QuadrotorModel {
         world: &SimWorld,
         ctx: &StepContext<'_>,
     ) -> Result<(), String> {
-        if let Some(road) = ctx.road {
-            control(self, state, scratch, world, road, ctx.n, ctx.dt_secs);
+        match ctx.road {
+            Some(road) => control(self, state, scratch, world, road, ctx.n, ctx.dt_secs),
+            None => Ok(()),
         }
-        Ok(())
+    }
+
+    fn wants_command(&self, state: &QuadState, n: u64) -> bool {
+        self.external
+            && state.status == TaskStatus::Running
+            && (state.phase == Phase::Following
+                || (state.phase == Phase::TakingOff
+                    && matches!(state.stack.mode(), FlightMode::Hold { .. })))
+            && n.is_multiple_of(self.guidance_period)
+    }
+
+    fn set_command(&self, state: &mut QuadState, command: &Command) -> Result<(), String> {
+        if !self.external {
+            return Err(format!(
+                "robot '{}': its controller is not External, so it takes no commands",
+                self.name
+            ));
+        }
+        match command {
+            Command::QuadVelocity { .. } | Command::QuadPosition { .. } => {
+                state.external = Some(*command);
+                Ok(())
+            }
+            other => Err(format!(
+                "robot '{}' is a quadrotor: it takes QuadVelocity or QuadPosition, not {other:?}",
+                self.name
+            )),
+        }
     }
 
     fn actuate(&self, state: &mut QuadState, world: &mut SimWorld, ctx: &StepContext<'_>) {
@@ -125,5 +157,22 @@ impl Robot for QuadrotorModel {
             "cross_track_max_m": m.cross_track_max_m,
             "no_road_frames": m.no_road_frames,
         })
+    }
+
+    fn observation(&self, state: &QuadState, world: &SimWorld) -> Observation {
+        let s = state.body.state(world);
+        let pose = Isometry3::from_parts(s.position_m.into(), s.attitude);
+        let w = s.attitude * s.body_rate_radps;
+        let v = s.velocity_mps;
+        Observation {
+            pose: Observation::pose_of(&pose),
+            velocity: [v.x, v.y, v.z, w.x, w.y, w.z],
+            joints: state.motors.to_vec(),
+            wrench: [0.0; 6],
+        }
+    }
+
+    fn time_limit_steps(&self) -> u64 {
+        self.time_limit_steps
     }
 }

@@ -21,7 +21,8 @@ use serde_json::json;
 use crate::error::Error;
 use crate::robots::camera::{CameraModel, CameraOutput, Perception, Shooter, mounted};
 use crate::robots::{
-    KindScratch, Outcome, Robot, RobotReport, StepContext, TaskStatus, period_steps,
+    Command, KindScratch, Observation, Outcome, Robot, RobotReport, StepContext, TaskStatus,
+    no_command, period_steps,
 };
 use crate::scenario::{ControllerSpec, RobotSpec, Scenario};
 
@@ -67,6 +68,8 @@ pub enum Controller {
     GoToGoal(GoToGoal),
     /// The camera navigation pipeline.
     Navigation(Box<NavigationModel>),
+    /// The caller's commands ([`crate::robots::Command::Velocity`] or `Wheels`).
+    External,
 }
 
 /// The compiled camera navigation pipeline.
@@ -114,6 +117,8 @@ pub struct RoverState {
     pub camera_rng: rand_chacha::ChaCha8Rng,
     /// The navigation pipeline's state, for robots that run it.
     pub nav: Option<NavState>,
+    /// The caller's command for the next control instant (controller `External`).
+    pub external: Option<crate::robots::Command>,
 }
 
 /// Running metrics of one wheeled robot.
@@ -152,6 +157,10 @@ pub struct RoverScratch {
 impl KindScratch for RoverScratch {
     fn camera_output(&self) -> Option<&CameraOutput> {
         Some(&self.out)
+    }
+
+    fn camera_output_mut(&mut self) -> Option<&mut CameraOutput> {
+        Some(&mut self.out)
     }
 }
 
@@ -215,9 +224,10 @@ pub fn compile(
                 n.rate_hz,
             )
         }
+        ControllerSpec::External(e) => (Controller::External, e.rate_hz),
         ControllerSpec::RoadFollowing(_) | ControllerSpec::PegInHole => {
             return Err(Error::Unsupported(format!(
-                "robot '{}': the wheeled robot runs GoToGoal or Navigation",
+                "robot '{}': the wheeled robot runs GoToGoal, Navigation or External",
                 r.name
             )));
         }

@@ -14,13 +14,17 @@ impl Robot for RoverModel {
         self.camera.as_ref()
     }
 
+    fn perception(&self) -> &Perception {
+        &self.perception
+    }
+
     /// The reference path is measured when the robot spawns, on the static world: its
     /// probe ignores every robot's colliders.
     fn spawn(&self, world: &mut SimWorld, index: usize, seed: u64) -> Result<RoverState, Error> {
         let optimal = optimal::optimal_path_length_m(world, self);
         let nav = match &self.controller {
             Controller::Navigation(n) => Some(NavState::new(n)?),
-            Controller::GoToGoal(_) => None,
+            Controller::GoToGoal(_) | Controller::External => None,
         };
         let mut body = DiffDriveRobot::spawn(world, &self.params, &self.name, index, self.start);
         let encoders = body.read_encoders(world);
@@ -43,6 +47,7 @@ impl Robot for RoverModel {
             status: TaskStatus::Running,
             camera_rng: crate::rng::stream(seed, &format!("camera/{}", self.name)),
             nav,
+            external: None,
         })
     }
 
@@ -97,6 +102,31 @@ impl Robot for RoverModel {
         )?;
         state.metrics.camera_frames += 1;
         Ok(())
+    }
+
+    fn wants_command(&self, state: &RoverState, n: u64) -> bool {
+        matches!(self.controller, Controller::External)
+            && state.status == TaskStatus::Running
+            && n.is_multiple_of(self.control_period)
+    }
+
+    fn set_command(&self, state: &mut RoverState, command: &Command) -> Result<(), String> {
+        if !matches!(self.controller, Controller::External) {
+            return Err(format!(
+                "robot '{}': its controller is not External, so it takes no commands",
+                self.name
+            ));
+        }
+        match command {
+            Command::Velocity { .. } | Command::Wheels { .. } => {
+                state.external = Some(*command);
+                Ok(())
+            }
+            other => Err(format!(
+                "robot '{}' is a wheeled robot: it takes Velocity or Wheels, not {other:?}",
+                self.name
+            )),
+        }
     }
 
     fn sense(&self, state: &mut RoverState, world: &SimWorld) {
@@ -172,10 +202,34 @@ impl Robot for RoverModel {
             return Ok(());
         }
         let (pose, held) = (state.ground_truth, state.held_velocity);
+        let geometry = self.params.geometry();
+        let mut wheels = None;
         let cmd = if state.status != TaskStatus::Running {
             VelocityCommand::default()
         } else {
             match &self.controller {
+                Controller::External => match state.external.take() {
+                    Some(Command::Wheels {
+                        left_radps,
+                        right_radps,
+                    }) => {
+                        let max = geometry.max_wheel_speed_radps;
+                        let w = WheelCommand {
+                            left_radps: left_radps.clamp(-max, max),
+                            right_radps: right_radps.clamp(-max, max),
+                        };
+                        wheels = Some(w);
+                        geometry.body_velocity(w)
+                    }
+                    Some(Command::Velocity {
+                        linear_mps,
+                        angular_radps,
+                    }) => VelocityCommand {
+                        linear_mps,
+                        angular_radps,
+                    },
+                    _ => return Err(no_command(&self.name, ctx.t_secs())),
+                },
                 Controller::GoToGoal(g) => g.command(&mut state.controller, pose),
                 Controller::Navigation(_) => match self.navigation(state, scratch) {
                     Some((nav, nav_state, nav_scratch)) => {
@@ -193,7 +247,7 @@ impl Robot for RoverModel {
             ));
         }
         state.held_velocity = cmd;
-        state.held_wheels = self.params.geometry().wheel_command(cmd);
+        state.held_wheels = wheels.unwrap_or_else(|| geometry.wheel_command(cmd));
         Ok(())
     }
 
@@ -396,5 +450,21 @@ impl Robot for RoverModel {
             "min_clearance_m": state.metrics.min_clearance_m,
             "camera_frames": state.metrics.camera_frames,
         })
+    }
+
+    fn observation(&self, state: &RoverState, world: &SimWorld) -> Observation {
+        let c = state.body.chassis;
+        let v = world.body_linvel(c).unwrap_or_default();
+        let w = world.body_angvel(c).unwrap_or_default();
+        Observation {
+            pose: Observation::pose_of(&world.body_pose(c).unwrap_or_else(Isometry3::identity)),
+            velocity: [v.x, v.y, v.z, w.x, w.y, w.z],
+            joints: vec![state.encoders.left_rad, state.encoders.right_rad],
+            wrench: [0.0; 6],
+        }
+    }
+
+    fn time_limit_steps(&self) -> u64 {
+        self.time_limit_steps
     }
 }

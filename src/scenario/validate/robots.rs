@@ -21,17 +21,20 @@ pub(super) fn check_robot(c: &mut Checker, p: &str, r: &RobotSpec, base: &Path) 
             ) {
                 c.fail(
                     &format!("{p}.controller"),
-                    "the wheeled robot runs GoToGoal or Navigation".into(),
+                    "the wheeled robot runs GoToGoal, Navigation or External".into(),
                 );
             }
         }
         RobotKind::Arm(_) => {
             // The arm's own checks (time step, contact settings, peg vs holes) run when
             // it is compiled; here, the controller must match.
-            if !matches!(r.controller, ControllerSpec::PegInHole) {
+            if !matches!(
+                r.controller,
+                ControllerSpec::PegInHole | ControllerSpec::External(_)
+            ) {
                 c.fail(
                     &format!("{p}.controller"),
-                    "the arm runs the PegInHole controller".into(),
+                    "the arm runs the PegInHole or External controller".into(),
                 );
             }
         }
@@ -59,6 +62,12 @@ pub(super) fn check_robot(c: &mut Checker, p: &str, r: &RobotSpec, base: &Path) 
     let q = format!("{p}.controller");
     match &r.controller {
         ControllerSpec::RoadFollowing(_) | ControllerSpec::PegInHole => {}
+        ControllerSpec::External(e) => {
+            c.rate(&format!("{q}.rate_hz"), e.rate_hz);
+            if let Some(a) = e.altitude_m {
+                c.positive(&format!("{q}.altitude_m"), a);
+            }
+        }
         ControllerSpec::Navigation(n) => {
             if r.sensors.camera.is_none() {
                 c.fail(&q, "Navigation needs a camera (sensors.camera)".into());
@@ -111,9 +120,10 @@ fn check_quadrotor(c: &mut Checker, p: &str, q: &roboloop_sim::QuadrotorParams, 
                 f.guidance.max_speed_mps,
             );
         }
+        ControllerSpec::External(_) => {}
         _ => c.fail(
             &format!("{p}.controller"),
-            "a quadrotor flies with the RoadFollowing controller".into(),
+            "a quadrotor flies with the RoadFollowing or External controller".into(),
         ),
     }
     if r.sensors.camera.is_none() {
