@@ -1,7 +1,7 @@
 //! The `roboloop` package's modules form layers, and a module uses only its own layer's
 //! module and the layers below it, so there is no import circle between them:
 //!
-//! `error`, `rng` < `scenario` < `robots` < `engine` < `outputs` < `run`, `session` < `tools`
+//! `error`, `rng` < `scenario` < `robots` < `engine` < `outputs` < `run` < `session` < `tools`
 //!
 //! (the binary's `cli/` sits above them all). Inside `robots/`, a kind's folder uses the
 //! shared `robots` items and never another kind. Test code (`#[cfg(test)]` modules and
@@ -10,13 +10,14 @@
 
 use std::path::{Path, PathBuf};
 
-const LAYERS: [&[&str]; 7] = [
+const LAYERS: [&[&str]; 8] = [
     &["error", "rng"],
     &["scenario"],
     &["robots"],
     &["engine"],
     &["outputs"],
-    &["run", "session"],
+    &["run"],
+    &["session"],
     &["tools"],
 ];
 
