@@ -96,7 +96,8 @@ pub enum Command {
         yaw_rad: f64,
     },
     /// Arm: a flange twist in the arm's base frame, integrated into the flange target
-    /// that the differential IK follows.
+    /// that the differential IK follows through an admittance (compliant to the wrist
+    /// force).
     ArmTwist {
         /// Linear velocity, m/s.
         linear_mps: [f64; 3],
@@ -154,7 +155,8 @@ pub struct Observation {
     /// Rover: the wheel encoders (left, right), rad. Quadrotor: the four motor commands,
     /// 0..1. Arm: the seven joint positions, rad, then the seven joint velocities, rad/s.
     pub joints: Vec<f64>,
-    /// Arm: the wrist's force (N) then torque (N m), flange frame; zeros for the others.
+    /// Arm: the wrist's force (N) then torque (N m, about the flange origin), base frame;
+    /// zeros for the others.
     pub wrench: [f64; 6],
 }
 

@@ -40,8 +40,8 @@
 use nalgebra::{Isometry3, Translation3, Unit, Vector3};
 use rand::Rng;
 use roboloop_control::arm::{
-    ARM_DOF, DifferentialIk, HoleEstimate, HoleOutcome, InsertionCriterion, JointVector,
-    LowPassFilter, PegInHoleController, PegInHoleInput, PegInHoleParams, PegPhase,
+    ARM_DOF, AdmittanceAxis, DifferentialIk, HoleEstimate, HoleOutcome, InsertionCriterion,
+    JointVector, LowPassFilter, PegInHoleController, PegInHoleInput, PegInHoleParams, PegPhase,
 };
 use roboloop_sim::{Panda, SimWorld, Workpiece};
 use serde::{Deserialize, Serialize};
@@ -281,6 +281,10 @@ pub struct ArmState {
     pub external: Option<Command>,
     /// The flange target the caller's twists move (base frame), once it has sent one.
     pub external_target: Option<Isometry3<f64>>,
+    /// Controller `External`: the compliance around the target, one admittance per base
+    /// axis (`AdmittanceParams::lateral`: 1000 N/m, at most 5 mm), driven by the wrist
+    /// force.
+    pub external_admittance: [AdmittanceAxis; 3],
 }
 
 /// The state at t = 0: places the workpiece
@@ -398,6 +402,9 @@ fn initial_state(
         camera_rng: crate::rng::stream(seed, &format!("camera/{}", m.name)),
         external: None,
         external_target: None,
+        external_admittance: std::array::from_fn(|_| {
+            AdmittanceAxis::new(roboloop_control::arm::AdmittanceParams::lateral())
+        }),
     })
 }
 

@@ -161,7 +161,9 @@ fn follow(m: &ArmModel, st: &mut ArmState, desired: &Isometry3<f64>, dt_secs: f6
 }
 
 /// Controller `External`: every `period` steps the caller's flange twist (base frame)
-/// moves the flange target by one period's worth; every step the IK follows the target.
+/// moves the flange target by one period's worth; every step the target, offset by the
+/// admittance's response to the wrist force (compliance, as the peg-in-hole controller's
+/// lateral axes), is what the IK follows.
 fn external_control(
     m: &ArmModel,
     st: &mut ArmState,
@@ -189,7 +191,11 @@ fn external_control(
                 * target.rotation;
     }
     st.external_target = Some(target);
-    follow(m, st, &target, dt_secs);
+    let force = st.panda.wrist_wrench(world).force_n;
+    let offset = Vector3::from_fn(|k, _| st.external_admittance[k].step(force[k], 0.0, dt_secs));
+    let mut desired = target;
+    desired.translation.vector += offset;
+    follow(m, st, &desired, dt_secs);
     Ok(())
 }
 

@@ -1,0 +1,73 @@
+"""roboloop from Python: Gymnasium environments over any scenario, with your own
+controller (``controller: External``) or perception (``perception: External``) in the
+loop.
+
+>>> import roboloop
+>>> env = roboloop.make("scenes/mr_go_to_goal.ron", seed=3,
+...                     set={"robots[0].controller": {"External": {"rate_hz": 30.0}}})
+>>> obs, info = env.reset()
+>>> obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+
+`make` gives one environment (`RoboloopEnv`), `make_vec` a vector of them stepped in
+parallel (`RoboloopVectorEnv`); `Sim` is the native run underneath (advance, masks,
+commands, frames), for loops that are not Gymnasium's.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from typing import Any, Callable
+
+from ._native import Batch, Sim, __version__
+from .env import RoboloopEnv
+from .vector import RoboloopVectorEnv
+
+import gymnasium as _gym
+
+# `gymnasium.make("roboloop/Scenario-v0", scenario=..., set=...)` works too.
+_gym.register(id="roboloop/Scenario-v0", entry_point="roboloop.env:RoboloopEnv")
+
+__all__ = ["Batch", "RoboloopEnv", "RoboloopVectorEnv", "Sim", "make", "make_vec", "run", "__version__"]
+
+
+def make(scenario: str | os.PathLike, seed: int | None = None, robot: int | str | None = None, **kwargs: Any) -> RoboloopEnv:
+    """A `gymnasium.Env` over robot ``robot`` (index or name; default: the first with an
+    External controller) of ``scenario``. Keywords: ``set`` (``--set`` assignments as a
+    dict), ``action`` (the command kind: velocity / wheels, quad_velocity /
+    quad_position, twist), ``perception`` (frame dict -> mask, for perception: External),
+    ``reward`` ("progress", None or a function (obs, info) -> float), ``render_mode``."""
+    return RoboloopEnv(scenario, seed=seed, robot=robot, **kwargs)
+
+
+def make_vec(scenario: str | os.PathLike, num_envs: int, seed: int | None = None, **kwargs: Any) -> RoboloopVectorEnv:
+    """A `gymnasium.vector.VectorEnv` of ``num_envs`` runs of ``scenario`` (seeds
+    ``seed``, ``seed + 1``, ...), stepped in parallel. Keywords as for `make`, but for
+    ``perception`` and ``render_mode``."""
+    return RoboloopVectorEnv(scenario, num_envs, seed=seed, **kwargs)
+
+
+def run(
+    scenario: str | os.PathLike,
+    seed: int | None = None,
+    set: dict | None = None,  # noqa: A002 (the CLI's name)
+    perception: Callable[[dict], Any] | None = None,
+) -> dict:
+    """Runs ``scenario`` to its end and returns its report, as ``roboloop run`` does. With
+    ``perception`` (frame dict -> (H, W) mask), robots with ``perception: External`` use
+    its masks; the controllers are the scenario's own."""
+    import numpy as np
+
+    from .env import assignments
+
+    sim = Sim(os.fspath(scenario), seed, assignments(set))
+    while (need := sim.advance()) is not None:
+        what, robot = need
+        if what == "command" or perception is None:
+            raise RuntimeError(
+                f"robot {robot} waits for a {what}: run() supplies masks from perception=fn only; "
+                "drive External controllers with make()"
+            )
+        frame = sim.frame(robot)
+        sim.set_mask(robot, np.ascontiguousarray(np.asarray(perception(frame)) != 0, dtype=np.uint8))
+    return json.loads(sim.report())

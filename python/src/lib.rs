@@ -1,0 +1,611 @@
+//! `roboloop._native`: the Python package's native module.
+//!
+//! [`Sim`] wraps one [`roboloop::session::Session`]; [`Batch`] holds several and steps
+//! them in parallel (rayon, with the GIL released). The Gymnasium environments in
+//! `pysrc/roboloop/` are written in Python on top of these two classes.
+//!
+//! Frames come out as fresh NumPy arrays: one copy out of the renderer's buffer (which the
+//! next frame overwrites), moved into NumPy without a second one.
+
+use std::path::PathBuf;
+
+use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
+use pyo3::exceptions::{PyIndexError, PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+use rayon::prelude::*;
+use roboloop::robots::{Command, RobotModel};
+use roboloop::scenario::overrides::Assignment;
+use roboloop::scenario::{ControllerSpec, PerceptionSpec};
+use roboloop::session::{Input, Session};
+
+/// One environment: its session and what it was opened from.
+struct Env {
+    session: Session,
+}
+
+impl Env {
+    fn open(scenario: &str, seed: Option<u64>, sets: &[(String, String)]) -> PyResult<Self> {
+        let sets: Vec<Assignment> = sets
+            .iter()
+            .map(|(path, value)| Assignment {
+                path: path.clone(),
+                value: value.clone(),
+            })
+            .collect();
+        let session = Session::open(&PathBuf::from(scenario), seed, &sets)
+            .map_err(|e| PyValueError::new_err(e.to_string()))?;
+        Ok(Self { session })
+    }
+
+    fn robot(&self, robot: usize) -> PyResult<&RobotModel> {
+        self.session.model().robots.get(robot).ok_or_else(|| {
+            PyIndexError::new_err(format!(
+                "robot index {robot} is out of range: the scenario has {} robots",
+                self.session.model().robots.len()
+            ))
+        })
+    }
+
+    /// Hands robot `robot` the command `kind` with `values`.
+    fn command(&mut self, robot: usize, kind: &str, values: &[f64]) -> PyResult<()> {
+        let command = command_of(kind, values)?;
+        self.robot(robot)?;
+        self.session
+            .set_command(robot, &command)
+            .map_err(|e| PyValueError::new_err(e.to_string()))
+    }
+
+    /// Advances until robot `robot` waits for a command or the run ends; `Err` when some
+    /// robot waits for a mask (a vector environment has no Python perception).
+    fn advance_to_command(&mut self, robot: usize) -> Result<bool, String> {
+        match self.session.advance() {
+            None => Ok(false),
+            Some(Input::Command { robot: r }) if r == robot => Ok(true),
+            Some(Input::Command { robot: r }) => Err(format!(
+                "robot {r} has an External controller too; an environment drives one robot"
+            )),
+            Some(Input::Mask { robot: r }) => Err(format!(
+                "robot {r} has perception External; a vector environment runs its \
+                 perception in Rust (labels or a model file)"
+            )),
+        }
+    }
+}
+
+/// A command from its kind's name and its numbers.
+fn command_of(kind: &str, v: &[f64]) -> PyResult<Command> {
+    let want = |n: usize| -> PyResult<()> {
+        if v.len() == n {
+            Ok(())
+        } else {
+            Err(PyValueError::new_err(format!(
+                "a '{kind}' command has {n} values, not {}",
+                v.len()
+            )))
+        }
+    };
+    let command = match kind {
+        "velocity" => {
+            want(2)?;
+            Command::Velocity {
+                linear_mps: v[0],
+                angular_radps: v[1],
+            }
+        }
+        "wheels" => {
+            want(2)?;
+            Command::Wheels {
+                left_radps: v[0],
+                right_radps: v[1],
+            }
+        }
+        "quad_velocity" => {
+            want(4)?;
+            Command::QuadVelocity {
+                velocity_mps: [v[0], v[1], v[2]],
+                yaw_rate_radps: v[3],
+            }
+        }
+        "quad_position" => {
+            want(4)?;
+            Command::QuadPosition {
+                position_m: [v[0], v[1], v[2]],
+                yaw_rad: v[3],
+            }
+        }
+        "twist" => {
+            want(6)?;
+            Command::ArmTwist {
+                linear_mps: [v[0], v[1], v[2]],
+                angular_radps: [v[3], v[4], v[5]],
+            }
+        }
+        other => {
+            return Err(PyValueError::new_err(format!(
+                "unknown command kind '{other}': velocity, wheels (rover), quad_velocity, \
+                 quad_position (quadrotor) or twist (arm)"
+            )));
+        }
+    };
+    command.check_finite().map_err(PyValueError::new_err)?;
+    Ok(command)
+}
+
+/// A flat vector as a NumPy array of `shape`.
+fn array<'py, T: numpy::Element>(
+    py: Python<'py>,
+    data: Vec<T>,
+    shape: &[usize],
+) -> PyResult<Bound<'py, PyAny>> {
+    let flat = PyArray1::from_vec(py, data);
+    Ok(flat.reshape(shape.to_vec())?.into_any())
+}
+
+/// Robot `robot`'s latest frame as a dict of arrays, or `None` without a camera output.
+fn frame<'py>(py: Python<'py>, env: &Env, robot: usize) -> PyResult<Option<Bound<'py, PyDict>>> {
+    env.robot(robot)?;
+    let Some(out) = env.session.camera_output(robot) else {
+        return Ok(None);
+    };
+    let f = &out.frame;
+    let (w, h) = (f.width as usize, f.height as usize);
+    let d = PyDict::new(py);
+    let rgb: Vec<u8> = f
+        .color_rgba
+        .chunks_exact(4)
+        .flat_map(|p| [p[0], p[1], p[2]])
+        .collect();
+    d.set_item("color", array(py, rgb, &[h, w, 3])?)?;
+    d.set_item("depth", array(py, f.depth_m.clone(), &[h, w])?)?;
+    d.set_item("labels", array(py, f.class_id.clone(), &[h, w])?)?;
+    let mask = if out.floor.data.len() == w * h {
+        out.floor.data.clone()
+    } else {
+        vec![0; w * h]
+    };
+    d.set_item("mask", array(py, mask, &[h, w])?)?;
+    let k = &f.intrinsics;
+    d.set_item(
+        "K",
+        array(
+            py,
+            vec![k.fx, 0.0, k.cx, 0.0, k.fy, k.cy, 0.0, 0.0, 1.0],
+            &[3, 3],
+        )?,
+    )?;
+    let m = f.world_from_camera.to_homogeneous();
+    let rows: Vec<f64> = (0..4)
+        .flat_map(|r| (0..4).map(move |c| m[(r, c)]))
+        .collect();
+    d.set_item("world_from_camera", array(py, rows, &[4, 4])?)?;
+    d.set_item("frames", out.frames)?;
+    d.set_item("width", w)?;
+    d.set_item("height", h)?;
+    Ok(Some(d))
+}
+
+/// Robot `robot`'s observation (pose, velocity, joints, wrench) as a dict of arrays.
+fn observation<'py>(py: Python<'py>, env: &Env, robot: usize) -> PyResult<Bound<'py, PyDict>> {
+    let o = env
+        .session
+        .observation(robot)
+        .map_err(|e| PyIndexError::new_err(e.to_string()))?;
+    let d = PyDict::new(py);
+    d.set_item("pose", array(py, o.pose.to_vec(), &[7])?)?;
+    d.set_item("velocity", array(py, o.velocity.to_vec(), &[6])?)?;
+    let n = o.joints.len();
+    d.set_item("joints", array(py, o.joints, &[n])?)?;
+    d.set_item("wrench", array(py, o.wrench.to_vec(), &[6])?)?;
+    Ok(d)
+}
+
+/// What a Python environment needs to know about each robot: names, kinds, the camera,
+/// what it takes, and its command bounds.
+fn robots<'py>(py: Python<'py>, env: &Env) -> PyResult<Bound<'py, PyList>> {
+    let model = env.session.model();
+    let list = PyList::empty(py);
+    for (i, r) in model.robots.iter().enumerate() {
+        let d = PyDict::new(py);
+        d.set_item("name", r.name())?;
+        let spec = model.scenario.robots.iter().find(|s| s.name == r.name());
+        let (controller, rate_hz) = match spec.map(|s| &s.controller) {
+            Some(ControllerSpec::External(e)) => ("External", Some(e.rate_hz)),
+            Some(ControllerSpec::Navigation(n)) => ("Navigation", Some(n.rate_hz)),
+            Some(ControllerSpec::GoToGoal { rate_hz, .. }) => ("GoToGoal", Some(*rate_hz)),
+            Some(ControllerSpec::RoadFollowing(f)) => ("RoadFollowing", Some(f.guidance_rate_hz)),
+            Some(ControllerSpec::PegInHole) => ("PegInHole", None),
+            None => ("", None),
+        };
+        d.set_item("controller", controller)?;
+        d.set_item("control_rate_hz", rate_hz)?;
+        let perception = match spec.map(|s| &s.perception) {
+            Some(PerceptionSpec::Model { .. }) => "Model",
+            Some(PerceptionSpec::External) => "External",
+            _ => "GroundTruth",
+        };
+        d.set_item("perception", perception)?;
+        let commands = PyDict::new(py);
+        match r {
+            RobotModel::Rover(m) => {
+                d.set_item("kind", "rover")?;
+                let p = &m.params;
+                let wheel = p.max_wheel_speed_radps;
+                let v = wheel * p.wheel_radius_m;
+                let w = 2.0 * v / p.track_width_m;
+                commands.set_item("velocity", (vec![-v, -w], vec![v, w]))?;
+                commands.set_item("wheels", (vec![-wheel, -wheel], vec![wheel, wheel]))?;
+            }
+            RobotModel::Quadrotor(m) => {
+                d.set_item("kind", "quadrotor")?;
+                let p = &m.px4;
+                let (xy, up, dn) = (p.mpc_xy_vel_max, p.mpc_z_vel_max_up, p.mpc_z_vel_max_dn);
+                let yaw = p.mc_yawrate_max.to_radians();
+                commands.set_item(
+                    "quad_velocity",
+                    (vec![-xy, -xy, -dn, -yaw], vec![xy, xy, up, yaw]),
+                )?;
+                let big = 1e5;
+                let pi = std::f64::consts::PI;
+                commands.set_item(
+                    "quad_position",
+                    (vec![-big, -big, 0.0, -pi], vec![big, big, big, pi]),
+                )?;
+            }
+            RobotModel::Arm(_) => {
+                d.set_item("kind", "arm")?;
+                let (v, w) = (0.25, 1.0);
+                commands.set_item(
+                    "twist",
+                    (vec![-v, -v, -v, -w, -w, -w], vec![v, v, v, w, w, w]),
+                )?;
+            }
+        }
+        d.set_item("commands", commands)?;
+        if let Some(c) = r.camera() {
+            let cam = PyDict::new(py);
+            cam.set_item("width", c.spec.width_px)?;
+            cam.set_item("height", c.spec.height_px)?;
+            cam.set_item("fov_deg", c.spec.fov_deg)?;
+            cam.set_item("rate_hz", c.spec.rate_hz)?;
+            cam.set_item("far_m", c.spec.far_m)?;
+            d.set_item("camera", cam)?;
+        } else {
+            d.set_item("camera", py.None())?;
+        }
+        d.set_item(
+            "joints",
+            env.session
+                .observation(i)
+                .map(|o| o.joints.len())
+                .unwrap_or(0),
+        )?;
+        list.append(d)?;
+    }
+    Ok(list)
+}
+
+fn report_json(env: &Env) -> PyResult<Option<String>> {
+    env.session
+        .report()
+        .map(serde_json::to_string)
+        .transpose()
+        .map_err(|e| PyRuntimeError::new_err(e.to_string()))
+}
+
+fn robot_report_json(env: &Env, robot: usize) -> PyResult<String> {
+    let r = env
+        .session
+        .robot_report(robot)
+        .map_err(|e| PyIndexError::new_err(e.to_string()))?;
+    serde_json::to_string(&r).map_err(|e| PyRuntimeError::new_err(e.to_string()))
+}
+
+/// One run of a scenario, advanced from Python.
+#[pyclass(module = "roboloop._native")]
+struct Sim {
+    env: Env,
+}
+
+#[pymethods]
+impl Sim {
+    /// Opens `scenario` (a path) with an optional seed and `--set`-style assignments
+    /// (field path, value as written on the command line). Errors name the file, line and
+    /// field (`ValueError`).
+    #[new]
+    #[pyo3(signature = (scenario, seed=None, sets=Vec::new()))]
+    fn new(
+        py: Python<'_>,
+        scenario: String,
+        seed: Option<u64>,
+        sets: Vec<(String, String)>,
+    ) -> PyResult<Self> {
+        let env = py.detach(|| Env::open(&scenario, seed, &sets))?;
+        Ok(Self { env })
+    }
+
+    /// Runs until the loop waits for an input: `("mask", robot)` or `("command", robot)`;
+    /// `None` once the run has ended. The GIL is released meanwhile.
+    fn advance(&mut self, py: Python<'_>) -> Option<(&'static str, usize)> {
+        let session = &mut self.env.session;
+        py.detach(|| session.advance()).map(|input| match input {
+            Input::Mask { robot } => ("mask", robot),
+            Input::Command { robot } => ("command", robot),
+        })
+    }
+
+    /// Hands robot `robot` a command: `kind` is velocity, wheels, quad_velocity,
+    /// quad_position or twist; `values` its numbers in the scenario's units.
+    fn set_command(
+        &mut self,
+        robot: usize,
+        kind: &str,
+        values: PyReadonlyArray1<'_, f64>,
+    ) -> PyResult<()> {
+        let values = values
+            .as_slice()
+            .map_err(|e| PyValueError::new_err(e.to_string()))?;
+        self.env.command(robot, kind, values)
+    }
+
+    /// Hands robot `robot` the mask of its latest frame: (height, width) uint8,
+    /// non-zero for the positive class.
+    fn set_mask(&mut self, robot: usize, mask: PyReadonlyArray2<'_, u8>) -> PyResult<()> {
+        self.env.robot(robot)?;
+        let shape = mask.shape().to_vec();
+        let data = mask
+            .as_slice()
+            .map_err(|e| PyValueError::new_err(e.to_string()))?;
+        if let Some(out) = self.env.session.camera_output(robot) {
+            let (w, h) = (out.frame.width as usize, out.frame.height as usize);
+            if shape != [h, w] {
+                return Err(PyValueError::new_err(format!(
+                    "the mask is {shape:?}; the frame is [{h}, {w}] (height, width)"
+                )));
+            }
+        }
+        self.env
+            .session
+            .set_mask(robot, data)
+            .map_err(|e| PyValueError::new_err(e.to_string()))
+    }
+
+    /// Robot `robot`'s latest frame: color (H, W, 3) uint8, depth (H, W) float32
+    /// (metres, inf beyond the far plane), labels (H, W) uint8 class ids, mask (H, W)
+    /// uint8 (what the loop used), K, world_from_camera; `None` without a camera.
+    fn frame<'py>(&self, py: Python<'py>, robot: usize) -> PyResult<Option<Bound<'py, PyDict>>> {
+        frame(py, &self.env, robot)
+    }
+
+    /// Robot `robot`'s pose, velocity, joints and wrench (see `roboloop.robots.Observation`).
+    fn observation<'py>(&self, py: Python<'py>, robot: usize) -> PyResult<Bound<'py, PyDict>> {
+        observation(py, &self.env, robot)
+    }
+
+    /// Each robot: name, kind, controller, control rate, camera, commands and bounds.
+    fn robots<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+        robots(py, &self.env)
+    }
+
+    /// The report as JSON once the run has ended, else `None`.
+    fn report(&self) -> PyResult<Option<String>> {
+        report_json(&self.env)
+    }
+
+    /// Robot `robot`'s report as it stands, as JSON.
+    fn robot_report(&self, robot: usize) -> PyResult<String> {
+        robot_report_json(&self.env, robot)
+    }
+
+    /// Whether the run ended by running out of time (Gymnasium's `truncated`).
+    fn truncated(&self, robot: usize) -> bool {
+        self.env.session.truncated(robot)
+    }
+
+    /// Simulated time, seconds.
+    #[getter]
+    fn time_secs(&self) -> f64 {
+        self.env.session.time_secs()
+    }
+
+    /// Physics steps taken.
+    #[getter]
+    fn step(&self) -> u64 {
+        self.env.session.state().step
+    }
+
+    /// Ends the run now (a failure with `reason`), unless it has ended.
+    fn stop(&mut self, reason: &str) {
+        self.env.session.stop(reason);
+    }
+}
+
+/// Several runs of one scenario (one seed each), stepped together in parallel.
+#[pyclass(module = "roboloop._native")]
+struct Batch {
+    envs: Vec<Env>,
+    waiting: Vec<bool>,
+    scenario: String,
+    sets: Vec<(String, String)>,
+    robot: usize,
+}
+
+#[pymethods]
+impl Batch {
+    /// Opens `scenario` once per seed, driving robot `robot` of each, and advances each to
+    /// its first command (`waiting` tells which wait for one).
+    #[new]
+    #[pyo3(signature = (scenario, seeds, robot, sets=Vec::new()))]
+    fn new(
+        py: Python<'_>,
+        scenario: String,
+        seeds: Vec<u64>,
+        robot: usize,
+        sets: Vec<(String, String)>,
+    ) -> PyResult<Self> {
+        let opened = py.detach(|| {
+            seeds
+                .par_iter()
+                .map(|&s| -> PyResult<(Env, bool)> {
+                    let mut env = Env::open(&scenario, Some(s), &sets)?;
+                    let waiting = env
+                        .advance_to_command(robot)
+                        .map_err(PyValueError::new_err)?;
+                    Ok((env, waiting))
+                })
+                .collect::<PyResult<Vec<_>>>()
+        })?;
+        let (envs, waiting) = opened.into_iter().unzip();
+        Ok(Self {
+            envs,
+            waiting,
+            scenario,
+            sets,
+            robot,
+        })
+    }
+
+    /// Per environment, whether it waits for a command (after opening).
+    fn waiting(&self) -> Vec<bool> {
+        self.waiting.clone()
+    }
+
+    /// The number of environments.
+    fn __len__(&self) -> usize {
+        self.envs.len()
+    }
+
+    /// Reopens environment `i` with `seed` and advances it to its first command;
+    /// returns whether it waits for one (False: it ended at once).
+    fn reset(&mut self, py: Python<'_>, i: usize, seed: u64) -> PyResult<bool> {
+        if i >= self.envs.len() {
+            return Err(PyIndexError::new_err(format!(
+                "environment {i} of {}",
+                self.envs.len()
+            )));
+        }
+        let (scenario, sets, robot) = (&self.scenario, &self.sets, self.robot);
+        let env = &mut self.envs[i];
+        py.detach(|| -> PyResult<bool> {
+            *env = Env::open(scenario, Some(seed), sets)?;
+            env.advance_to_command(robot).map_err(PyValueError::new_err)
+        })
+    }
+
+    /// Reopens every environment, environment `i` with `seeds[i]`, in parallel, and
+    /// advances each to its first command (see `reset`).
+    fn reset_all(&mut self, py: Python<'_>, seeds: Vec<u64>) -> PyResult<Vec<bool>> {
+        if seeds.len() != self.envs.len() {
+            return Err(PyValueError::new_err(format!(
+                "{} seeds for {} environments",
+                seeds.len(),
+                self.envs.len()
+            )));
+        }
+        let (scenario, sets, robot) = (&self.scenario, &self.sets, self.robot);
+        let envs = &mut self.envs;
+        py.detach(|| {
+            envs.par_iter_mut()
+                .zip(seeds.par_iter())
+                .map(|(env, &seed)| -> PyResult<bool> {
+                    *env = Env::open(scenario, Some(seed), sets)?;
+                    env.advance_to_command(robot).map_err(PyValueError::new_err)
+                })
+                .collect::<PyResult<Vec<_>>>()
+        })
+    }
+
+    /// Hands every environment `i` with `active[i]` its row of `actions` (kind `kind`),
+    /// then advances them all in parallel to their next command; returns, per environment,
+    /// whether it waits for one (False: its run has ended).
+    fn step(
+        &mut self,
+        py: Python<'_>,
+        kind: &str,
+        actions: PyReadonlyArray2<'_, f64>,
+        active: Vec<bool>,
+    ) -> PyResult<Vec<bool>> {
+        let n = self.envs.len();
+        let shape = actions.shape().to_vec();
+        if shape[0] != n || active.len() != n {
+            return Err(PyValueError::new_err(format!(
+                "{} actions and {} flags for {n} environments",
+                shape[0],
+                active.len()
+            )));
+        }
+        let data = actions
+            .as_slice()
+            .map_err(|e| PyValueError::new_err(e.to_string()))?;
+        let width = shape[1];
+        let robot = self.robot;
+        for (i, env) in self.envs.iter_mut().enumerate() {
+            if active[i] {
+                env.command(robot, kind, &data[i * width..(i + 1) * width])?;
+            }
+        }
+        let envs = &mut self.envs;
+        let out = py.detach(|| {
+            envs.par_iter_mut()
+                .zip(active.par_iter())
+                .map(|(env, &go)| {
+                    if go {
+                        env.advance_to_command(robot)
+                    } else {
+                        Ok(false)
+                    }
+                })
+                .collect::<Vec<_>>()
+        });
+        out.into_iter()
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(PyValueError::new_err)
+    }
+
+    /// Environment `i`'s frame of the driven robot (see `Sim.frame`).
+    fn frame<'py>(&self, py: Python<'py>, i: usize) -> PyResult<Option<Bound<'py, PyDict>>> {
+        frame(py, self.env(i)?, self.robot)
+    }
+
+    /// Environment `i`'s observation of the driven robot (see `Sim.observation`).
+    fn observation<'py>(&self, py: Python<'py>, i: usize) -> PyResult<Bound<'py, PyDict>> {
+        observation(py, self.env(i)?, self.robot)
+    }
+
+    /// Environment `i`'s robots (see `Sim.robots`).
+    fn robots<'py>(&self, py: Python<'py>, i: usize) -> PyResult<Bound<'py, PyList>> {
+        robots(py, self.env(i)?)
+    }
+
+    /// Environment `i`'s report as JSON once its run has ended.
+    fn report(&self, i: usize) -> PyResult<Option<String>> {
+        report_json(self.env(i)?)
+    }
+
+    /// Environment `i`'s driven robot's report as it stands, as JSON.
+    fn robot_report(&self, i: usize) -> PyResult<String> {
+        robot_report_json(self.env(i)?, self.robot)
+    }
+
+    /// Whether environment `i`'s run ended by running out of time.
+    fn truncated(&self, i: usize) -> PyResult<bool> {
+        Ok(self.env(i)?.session.truncated(self.robot))
+    }
+}
+
+impl Batch {
+    fn env(&self, i: usize) -> PyResult<&Env> {
+        self.envs
+            .get(i)
+            .ok_or_else(|| PyIndexError::new_err(format!("environment {i} of {}", self.envs.len())))
+    }
+}
+
+/// The native module.
+#[pymodule]
+fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<Sim>()?;
+    m.add_class::<Batch>()?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}
