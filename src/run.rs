@@ -11,7 +11,7 @@ use crate::engine::model::{Model, compile};
 use crate::engine::rig::SensorRig;
 use crate::engine::state::RunState;
 use crate::engine::tick::{StageTimers, tick};
-use crate::outputs::record::Recorder;
+use crate::outputs::record::{RecordFormat, Recorder};
 use crate::outputs::report::{Report, temp_path, write_atomic};
 use crate::outputs::trace::TraceWriter;
 use crate::scenario::{self, overrides, overrides::Assignment};
@@ -103,12 +103,12 @@ pub fn simulate_recorded<W: Write>(
 }
 
 /// Runs `model` and writes `out_dir/trace.csv` and `out_dir/report.json`, each atomically,
-/// and with `record`, `out_dir/run.mcap`.
+/// and with `record`, `out_dir/run.mcap` in that format.
 pub fn run_to_dir(
     model: &Model,
     backend: BackendChoice,
     out_dir: &Path,
-    record: bool,
+    record: Option<RecordFormat>,
 ) -> Result<Report, Error> {
     std::fs::create_dir_all(out_dir).map_err(|source| Error::Io {
         path: out_dir.to_path_buf(),
@@ -121,10 +121,13 @@ pub fn run_to_dir(
         source,
     })?;
     let state = RunState::initial(model)?;
-    let recorder = if record {
-        Some(Recorder::create(&out_dir.join("run.mcap"), model)?)
-    } else {
-        None
+    let recorder = match record {
+        Some(format) => Some(Recorder::create_as(
+            &out_dir.join("run.mcap"),
+            model,
+            format,
+        )?),
+        None => None,
     };
     let (report, sink) = simulate_recorded(model, state, backend, BufWriter::new(file), recorder)?;
     let file = sink.into_inner().map_err(|e| Error::Io {

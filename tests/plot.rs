@@ -24,7 +24,13 @@ fn run(scene: &str, duration: &str, secs: f64, dir: &Path, record: bool) -> robo
         .replace(duration, &format!("duration_secs: {secs:.1}"));
     let scenario = roboloop::scenario::parse_str(&src, path).expect("valid");
     let model = roboloop::engine::model::compile(scenario, path).expect("compiles");
-    roboloop::run_to_dir(&model, BackendChoice::Gl, dir, record).expect("runs")
+    roboloop::run_to_dir(
+        &model,
+        BackendChoice::Gl,
+        dir,
+        record.then_some(roboloop::outputs::record::RecordFormat::Foxglove),
+    )
+    .expect("runs")
 }
 
 /// Asserts the PNG decodes and has pixels of more than one colour, and returns how many

@@ -44,7 +44,8 @@ fn a_recording_has_every_channel_with_its_schema_and_count() {
     let model = roboloop::engine::model::compile(scenario, scene).expect("compiles");
     let dir = std::env::temp_dir().join(format!("roboloop-mcap-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
-    let report = roboloop::run_to_dir(&model, BackendChoice::Gl, &dir, true).expect("runs");
+    let report = roboloop::run_to_dir(&model, BackendChoice::Gl, &dir, Some(Default::default()))
+        .expect("runs");
     let (topics, first) = read(&dir.join("run.mcap"));
     let count = |t: &str| topics.get(t).map_or(0, |e| e.1);
     let schema = |t: &str| topics.get(t).map(|e| e.0.clone()).unwrap_or_default();

@@ -29,6 +29,11 @@ pub struct Args {
     /// planned paths, commands, metrics).
     #[arg(long)]
     record: bool,
+    /// The recording's format: foxglove (JSON schemas) or ros2 (ros2msg schemas and CDR:
+    /// TFMessage, Image, CameraInfo, Odometry, Path, OccupancyGrid, Twist, JointState,
+    /// WrenchStamped, for ros2 bag and rviz). Implies --record.
+    #[arg(long, value_name = "FORMAT")]
+    record_format: Option<roboloop::outputs::record::RecordFormat>,
 }
 
 /// Runs it.
@@ -40,7 +45,12 @@ pub fn execute(args: Args) -> anyhow::Result<ExitCode> {
             model.scenario.name, model.scenario.seed
         ))
     });
-    let report = roboloop::run_to_dir(&model, args.backend, &out, args.record)
+    let record = match (args.record, args.record_format) {
+        (_, Some(format)) => Some(format),
+        (true, None) => Some(roboloop::outputs::record::RecordFormat::Foxglove),
+        (false, None) => None,
+    };
+    let report = roboloop::run_to_dir(&model, args.backend, &out, record)
         .with_context(|| format!("running {}", args.scene.scene.display()))?;
     // Printing may fail (a closed pipe); the run's files are already written.
     let mut stdout = std::io::stdout().lock();

@@ -1,6 +1,8 @@
 //! What a run writes: [`report`] (`report.json`, atomic writes), [`trace`]
-//! (`trace.csv`, the determinism digest) and [`record`] (MCAP for Foxglove).
+//! (`trace.csv`, the determinism digest), [`record`] (MCAP for Foxglove) and [`ros2`]
+//! (MCAP for ROS 2 tools).
 
 pub mod record;
 pub mod report;
+pub mod ros2;
 pub mod trace;

@@ -65,8 +65,77 @@ struct RobotChannels {
     frames: u64,
 }
 
-/// Writes one run's MCAP file.
-pub struct Recorder {
+/// Which recording `--record` writes.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum RecordFormat {
+    /// Foxglove's JSON schemas (this module).
+    #[default]
+    Foxglove,
+    /// ROS 2's profile: `ros2msg` schemas and CDR messages ([`super::ros2`]).
+    Ros2,
+}
+
+impl std::str::FromStr for RecordFormat {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "foxglove" => Ok(Self::Foxglove),
+            "ros2" => Ok(Self::Ros2),
+            other => Err(format!(
+                "unknown recording format '{other}': foxglove or ros2"
+            )),
+        }
+    }
+}
+
+/// A run's recording in either format.
+pub enum Recorder {
+    /// Foxglove JSON.
+    Foxglove(FoxgloveRecorder),
+    /// ROS 2 CDR.
+    Ros2(super::ros2::Ros2Recorder),
+}
+
+impl Recorder {
+    /// A Foxglove recording at `path`.
+    pub fn create(path: &Path, model: &Model) -> Result<Self, Error> {
+        Self::create_as(path, model, RecordFormat::Foxglove)
+    }
+
+    /// A recording at `path` in `format`.
+    pub fn create_as(path: &Path, model: &Model, format: RecordFormat) -> Result<Self, Error> {
+        Ok(match format {
+            RecordFormat::Foxglove => Self::Foxglove(FoxgloveRecorder::create(path, model)?),
+            RecordFormat::Ros2 => Self::Ros2(super::ros2::Ros2Recorder::create(path, model)?),
+        })
+    }
+
+    /// Records the tick that ran at step `n` (`state` is after it).
+    pub fn record(
+        &mut self,
+        model: &Model,
+        state: &RunState,
+        rig: Option<&SensorRig>,
+        n: u64,
+    ) -> Result<(), Error> {
+        match self {
+            Self::Foxglove(r) => r.record(model, state, rig, n),
+            Self::Ros2(r) => r.record(model, state, rig, n),
+        }
+    }
+
+    /// Writes the summary and closes the file.
+    pub fn finish(self) -> Result<(), Error> {
+        match self {
+            Self::Foxglove(r) => r.finish(),
+            Self::Ros2(r) => r.finish(),
+        }
+    }
+}
+
+/// Writes one run's MCAP file with Foxglove's JSON schemas.
+pub struct FoxgloveRecorder {
     path: PathBuf,
     writer: mcap::Writer<BufWriter<File>>,
     tf: u16,
@@ -83,7 +152,7 @@ fn err(path: &Path) -> impl Fn(mcap::McapError) -> Error + '_ {
     }
 }
 
-impl Recorder {
+impl FoxgloveRecorder {
     /// Creates `path` and declares every channel of `model`.
     pub fn create(path: &Path, model: &Model) -> Result<Self, Error> {
         let file = File::create(path).map_err(|source| Error::Io {
