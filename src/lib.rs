@@ -32,4 +32,4 @@ pub use engine::model::Model;
 pub use engine::tick::Outcome;
 pub use error::{Error, ScenarioError};
 pub use outputs::report::Report;
-pub use run::{prepare, run_to_dir, simulate};
+pub use run::{prepare, run_to_dir, run_to_dir_with, simulate};

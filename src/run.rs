@@ -58,16 +58,17 @@ pub fn simulate_from<W: Write>(
     backend: BackendChoice,
     trace: W,
 ) -> Result<(Report, W), Error> {
-    simulate_recorded(model, state, backend, trace, None)
+    simulate_recorded(model, state, backend, trace, Vec::new())
 }
 
-/// [`simulate_from`], writing every tick into an MCAP recording too.
+/// [`simulate_from`], handing every tick to `recorders` too (MCAP recordings, the live
+/// view).
 pub fn simulate_recorded<W: Write>(
     model: &Model,
     mut state: RunState,
     backend: BackendChoice,
     trace: W,
-    mut recorder: Option<Recorder>,
+    mut recorders: Vec<Recorder>,
 ) -> Result<(Report, W), Error> {
     let mut rig = SensorRig::new(model, &state, backend)?;
     let io = |source| Error::Io {
@@ -83,7 +84,7 @@ pub fn simulate_recorded<W: Write>(
     let ending = loop {
         let n = state.step;
         let ending = tick(model, &mut state, rig.as_mut(), &mut timers);
-        if let Some(r) = recorder.as_mut() {
+        for r in &mut recorders {
             r.record(model, &state, rig.as_ref(), n)?;
         }
         if state.step.is_multiple_of(model.trace_period) || ending.is_some() {
@@ -94,7 +95,7 @@ pub fn simulate_recorded<W: Write>(
         }
     };
     let wall = start.elapsed().as_secs_f64();
-    if let Some(r) = recorder {
+    for r in recorders {
         r.finish()?;
     }
     let (sink, digest) = writer.finish().map_err(io)?;
@@ -110,6 +111,17 @@ pub fn run_to_dir(
     out_dir: &Path,
     record: Option<RecordFormat>,
 ) -> Result<Report, Error> {
+    run_to_dir_with(model, backend, out_dir, record, Vec::new())
+}
+
+/// [`run_to_dir`], handing every tick to `more` recorders too (the live view).
+pub fn run_to_dir_with(
+    model: &Model,
+    backend: BackendChoice,
+    out_dir: &Path,
+    record: Option<RecordFormat>,
+    more: Vec<Recorder>,
+) -> Result<Report, Error> {
     std::fs::create_dir_all(out_dir).map_err(|source| Error::Io {
         path: out_dir.to_path_buf(),
         source,
@@ -121,15 +133,16 @@ pub fn run_to_dir(
         source,
     })?;
     let state = RunState::initial(model)?;
-    let recorder = match record {
-        Some(format) => Some(Recorder::create_as(
+    let mut recorders = Vec::new();
+    if let Some(format) = record {
+        recorders.push(Recorder::create_as(
             &out_dir.join("run.mcap"),
             model,
             format,
-        )?),
-        None => None,
-    };
-    let (report, sink) = simulate_recorded(model, state, backend, BufWriter::new(file), recorder)?;
+        )?);
+    }
+    recorders.extend(more);
+    let (report, sink) = simulate_recorded(model, state, backend, BufWriter::new(file), recorders)?;
     let file = sink.into_inner().map_err(|e| Error::Io {
         path: partial.clone(),
         source: e.into_error(),

@@ -34,6 +34,35 @@ pub struct Args {
     /// WrenchStamped, for ros2 bag and rviz). Implies --record.
     #[arg(long, value_name = "FORMAT")]
     record_format: Option<roboloop::outputs::record::RecordFormat>,
+    /// Serve the run live over Foxglove's WebSocket protocol (the --record channels) at
+    /// ws://HOST:PORT, paced by --pace; open it in Foxglove with "Open connection".
+    #[arg(long)]
+    live: bool,
+    /// The live view's port (0: any free one, printed).
+    #[arg(long, default_value_t = 8765)]
+    port: u16,
+    /// The live view's address; 127.0.0.1 keeps it on this machine.
+    #[arg(long, default_value = "127.0.0.1")]
+    host: std::net::IpAddr,
+    /// With --live: simulated seconds per wall second (1.0: real time), or "max".
+    #[arg(long, default_value = "1.0", value_parser = parse_pace)]
+    pace: Pace,
+}
+
+/// `--pace`: a factor of real time, or as fast as possible.
+#[derive(Clone, Copy, Debug)]
+pub struct Pace(Option<f64>);
+
+fn parse_pace(s: &str) -> Result<Pace, String> {
+    if s == "max" {
+        return Ok(Pace(None));
+    }
+    match s.parse::<f64>() {
+        Ok(f) if f.is_finite() && f > 0.0 => Ok(Pace(Some(f))),
+        _ => Err(format!(
+            "--pace takes a positive factor of real time or \"max\", not '{s}'"
+        )),
+    }
 }
 
 /// Runs it.
@@ -50,7 +79,18 @@ pub fn execute(args: Args) -> anyhow::Result<ExitCode> {
         (true, None) => Some(roboloop::outputs::record::RecordFormat::Foxglove),
         (false, None) => None,
     };
-    let report = roboloop::run_to_dir(&model, args.backend, &out, record)
+    let mut live = Vec::new();
+    if args.live {
+        let addr = std::net::SocketAddr::new(args.host, args.port);
+        let server = roboloop::outputs::live::LiveServer::bind(addr, args.pace.0)
+            .with_context(|| format!("serving the live view at ws://{addr}"))?;
+        eprintln!(
+            "live view at ws://{} (Foxglove: Open connection -> Foxglove WebSocket)",
+            server.local_addr()
+        );
+        live.push(roboloop::outputs::record::Recorder::live(server, &model)?);
+    }
+    let report = roboloop::run_to_dir_with(&model, args.backend, &out, record, live)
         .with_context(|| format!("running {}", args.scene.scene.display()))?;
     // Printing may fail (a closed pipe); the run's files are already written.
     let mut stdout = std::io::stdout().lock();

@@ -1,7 +1,8 @@
 //! What a run writes: [`report`] (`report.json`, atomic writes), [`trace`]
-//! (`trace.csv`, the determinism digest), [`record`] (MCAP for Foxglove) and [`ros2`]
-//! (MCAP for ROS 2 tools).
+//! (`trace.csv`, the determinism digest), [`record`] (MCAP for Foxglove), [`ros2`]
+//! (MCAP for ROS 2 tools) and [`live`] (the live view over Foxglove's WebSocket protocol).
 
+pub mod live;
 pub mod record;
 pub mod report;
 pub mod ros2;

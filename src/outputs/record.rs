@@ -89,12 +89,14 @@ impl std::str::FromStr for RecordFormat {
     }
 }
 
-/// A run's recording in either format.
+/// Where a run's messages go: a recording in either format, or the live view.
 pub enum Recorder {
-    /// Foxglove JSON.
-    Foxglove(FoxgloveRecorder),
-    /// ROS 2 CDR.
+    /// Foxglove JSON into an MCAP file.
+    Foxglove(FoxgloveRecorder<McapSink>),
+    /// ROS 2 CDR into an MCAP file.
     Ros2(super::ros2::Ros2Recorder),
+    /// Foxglove JSON over Foxglove's WebSocket protocol ([`super::live`]).
+    Live(FoxgloveRecorder<super::live::LiveServer>),
 }
 
 impl Recorder {
@@ -106,9 +108,16 @@ impl Recorder {
     /// A recording at `path` in `format`.
     pub fn create_as(path: &Path, model: &Model, format: RecordFormat) -> Result<Self, Error> {
         Ok(match format {
-            RecordFormat::Foxglove => Self::Foxglove(FoxgloveRecorder::create(path, model)?),
+            RecordFormat::Foxglove => {
+                Self::Foxglove(FoxgloveRecorder::create(McapSink::create(path)?, model)?)
+            }
             RecordFormat::Ros2 => Self::Ros2(super::ros2::Ros2Recorder::create(path, model)?),
         })
+    }
+
+    /// The live view of `model`, served by `server`.
+    pub fn live(server: super::live::LiveServer, model: &Model) -> Result<Self, Error> {
+        Ok(Self::Live(FoxgloveRecorder::create(server, model)?))
     }
 
     /// Records the tick that ran at step `n` (`state` is after it).
@@ -122,6 +131,7 @@ impl Recorder {
         match self {
             Self::Foxglove(r) => r.record(model, state, rig, n),
             Self::Ros2(r) => r.record(model, state, rig, n),
+            Self::Live(r) => r.record(model, state, rig, n),
         }
     }
 
@@ -130,18 +140,82 @@ impl Recorder {
         match self {
             Self::Foxglove(r) => r.finish(),
             Self::Ros2(r) => r.finish(),
+            Self::Live(r) => r.finish(),
         }
     }
 }
 
-/// Writes one run's MCAP file with Foxglove's JSON schemas.
-pub struct FoxgloveRecorder {
+/// Where Foxglove-schema messages go: channels declared first, then messages.
+pub trait FoxgloveSink {
+    /// Declares a channel `topic` with the JSON schema `schema` named `schema_name`.
+    fn channel(&mut self, schema_name: &str, schema: &str, topic: &str) -> Result<u16, Error>;
+    /// One JSON message on `channel` at simulated time `t_ns`.
+    fn message(&mut self, channel: u16, t_ns: u64, json: &[u8]) -> Result<(), Error>;
+    /// The end of the run.
+    fn finish(self) -> Result<(), Error>;
+}
+
+/// An MCAP file.
+pub struct McapSink {
     path: PathBuf,
     writer: mcap::Writer<BufWriter<File>>,
+    sequence: u32,
+}
+
+impl McapSink {
+    /// Creates `path`.
+    pub fn create(path: &Path) -> Result<Self, Error> {
+        let file = File::create(path).map_err(|source| Error::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let writer = mcap::Writer::new(BufWriter::new(file)).map_err(err(path))?;
+        Ok(Self {
+            path: path.to_path_buf(),
+            writer,
+            sequence: 0,
+        })
+    }
+}
+
+impl FoxgloveSink for McapSink {
+    fn channel(&mut self, schema_name: &str, schema: &str, topic: &str) -> Result<u16, Error> {
+        let e = err(&self.path);
+        let id = self
+            .writer
+            .add_schema(schema_name, "jsonschema", schema.as_bytes())
+            .map_err(&e)?;
+        self.writer
+            .add_channel(id, topic, "json", &BTreeMap::new())
+            .map_err(&e)
+    }
+
+    fn message(&mut self, channel: u16, t_ns: u64, json: &[u8]) -> Result<(), Error> {
+        self.sequence += 1;
+        self.writer
+            .write_to_known_channel(
+                &MessageHeader {
+                    channel_id: channel,
+                    sequence: self.sequence,
+                    log_time: t_ns,
+                    publish_time: t_ns,
+                },
+                json,
+            )
+            .map_err(err(&self.path))
+    }
+
+    fn finish(mut self) -> Result<(), Error> {
+        self.writer.finish().map(|_| ()).map_err(err(&self.path))
+    }
+}
+
+/// Writes one run's messages with Foxglove's JSON schemas into a [`FoxgloveSink`].
+pub struct FoxgloveRecorder<S: FoxgloveSink> {
+    sink: S,
     tf: u16,
     /// Indexed like the model's robots.
     robots: Vec<RobotChannels>,
-    sequence: u32,
     png: Vec<u8>,
 }
 
@@ -152,26 +226,13 @@ fn err(path: &Path) -> impl Fn(mcap::McapError) -> Error + '_ {
     }
 }
 
-impl FoxgloveRecorder {
-    /// Creates `path` and declares every channel of `model`.
-    pub fn create(path: &Path, model: &Model) -> Result<Self, Error> {
-        let file = File::create(path).map_err(|source| Error::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        let e = err(path);
-        let mut writer = mcap::Writer::new(BufWriter::new(file)).map_err(&e)?;
-        let none = BTreeMap::new();
-        let channel = |w: &mut mcap::Writer<BufWriter<File>>,
-                       schema: &str,
-                       body: &str,
-                       topic: &str|
-         -> Result<u16, Error> {
-            let id = w
-                .add_schema(schema, "jsonschema", body.as_bytes())
-                .map_err(&e)?;
-            w.add_channel(id, topic, "json", &none).map_err(&e)
+impl<S: FoxgloveSink> FoxgloveRecorder<S> {
+    /// Declares every channel of `model` in `sink`.
+    pub fn create(sink: S, model: &Model) -> Result<Self, Error> {
+        let channel = |w: &mut S, schema: &str, body: &str, topic: &str| -> Result<u16, Error> {
+            w.channel(schema, body, topic)
         };
+        let mut writer = sink;
         let tf = channel(
             &mut writer,
             "foxglove.FrameTransforms",
@@ -181,56 +242,53 @@ impl FoxgloveRecorder {
         let image = compressed_image_schema();
         // One robot's channels: camera images when it has a camera, a path channel when
         // it plans one, and always commands and metrics.
-        let robot = |w: &mut mcap::Writer<BufWriter<File>>,
-                     n: &str,
-                     camera: bool,
-                     planned: bool|
-         -> Result<RobotChannels, Error> {
-            let image_channel = |w: &mut mcap::Writer<BufWriter<File>>, what: &str| {
-                channel(
-                    w,
-                    "foxglove.CompressedImage",
-                    &image,
-                    &format!("/{n}/camera/{what}"),
-                )
+        let robot =
+            |w: &mut S, n: &str, camera: bool, planned: bool| -> Result<RobotChannels, Error> {
+                let image_channel = |w: &mut S, what: &str| {
+                    channel(
+                        w,
+                        "foxglove.CompressedImage",
+                        &image,
+                        &format!("/{n}/camera/{what}"),
+                    )
+                };
+                let (colour, mask) = if camera {
+                    (
+                        Some(image_channel(w, "colour")?),
+                        Some(image_channel(w, "mask")?),
+                    )
+                } else {
+                    (None, None)
+                };
+                let path = if planned {
+                    Some(channel(
+                        w,
+                        "foxglove.PosesInFrame",
+                        &poses_in_frame_schema(),
+                        &format!("/{n}/path"),
+                    )?)
+                } else {
+                    None
+                };
+                Ok(RobotChannels {
+                    colour,
+                    mask,
+                    path,
+                    command: channel(
+                        w,
+                        "roboloop.Command",
+                        OBJECT_SCHEMA,
+                        &format!("/{n}/command"),
+                    )?,
+                    metrics: channel(
+                        w,
+                        "roboloop.Metrics",
+                        OBJECT_SCHEMA,
+                        &format!("/{n}/metrics"),
+                    )?,
+                    frames: 0,
+                })
             };
-            let (colour, mask) = if camera {
-                (
-                    Some(image_channel(w, "colour")?),
-                    Some(image_channel(w, "mask")?),
-                )
-            } else {
-                (None, None)
-            };
-            let path = if planned {
-                Some(channel(
-                    w,
-                    "foxglove.PosesInFrame",
-                    &poses_in_frame_schema(),
-                    &format!("/{n}/path"),
-                )?)
-            } else {
-                None
-            };
-            Ok(RobotChannels {
-                colour,
-                mask,
-                path,
-                command: channel(
-                    w,
-                    "roboloop.Command",
-                    OBJECT_SCHEMA,
-                    &format!("/{n}/command"),
-                )?,
-                metrics: channel(
-                    w,
-                    "roboloop.Metrics",
-                    OBJECT_SCHEMA,
-                    &format!("/{n}/metrics"),
-                )?,
-                frames: 0,
-            })
-        };
         let robots = model
             .robots
             .iter()
@@ -240,32 +298,19 @@ impl FoxgloveRecorder {
             })
             .collect::<Result<Vec<_>, _>>()?;
         Ok(Self {
-            path: path.to_path_buf(),
-            writer,
+            sink: writer,
             tf,
             robots,
-            sequence: 0,
             png: Vec::new(),
         })
     }
 
     fn write(&mut self, channel: u16, t_ns: u64, value: &serde_json::Value) -> Result<(), Error> {
         let bytes = serde_json::to_vec(value).map_err(|e| Error::Io {
-            path: self.path.clone(),
+            path: PathBuf::from("(recording)"),
             source: e.into(),
         })?;
-        self.sequence += 1;
-        self.writer
-            .write_to_known_channel(
-                &MessageHeader {
-                    channel_id: channel,
-                    sequence: self.sequence,
-                    log_time: t_ns,
-                    publish_time: t_ns,
-                },
-                &bytes,
-            )
-            .map_err(err(&self.path))
+        self.sink.message(channel, t_ns, &bytes)
     }
 
     fn image(
@@ -288,7 +333,7 @@ impl FoxgloveRecorder {
         let encoder = image::codecs::png::PngEncoder::new(&mut self.png);
         image::ImageEncoder::write_image(encoder, data, width, height, color).map_err(|e| {
             Error::Io {
-                path: self.path.clone(),
+                path: PathBuf::from("(recording)"),
                 source: std::io::Error::other(e),
             }
         })?;
@@ -420,9 +465,9 @@ impl FoxgloveRecorder {
         Ok(())
     }
 
-    /// Writes the summary and closes the file.
-    pub fn finish(mut self) -> Result<(), Error> {
-        self.writer.finish().map(|_| ()).map_err(err(&self.path))
+    /// Ends the recording (an MCAP file's summary; the live view's goodbye).
+    pub fn finish(self) -> Result<(), Error> {
+        self.sink.finish()
     }
 }
 

@@ -214,12 +214,12 @@ fn one_run(
                 path: dir.clone(),
                 source,
             })?;
-            Some(Recorder::create(
+            vec![Recorder::create(
                 &dir.join(recording_name(key, &name)),
                 &model,
-            )?)
+            )?]
         } else {
-            None
+            Vec::new()
         };
         Ok(simulate_recorded(&model, state, options.backend, std::io::sink(), recorder)?.0)
     }));
