@@ -225,6 +225,12 @@ fn robots<'py>(py: Python<'py>, env: &Env) -> PyResult<Bound<'py, PyList>> {
             _ => "GroundTruth",
         };
         d.set_item("perception", perception)?;
+        let reward = spec
+            .and_then(|s| s.task.reward.as_ref())
+            .map(serde_json::to_string)
+            .transpose()
+            .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+        d.set_item("reward", reward)?;
         let commands = PyDict::new(py);
         match r {
             RobotModel::Rover(m) => {

@@ -253,3 +253,35 @@ def test_the_env_is_registered_shaped_and_renders():
     frame = env.render()
     assert frame.shape == (120, 160, 3) and frame.dtype == np.uint8 and frame.std() > 1.0
     assert info["metrics"]["distance_to_goal_m"] > 2.0
+
+
+def test_a_scenario_names_its_reward_and_the_caller_can_override_it():
+    sets = {
+        **ROVER,
+        "robots[0].task.reward": {"Shaped": {"success_bonus": 10.0, "failure_penalty": 5.0}},
+        "robots[0].task.goal.position_m": [-0.9, -0.1],
+    }
+    env = rover_env(set=sets)
+    _, first = env.reset(seed=1)
+    rewards = []
+    while True:
+        *_, reward, terminated, truncated, info = env.step(np.array([0.3, 0.0], dtype=np.float32))
+        rewards.append(reward)
+        if terminated or truncated:
+            break
+    assert info["outcome"] == "success"
+    # Progress each step (the distance to the goal closed), then the bonus on the last.
+    assert rewards[-1] > 10.0 and all(r < 0.05 for r in rewards[:-1])
+    closed = first["metrics"]["distance_to_goal_m"] - info["metrics"]["distance_to_goal_m"]
+    assert abs(sum(rewards) - 10.0 - closed) < 1e-9
+    plain = rover_env(set=sets, reward="success")
+    plain.reset(seed=1)
+    total = 0.0
+    while True:
+        *_, reward, terminated, truncated, info = plain.step(np.array([0.3, 0.0], dtype=np.float32))
+        total += reward
+        if terminated or truncated:
+            break
+    assert total == 1.0
+    with pytest.raises(ValueError, match="reward 'speed'"):
+        rover_env(reward="speed")

@@ -542,6 +542,30 @@ pub struct TaskSpec {
     /// collision, as the navigation experiments count it). False only counts collisions.
     #[serde(default = "default_true")]
     pub fail_on_collision: bool,
+    /// The reward the Python package's environments give for this robot unless the
+    /// caller names another (`make(..., reward=...)`); default `Progress`. The command
+    /// line ignores it.
+    #[serde(default)]
+    pub reward: Option<RewardSpec>,
+}
+
+/// A task's reward per environment step, for reinforcement learning.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum RewardSpec {
+    /// Progress made during the step, metres: the wheeled robot's decrease of its distance
+    /// to the goal, the quadrotor's increase of its distance flown along the road (0 for
+    /// the arm).
+    Progress,
+    /// 1 on the step the task succeeds, 0 otherwise.
+    Success,
+    /// `Progress`, plus `success_bonus` on the step the task succeeds and minus
+    /// `failure_penalty` on the step it fails (time running out is not a failure here).
+    Shaped {
+        /// Added at success.
+        success_bonus: f64,
+        /// Subtracted at failure.
+        failure_penalty: f64,
+    },
 }
 
 fn default_true() -> bool {
@@ -556,6 +580,7 @@ impl Default for TaskSpec {
             max_cross_track_m: None,
             time_limit_secs: None,
             fail_on_collision: true,
+            reward: None,
         }
     }
 }

@@ -36,7 +36,8 @@ def make(scenario: str | os.PathLike, seed: int | None = None, robot: int | str 
     External controller) of ``scenario``. Keywords: ``set`` (``--set`` assignments as a
     dict), ``action`` (the command kind: velocity / wheels, quad_velocity /
     quad_position, twist), ``perception`` (frame dict -> mask, for perception: External),
-    ``reward`` ("progress", None or a function (obs, info) -> float), ``render_mode``."""
+    ``reward`` ("progress", "success", "none", a function (obs, info) -> float; default:
+    the scenario's ``task.reward``, else progress), ``render_mode``."""
     return RoboloopEnv(scenario, seed=seed, robot=robot, **kwargs)
 
 

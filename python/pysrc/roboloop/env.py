@@ -99,6 +99,33 @@ def observe(observation_space: spaces.Dict, state: dict, frame: dict | None) -> 
     return out
 
 
+def reward_of(reward: Any, info: dict) -> Any:
+    """The reward to give: the caller's (a function, or "progress" / "success" /
+    "none"), else the scenario's `task.reward`, else progress."""
+    if callable(reward):
+        return reward
+    if reward is None:
+        named = info.get("reward")
+        return json.loads(named) if named else "Progress"
+    names = {"progress": "Progress", "success": "Success", "none": "None"}
+    if reward not in names:
+        raise ValueError(f"reward {reward!r}: 'progress', 'success', 'none' or a function (obs, info) -> float")
+    return names[reward]
+
+
+def step_reward(spec: Any, progress: float, success: bool, failure: bool) -> float:
+    """One step's reward under a `RewardSpec` (as JSON: "Progress", "Success", or
+    {"Shaped": {...}})."""
+    if spec == "Progress":
+        return progress
+    if spec == "Success":
+        return 1.0 if success else 0.0
+    if isinstance(spec, dict) and "Shaped" in spec:
+        s = spec["Shaped"]
+        return progress + s["success_bonus"] * success - s["failure_penalty"] * failure
+    return 0.0
+
+
 def check_action(action: Any, space: spaces.Box) -> np.ndarray:
     """The action as float64 in the space's bounds; `TypeError` / `ValueError` otherwise."""
     a = np.asarray(action)
@@ -124,7 +151,7 @@ class RoboloopEnv(gym.Env):
         set: Mapping[str, Any] | None = None,  # noqa: A002 (the CLI's name)
         action: str | None = None,
         perception: Callable[[dict], np.ndarray] | None = None,
-        reward: str | Callable[[dict, dict], float] | None = "progress",
+        reward: str | Callable[[dict, dict], float] | None = None,
         render_mode: str | None = None,
     ):
         self.scenario = os.fspath(scenario)
@@ -139,7 +166,7 @@ class RoboloopEnv(gym.Env):
         if info["camera"] is not None:
             self.metadata = {**self.metadata, "render_fps": info["camera"]["rate_hz"]}
         self._perception = perception
-        self._reward = reward
+        self._reward = reward_of(reward, info)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode {render_mode!r}: roboloop renders 'rgb_array'")
         if render_mode is not None and info["camera"] is None:
@@ -185,15 +212,14 @@ class RoboloopEnv(gym.Env):
         obs = self._observation()
         info = self._info(metrics)
         progress = self._progress_of(metrics)
-        if callable(self._reward):
-            reward = float(self._reward(obs, info))
-        elif self._reward == "progress":
-            reward = progress - self._progress
-        else:
-            reward = 0.0
-        self._progress = progress
         terminated = self._done and not self._sim.truncated(self.robot)
         truncated = self._done and self._sim.truncated(self.robot)
+        if callable(self._reward):
+            reward = float(self._reward(obs, info))
+        else:
+            success = terminated and info.get("outcome") == "success"
+            reward = step_reward(self._reward, progress - self._progress, success, terminated and not success)
+        self._progress = progress
         return obs, reward, terminated, truncated, info
 
     def render(self):

@@ -18,7 +18,7 @@ from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
 from . import _native
-from .env import PROGRESS, assignments, check_action, observe, pick_robot, spaces_for
+from .env import PROGRESS, assignments, check_action, observe, pick_robot, reward_of, spaces_for, step_reward
 
 
 class RoboloopVectorEnv(gym.vector.VectorEnv):
@@ -35,7 +35,7 @@ class RoboloopVectorEnv(gym.vector.VectorEnv):
         robot: int | str | None = None,
         set: Mapping[str, Any] | None = None,  # noqa: A002 (the CLI's name)
         action: str | None = None,
-        reward: str | None = "progress",
+        reward: str | None = None,
     ):
         if num_envs < 1:
             raise ValueError(f"num_envs must be at least 1, not {num_envs}")
@@ -57,7 +57,9 @@ class RoboloopVectorEnv(gym.vector.VectorEnv):
         self.action_space = batch_space(self.single_action_space, num_envs)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self._seed = seed
-        self._reward = reward
+        if callable(reward):
+            raise ValueError("a vector environment's reward is 'progress', 'success', 'none' or the scenario's")
+        self._reward = reward_of(reward, info)
         self._batch: _native.Batch | None = None
         self._waiting = np.zeros(num_envs, dtype=bool)
         self._ended = np.zeros(num_envs, dtype=bool)
@@ -109,12 +111,14 @@ class RoboloopVectorEnv(gym.vector.VectorEnv):
         truncated = np.zeros(self.num_envs, dtype=bool)
         for i in np.flatnonzero(active):
             p = self._progress_of(int(i))
-            if self._reward == "progress":
-                rewards[i] = p - self._progress[i]
-            self._progress[i] = p
+            success = False
             if not self._waiting[i]:
                 cut = self._batch.truncated(int(i))
                 truncated[i], terminated[i] = cut, not cut
+                success = bool(terminated[i]) and (self.report(int(i)) or {}).get("outcome") == "success"
+            failure = bool(terminated[i]) and not success
+            rewards[i] = step_reward(self._reward, p - self._progress[i], success, failure)
+            self._progress[i] = p
         self._ended = active & ~self._waiting
         return self._observations(), rewards, terminated, truncated, {}
 
