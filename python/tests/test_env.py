@@ -154,6 +154,29 @@ def test_a_run_from_python_has_the_command_lines_digest(tmp_path):
     assert ours["outcome"] == cli["outcome"]
 
 
+def test_replaying_the_command_lines_commands_from_python_gives_its_digest(tmp_path):
+    """The CLI drives with its own GoToGoal controller at 60 Hz; trace.csv holds each
+    command (a row per 1/60 s). Python replays them through the External controller at
+    the same rate, and the run is the CLI's, bit for bit."""
+    import csv
+
+    scene = SCENES / "mr_go_to_goal.ron"
+    subprocess.run([str(cli_binary()), "run", str(scene), "--seed", "4", "--out", str(tmp_path)], check=True,
+                   capture_output=True)
+    cli = json.loads((tmp_path / "report.json").read_text())
+    with open(tmp_path / "trace.csv") as f:
+        rows = list(csv.DictReader(f))
+    commands = [np.array([float(r["rover.cmd_linear_mps"]), float(r["rover.cmd_angular_radps"])]) for r in rows[1:]]
+    env = rover_env(set={"robots[0].controller": EXTERNAL(60.0)})
+    env.reset(seed=4)
+    for c in commands:
+        *_, terminated, truncated, info = env.step(c)
+        if terminated or truncated:
+            break
+    assert info["outcome"] == cli["outcome"] == "success"
+    assert info["trace_sha256"] == cli["trace_sha256"]
+
+
 def test_the_vector_env_steps_each_world_as_a_single_env_would():
     venv = roboloop.make_vec(SCENES / "mr_go_to_goal.ron", 2, set=ROVER)
     obs, _ = venv.reset(seed=[4, 9])
