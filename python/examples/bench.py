@@ -103,6 +103,14 @@ def ceiling() -> float:
     return 2 * one / (time.perf_counter() - t)
 
 
+def cpu(f, *args) -> float:
+    """The process's CPU seconds (every thread) over one call of `f`: steadier than the
+    wall clock on a shared machine, where other tenants' load stretches wall time."""
+    t = time.process_time()
+    f(*args)
+    return time.process_time() - t
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seconds", type=float, default=20.0, help="simulated seconds per run")
@@ -113,6 +121,8 @@ def main():
     r, n, e = best(rust, s), best(native, s), best(env, s)
     v1, v2 = best(vec, s, 1), best(vec, s, 2)
     c = max(ceiling() for _ in range(a.repeats))
+    nc = min(cpu(native, s) for _ in range(a.repeats))
+    ec = min(cpu(env, s) for _ in range(a.repeats))
     print(f"simulated {s:.1f} s per world, fastest of {a.repeats}")
     print(f"rust  (roboloop.run, 1 world):  {r:.3f} s wall")
     print(f"native (Sim, External command): {n:.3f} s wall")
@@ -122,6 +132,7 @@ def main():
     )
     print(f"vec1  (make_vec, 1 world):      {v1:.3f} s wall")
     print(f"vec2  (make_vec, 2 worlds):     {v2:.3f} s wall  ({2 * v1 / v2:.2f}x the steps/s of vec1)")
+    print(f"CPU time: native {nc:.3f} s, env {ec:.3f} s ({100 * (ec / nc - 1):+.1f} %)")
     print(f"two processes of pure Python:   {c:.2f}x the throughput of one (this machine's ceiling)")
 
 

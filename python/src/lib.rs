@@ -299,6 +299,20 @@ fn report_json(env: &Env) -> PyResult<Option<String>> {
         .map_err(|e| PyRuntimeError::new_err(e.to_string()))
 }
 
+/// Robot `robot`'s running metrics as a dict (no JSON round trip: the environments read
+/// them every step).
+fn metrics<'py>(py: Python<'py>, env: &Env, robot: usize) -> PyResult<Bound<'py, PyDict>> {
+    let r = env
+        .session
+        .robot_report(robot)
+        .map_err(|e| PyIndexError::new_err(e.to_string()))?;
+    let d = PyDict::new(py);
+    for (k, v) in &r.metrics {
+        d.set_item(k, v)?;
+    }
+    Ok(d)
+}
+
 fn robot_report_json(env: &Env, robot: usize) -> PyResult<String> {
     let r = env
         .session
@@ -401,6 +415,11 @@ impl Sim {
     /// Robot `robot`'s report as it stands, as JSON.
     fn robot_report(&self, robot: usize) -> PyResult<String> {
         robot_report_json(&self.env, robot)
+    }
+
+    /// Robot `robot`'s running metrics, by name.
+    fn metrics<'py>(&self, py: Python<'py>, robot: usize) -> PyResult<Bound<'py, PyDict>> {
+        metrics(py, &self.env, robot)
     }
 
     /// Whether the run ended by running out of time (Gymnasium's `truncated`).
@@ -591,6 +610,11 @@ impl Batch {
     /// Environment `i`'s driven robot's report as it stands, as JSON.
     fn robot_report(&self, i: usize) -> PyResult<String> {
         robot_report_json(self.env(i)?, self.robot)
+    }
+
+    /// Environment `i`'s driven robot's running metrics, by name.
+    fn metrics<'py>(&self, py: Python<'py>, i: usize) -> PyResult<Bound<'py, PyDict>> {
+        metrics(py, self.env(i)?, self.robot)
     }
 
     /// Whether environment `i`'s run ended by running out of time.

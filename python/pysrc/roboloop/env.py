@@ -9,6 +9,7 @@ caller's ``perception`` function turns each camera frame into the mask the loop 
 from __future__ import annotations
 
 import json
+import math
 import os
 from typing import Any, Callable, Mapping
 
@@ -133,9 +134,11 @@ def check_action(action: Any, space: spaces.Box) -> np.ndarray:
         raise TypeError(f"the action must be a float array, not dtype {a.dtype}")
     if a.shape != space.shape:
         raise ValueError(f"the action has shape {a.shape}; the action space is {space.shape}")
-    if not np.all(np.isfinite(a)):
+    a = a.astype(np.float64)
+    # NaN and infinities survive the sum; one reduction instead of isfinite + all.
+    if not math.isfinite(a.sum()):
         raise ValueError(f"the action {a.tolist()} has a NaN or infinite value")
-    return np.clip(a.astype(np.float64), space.low, space.high)
+    return np.minimum(np.maximum(a, space.low), space.high)
 
 
 class RoboloopEnv(gym.Env):
@@ -285,7 +288,7 @@ class RoboloopEnv(gym.Env):
             self._sim.set_mask(i, np.ascontiguousarray(mask != 0, dtype=np.uint8))
 
     def _metrics(self) -> dict:
-        return json.loads(self._sim.robot_report(self.robot))["metrics"]
+        return self._sim.metrics(self.robot)
 
     def _progress_of(self, metrics: dict) -> float:
         key, sign = PROGRESS.get(self.kind, (None, 0.0))

@@ -139,7 +139,7 @@ class RoboloopVectorEnv(gym.vector.VectorEnv):
         key, sign = PROGRESS.get(self.kind, (None, 0.0))
         if key is None:
             return 0.0
-        return sign * json.loads(self._batch.robot_report(i))["metrics"].get(key, 0.0)
+        return sign * self._batch.metrics(i).get(key, 0.0)
 
     def _observations(self):
         single = [
