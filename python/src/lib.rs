@@ -433,6 +433,12 @@ impl Sim {
         self.env.session.time_secs()
     }
 
+    /// The run's seed (the scenario's, unless one was given).
+    #[getter]
+    fn seed(&self) -> u64 {
+        self.env.session.model().scenario.seed
+    }
+
     /// Physics steps taken.
     #[getter]
     fn step(&self) -> u64 {

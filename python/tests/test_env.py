@@ -268,6 +268,15 @@ def test_a_perception_function_that_returns_the_wrong_shape_is_refused():
         missing.reset(seed=1)
 
 
+def test_the_first_episode_runs_on_the_scenarios_seed_unless_given_one():
+    env = rover_env()
+    _, info = env.reset()
+    assert info["seed"] == 1  # scenes/mr_go_to_goal.ron's own
+    _, info = env.reset(seed=8)
+    assert info["seed"] == 8
+    assert rover_env(seed=5).reset()[1]["seed"] == 5
+
+
 def test_the_env_is_registered_shaped_and_renders():
     env = rover_env(render_mode="rgb_array")
     obs, info = env.reset(seed=3)

@@ -187,8 +187,9 @@ class RoboloopEnv(gym.Env):
         super().reset(seed=seed)
         if seed is not None:
             run_seed = int(seed)
-        elif self._episodes == 0 and self._seed is not None:
-            run_seed = int(self._seed)
+        elif self._episodes == 0:
+            # The first episode: make()'s seed, else the scenario's own.
+            run_seed = None if self._seed is None else int(self._seed)
         else:
             run_seed = int(self.np_random.integers(0, 2**63 - 1))
         sets = self._sets + assignments((options or {}).get("set"))
@@ -196,7 +197,7 @@ class RoboloopEnv(gym.Env):
             self._sim.stop("reset")
         self._sim = _native.Sim(self.scenario, run_seed, sets)
         self._episodes += 1
-        self.seed_used = run_seed
+        self.seed_used = self._sim.seed
         self._done = False
         self._advance()
         metrics = self._metrics()
