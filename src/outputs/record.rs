@@ -61,8 +61,6 @@ struct RobotChannels {
     path: Option<u16>,
     command: u16,
     metrics: u16,
-    /// Camera frames recorded so far (a new one is recorded when the output has more).
-    frames: u64,
 }
 
 /// Which recording `--record` writes.
@@ -160,37 +158,63 @@ pub struct McapSink {
     path: PathBuf,
     writer: mcap::Writer<BufWriter<File>>,
     sequence: u32,
+    /// Schemas written so far, by name: one record per message type.
+    schemas: BTreeMap<String, u16>,
 }
 
 impl McapSink {
     /// Creates `path`.
     pub fn create(path: &Path) -> Result<Self, Error> {
+        Self::create_with_profile(path, "")
+    }
+
+    /// Creates `path` with the header's `profile` (`ros2` for ROS 2 tools).
+    pub fn create_with_profile(path: &Path, profile: &str) -> Result<Self, Error> {
         let file = File::create(path).map_err(|source| Error::Io {
             path: path.to_path_buf(),
             source,
         })?;
-        let writer = mcap::Writer::new(BufWriter::new(file)).map_err(err(path))?;
+        let writer = mcap::WriteOptions::new()
+            .profile(profile)
+            .create(BufWriter::new(file))
+            .map_err(err(path))?;
         Ok(Self {
             path: path.to_path_buf(),
             writer,
             sequence: 0,
+            schemas: BTreeMap::new(),
         })
     }
-}
 
-impl FoxgloveSink for McapSink {
-    fn channel(&mut self, schema_name: &str, schema: &str, topic: &str) -> Result<u16, Error> {
+    /// Declares the schema (`schema_encoding`: `jsonschema`, `ros2msg`; written once per
+    /// name) and a channel of `message_encoding` (`json`, `cdr`) on `topic`.
+    pub fn add_channel(
+        &mut self,
+        schema_name: &str,
+        schema_encoding: &str,
+        schema: &str,
+        topic: &str,
+        message_encoding: &str,
+    ) -> Result<u16, Error> {
         let e = err(&self.path);
-        let id = self
-            .writer
-            .add_schema(schema_name, "jsonschema", schema.as_bytes())
-            .map_err(&e)?;
+        let id = match self.schemas.get(schema_name) {
+            Some(id) => *id,
+            None => {
+                let id = self
+                    .writer
+                    .add_schema(schema_name, schema_encoding, schema.as_bytes())
+                    .map_err(&e)?;
+                self.schemas.insert(schema_name.to_string(), id);
+                id
+            }
+        };
         self.writer
-            .add_channel(id, topic, "json", &BTreeMap::new())
+            .add_channel(id, topic, message_encoding, &BTreeMap::new())
             .map_err(&e)
     }
 
-    fn message(&mut self, channel: u16, t_ns: u64, json: &[u8]) -> Result<(), Error> {
+    /// One message on `channel`, logged at simulated time `t_ns`.
+    pub fn write(&mut self, channel: u16, t_ns: u64, bytes: &[u8]) -> Result<(), Error> {
         self.sequence += 1;
         self.writer
             .write_to_known_channel(
@@ -200,14 +224,57 @@ impl FoxgloveSink for McapSink {
                     log_time: t_ns,
                     publish_time: t_ns,
                 },
-                json,
+                bytes,
             )
             .map_err(err(&self.path))
     }
 
-    fn finish(mut self) -> Result<(), Error> {
+    /// Writes the summary and closes the file.
+    pub fn close(mut self) -> Result<(), Error> {
         self.writer.finish().map(|_| ()).map_err(err(&self.path))
     }
+
+    /// The file it writes.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+}
+
+impl FoxgloveSink for McapSink {
+    fn channel(&mut self, schema_name: &str, schema: &str, topic: &str) -> Result<u16, Error> {
+        self.add_channel(schema_name, "jsonschema", schema, topic, "json")
+    }
+
+    fn message(&mut self, channel: u16, t_ns: u64, json: &[u8]) -> Result<(), Error> {
+        self.write(channel, t_ns, json)
+    }
+
+    fn finish(self) -> Result<(), Error> {
+        self.close()
+    }
+}
+
+/// The robots whose camera took a frame since `seen` (frames recorded per robot) was
+/// last updated, with their camera output; updates `seen`.
+pub(super) fn new_frames<'r>(
+    rig: Option<&'r SensorRig>,
+    seen: &mut [u64],
+) -> Vec<(usize, &'r CameraOutput)> {
+    let Some(rig) = rig else {
+        return Vec::new();
+    };
+    rig.scratch
+        .iter()
+        .zip(seen.iter_mut())
+        .enumerate()
+        .filter_map(|(i, (x, seen))| {
+            let out = x.as_ref()?.camera_output()?;
+            (out.frames > *seen).then(|| {
+                *seen = out.frames;
+                (i, out)
+            })
+        })
+        .collect()
 }
 
 /// Writes one run's messages with Foxglove's JSON schemas into a [`FoxgloveSink`].
@@ -216,6 +283,9 @@ pub struct FoxgloveRecorder<S: FoxgloveSink> {
     tf: u16,
     /// Indexed like the model's robots.
     robots: Vec<RobotChannels>,
+    /// Camera frames recorded so far, per robot (a new one is recorded when the output
+    /// has more).
+    frames: Vec<u64>,
     png: Vec<u8>,
 }
 
@@ -286,7 +356,6 @@ impl<S: FoxgloveSink> FoxgloveRecorder<S> {
                         OBJECT_SCHEMA,
                         &format!("/{n}/metrics"),
                     )?,
-                    frames: 0,
                 })
             };
         let robots = model
@@ -300,6 +369,7 @@ impl<S: FoxgloveSink> FoxgloveRecorder<S> {
         Ok(Self {
             sink: writer,
             tf,
+            frames: vec![0; robots.len()],
             robots,
             png: Vec::new(),
         })
@@ -402,17 +472,9 @@ impl<S: FoxgloveSink> FoxgloveRecorder<S> {
         n: u64,
     ) -> Result<(), Error> {
         let t_ns = (n as f64 * model.dt_secs * 1e9).round() as u64;
-        if let Some(rig) = rig {
-            for (i, (r, x)) in model.robots.iter().zip(&rig.scratch).enumerate() {
-                let Some(out) = x.as_ref().and_then(|x| x.camera_output()) else {
-                    continue;
-                };
-                if out.frames > self.robots[i].frames {
-                    self.robots[i].frames = out.frames;
-                    let ch = (self.robots[i].colour, self.robots[i].mask);
-                    self.camera(ch, t_ns, r.name(), out)?;
-                }
-            }
+        for (i, out) in new_frames(rig, &mut self.frames) {
+            let ch = (self.robots[i].colour, self.robots[i].mask);
+            self.camera(ch, t_ns, model.robots[i].name(), out)?;
         }
         if !n.is_multiple_of(model.trace_period) {
             return Ok(());

@@ -22,360 +22,21 @@
 //! CDR comes from `cdr-encoding` (serde); the message definitions are ROS 2's own, written
 //! out below with their dependencies as rosbag2 stores them.
 
-use std::collections::BTreeMap;
-use std::fs::File;
-use std::io::BufWriter;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-use mcap::records::MessageHeader;
 use nalgebra::Isometry3;
 use serde::Serialize;
-use serde::ser::{SerializeTuple, Serializer};
 
 use crate::each_kind;
 use crate::engine::model::Model;
 use crate::engine::rig::SensorRig;
 use crate::engine::state::RunState;
 use crate::error::Error;
+use crate::outputs::record::{McapSink, new_frames};
 use crate::robots::{CameraOutput, Robot, RobotModel, RobotState};
 
-const TIME: &str = "int32 sec\nuint32 nanosec";
-const HEADER: &str = "builtin_interfaces/Time stamp\nstring frame_id";
-const VECTOR3: &str = "float64 x\nfloat64 y\nfloat64 z";
-const QUATERNION: &str = "float64 x\nfloat64 y\nfloat64 z\nfloat64 w";
-const POSE: &str = "geometry_msgs/Point position\ngeometry_msgs/Quaternion orientation";
-const TWIST: &str = "geometry_msgs/Vector3 linear\ngeometry_msgs/Vector3 angular";
-
-/// A message type: its name and its `ros2msg` schema text (the definition, then every
-/// type it uses, each after rosbag2's separator line).
-struct MsgType {
-    name: &'static str,
-    definition: &'static str,
-    uses: &'static [(&'static str, &'static str)],
-}
-
-impl MsgType {
-    fn schema(&self) -> String {
-        let mut s = self.definition.to_string();
-        for (name, text) in self.uses {
-            s.push_str("\n================================================================================\nMSG: ");
-            s.push_str(name);
-            s.push('\n');
-            s.push_str(text);
-        }
-        s.push('\n');
-        s
-    }
-}
-
-const STAMPED: [(&str, &str); 2] = [
-    ("std_msgs/Header", HEADER),
-    ("builtin_interfaces/Time", TIME),
-];
-
-const IMAGE: MsgType = MsgType {
-    name: "sensor_msgs/msg/Image",
-    definition: "std_msgs/Header header\nuint32 height\nuint32 width\nstring encoding\nuint8 is_bigendian\nuint32 step\nuint8[] data",
-    uses: &STAMPED,
-};
-const CAMERA_INFO: MsgType = MsgType {
-    name: "sensor_msgs/msg/CameraInfo",
-    definition: "std_msgs/Header header\nuint32 height\nuint32 width\nstring distortion_model\nfloat64[] d\nfloat64[9] k\nfloat64[9] r\nfloat64[12] p\nuint32 binning_x\nuint32 binning_y\nsensor_msgs/RegionOfInterest roi",
-    uses: &[
-        ("std_msgs/Header", HEADER),
-        ("builtin_interfaces/Time", TIME),
-        (
-            "sensor_msgs/RegionOfInterest",
-            "uint32 x_offset\nuint32 y_offset\nuint32 height\nuint32 width\nbool do_rectify",
-        ),
-    ],
-};
-const TF_MESSAGE: MsgType = MsgType {
-    name: "tf2_msgs/msg/TFMessage",
-    definition: "geometry_msgs/TransformStamped[] transforms",
-    uses: &[
-        (
-            "geometry_msgs/TransformStamped",
-            "std_msgs/Header header\nstring child_frame_id\ngeometry_msgs/Transform transform",
-        ),
-        ("std_msgs/Header", HEADER),
-        ("builtin_interfaces/Time", TIME),
-        (
-            "geometry_msgs/Transform",
-            "geometry_msgs/Vector3 translation\ngeometry_msgs/Quaternion rotation",
-        ),
-        ("geometry_msgs/Vector3", VECTOR3),
-        ("geometry_msgs/Quaternion", QUATERNION),
-    ],
-};
-const ODOMETRY: MsgType = MsgType {
-    name: "nav_msgs/msg/Odometry",
-    definition: "std_msgs/Header header\nstring child_frame_id\ngeometry_msgs/PoseWithCovariance pose\ngeometry_msgs/TwistWithCovariance twist",
-    uses: &[
-        ("std_msgs/Header", HEADER),
-        ("builtin_interfaces/Time", TIME),
-        (
-            "geometry_msgs/PoseWithCovariance",
-            "geometry_msgs/Pose pose\nfloat64[36] covariance",
-        ),
-        ("geometry_msgs/Pose", POSE),
-        ("geometry_msgs/Point", VECTOR3),
-        ("geometry_msgs/Quaternion", QUATERNION),
-        (
-            "geometry_msgs/TwistWithCovariance",
-            "geometry_msgs/Twist twist\nfloat64[36] covariance",
-        ),
-        ("geometry_msgs/Twist", TWIST),
-        ("geometry_msgs/Vector3", VECTOR3),
-    ],
-};
-const PATH: MsgType = MsgType {
-    name: "nav_msgs/msg/Path",
-    definition: "std_msgs/Header header\ngeometry_msgs/PoseStamped[] poses",
-    uses: &[
-        ("std_msgs/Header", HEADER),
-        ("builtin_interfaces/Time", TIME),
-        (
-            "geometry_msgs/PoseStamped",
-            "std_msgs/Header header\ngeometry_msgs/Pose pose",
-        ),
-        ("geometry_msgs/Pose", POSE),
-        ("geometry_msgs/Point", VECTOR3),
-        ("geometry_msgs/Quaternion", QUATERNION),
-    ],
-};
-const OCCUPANCY_GRID: MsgType = MsgType {
-    name: "nav_msgs/msg/OccupancyGrid",
-    definition: "std_msgs/Header header\nnav_msgs/MapMetaData info\nint8[] data",
-    uses: &[
-        ("std_msgs/Header", HEADER),
-        ("builtin_interfaces/Time", TIME),
-        (
-            "nav_msgs/MapMetaData",
-            "builtin_interfaces/Time map_load_time\nfloat32 resolution\nuint32 width\nuint32 height\ngeometry_msgs/Pose origin",
-        ),
-        ("geometry_msgs/Pose", POSE),
-        ("geometry_msgs/Point", VECTOR3),
-        ("geometry_msgs/Quaternion", QUATERNION),
-    ],
-};
-const TWIST_MSG: MsgType = MsgType {
-    name: "geometry_msgs/msg/Twist",
-    definition: TWIST,
-    uses: &[("geometry_msgs/Vector3", VECTOR3)],
-};
-const JOINT_STATE: MsgType = MsgType {
-    name: "sensor_msgs/msg/JointState",
-    definition: "std_msgs/Header header\nstring[] name\nfloat64[] position\nfloat64[] velocity\nfloat64[] effort",
-    uses: &STAMPED,
-};
-const WRENCH_STAMPED: MsgType = MsgType {
-    name: "geometry_msgs/msg/WrenchStamped",
-    definition: "std_msgs/Header header\ngeometry_msgs/Wrench wrench",
-    uses: &[
-        ("std_msgs/Header", HEADER),
-        ("builtin_interfaces/Time", TIME),
-        (
-            "geometry_msgs/Wrench",
-            "geometry_msgs/Vector3 force\ngeometry_msgs/Vector3 torque",
-        ),
-        ("geometry_msgs/Vector3", VECTOR3),
-    ],
-};
-
-// The messages, field for field as their definitions above (CDR is positional).
-
-#[derive(Serialize, Clone, Copy)]
-struct Time {
-    sec: i32,
-    nanosec: u32,
-}
-
-#[derive(Serialize)]
-struct Header<'a> {
-    stamp: Time,
-    frame_id: &'a str,
-}
-
-/// `uint8[]` / `int8[]`: a length, then the bytes.
-struct Bytes<'a>(&'a [u8]);
-
-impl Serialize for Bytes<'_> {
-    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        s.serialize_bytes(self.0)
-    }
-}
-
-/// `float64[N]`: the values without a length.
-struct Fixed<'a>(&'a [f64]);
-
-impl Serialize for Fixed<'_> {
-    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        let mut t = s.serialize_tuple(self.0.len())?;
-        for v in self.0 {
-            t.serialize_element(v)?;
-        }
-        t.end()
-    }
-}
-
-#[derive(Serialize)]
-struct Image<'a> {
-    header: Header<'a>,
-    height: u32,
-    width: u32,
-    encoding: &'a str,
-    is_bigendian: u8,
-    step: u32,
-    data: Bytes<'a>,
-}
-
-#[derive(Serialize)]
-struct RegionOfInterest {
-    x_offset: u32,
-    y_offset: u32,
-    height: u32,
-    width: u32,
-    do_rectify: bool,
-}
-
-#[derive(Serialize)]
-struct CameraInfo<'a> {
-    header: Header<'a>,
-    height: u32,
-    width: u32,
-    distortion_model: &'a str,
-    d: Vec<f64>,
-    k: Fixed<'a>,
-    r: Fixed<'a>,
-    p: Fixed<'a>,
-    binning_x: u32,
-    binning_y: u32,
-    roi: RegionOfInterest,
-}
-
-#[derive(Serialize, Clone, Copy)]
-struct Vector3 {
-    x: f64,
-    y: f64,
-    z: f64,
-}
-
-#[derive(Serialize, Clone, Copy)]
-struct Quaternion {
-    x: f64,
-    y: f64,
-    z: f64,
-    w: f64,
-}
-
-#[derive(Serialize, Clone, Copy)]
-struct Pose {
-    position: Vector3,
-    orientation: Quaternion,
-}
-
-impl Pose {
-    fn of(p: &Isometry3<f64>) -> Self {
-        let (t, q) = (p.translation.vector, p.rotation.coords);
-        Pose {
-            position: Vector3 {
-                x: t.x,
-                y: t.y,
-                z: t.z,
-            },
-            orientation: Quaternion {
-                x: q.x,
-                y: q.y,
-                z: q.z,
-                w: q.w,
-            },
-        }
-    }
-}
-
-#[derive(Serialize)]
-struct TransformStamped<'a> {
-    header: Header<'a>,
-    child_frame_id: String,
-    translation: Vector3,
-    rotation: Quaternion,
-}
-
-#[derive(Serialize)]
-struct TfMessage<'a> {
-    transforms: Vec<TransformStamped<'a>>,
-}
-
-#[derive(Serialize, Clone, Copy)]
-struct Twist {
-    linear: Vector3,
-    angular: Vector3,
-}
-
-#[derive(Serialize)]
-struct Odometry<'a> {
-    header: Header<'a>,
-    child_frame_id: &'a str,
-    pose: Pose,
-    pose_covariance: Fixed<'a>,
-    twist: Twist,
-    twist_covariance: Fixed<'a>,
-}
-
-#[derive(Serialize)]
-struct PoseStamped<'a> {
-    header: Header<'a>,
-    pose: Pose,
-}
-
-#[derive(Serialize)]
-struct PathMsg<'a> {
-    header: Header<'a>,
-    poses: Vec<PoseStamped<'a>>,
-}
-
-#[derive(Serialize)]
-struct OccupancyGrid<'a> {
-    header: Header<'a>,
-    map_load_time: Time,
-    resolution: f32,
-    width: u32,
-    height: u32,
-    origin: Pose,
-    data: Bytes<'a>,
-}
-
-#[derive(Serialize)]
-struct JointState<'a> {
-    header: Header<'a>,
-    name: &'a [String],
-    position: &'a [f64],
-    velocity: &'a [f64],
-    effort: &'a [f64],
-}
-
-#[derive(Serialize)]
-struct WrenchStamped<'a> {
-    header: Header<'a>,
-    force: Vector3,
-    torque: Vector3,
-}
-
-fn vector(v: [f64; 3]) -> Vector3 {
-    Vector3 {
-        x: v[0],
-        y: v[1],
-        z: v[2],
-    }
-}
-
-fn time(t_ns: u64) -> Time {
-    Time {
-        sec: (t_ns / 1_000_000_000) as i32,
-        nanosec: (t_ns % 1_000_000_000) as u32,
-    }
-}
+mod messages;
+use messages::*;
 
 /// One robot's topics.
 struct Channels {
@@ -389,8 +50,6 @@ struct Channels {
     map: Option<u16>,
     joints: Option<u16>,
     wrench: Option<u16>,
-    /// Camera frames recorded so far.
-    frames: u64,
     /// The map version last written, and when.
     map_written: Option<(u64, u64)>,
     joint_names: Vec<String>,
@@ -398,50 +57,20 @@ struct Channels {
 
 /// Writes one run's ROS 2 MCAP file.
 pub struct Ros2Recorder {
-    path: PathBuf,
-    writer: mcap::Writer<BufWriter<File>>,
+    sink: McapSink,
     tf: u16,
     robots: Vec<Channels>,
-    sequence: u32,
+    /// Camera frames recorded so far, per robot.
+    frames: Vec<u64>,
     buffer: Vec<u8>,
-}
-
-fn err(path: &Path) -> impl Fn(mcap::McapError) -> Error + '_ {
-    move |e| Error::Io {
-        path: path.to_path_buf(),
-        source: std::io::Error::other(e),
-    }
 }
 
 impl Ros2Recorder {
     /// Creates `path` (MCAP profile `ros2`) and declares every topic of `model`.
     pub fn create(path: &Path, model: &Model) -> Result<Self, Error> {
-        let file = File::create(path).map_err(|source| Error::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        let e = err(path);
-        let mut writer = mcap::WriteOptions::new()
-            .profile("ros2")
-            .create(BufWriter::new(file))
-            .map_err(&e)?;
-        let mut schemas: BTreeMap<&'static str, u16> = BTreeMap::new();
-        let none = BTreeMap::new();
-        let mut channel = |w: &mut mcap::Writer<BufWriter<File>>,
-                           t: &MsgType,
-                           topic: &str|
-         -> Result<u16, Error> {
-            let id = match schemas.get(t.name) {
-                Some(id) => *id,
-                None => {
-                    let id = w
-                        .add_schema(t.name, "ros2msg", t.schema().as_bytes())
-                        .map_err(&e)?;
-                    schemas.insert(t.name, id);
-                    id
-                }
-            };
-            w.add_channel(id, topic, "cdr", &none).map_err(&e)
+        let mut writer = McapSink::create_with_profile(path, "ros2")?;
+        let channel = |w: &mut McapSink, t: &MsgType, topic: &str| -> Result<u16, Error> {
+            w.add_channel(t.name, "ros2msg", &t.schema(), topic, "cdr")
         };
         let tf = channel(&mut writer, &TF_MESSAGE, "/tf")?;
         let mut robots = Vec::new();
@@ -475,17 +104,15 @@ impl Ros2Recorder {
                 map: on(maps, &OCCUPANCY_GRID, "map")?,
                 joints: on(arm, &JOINT_STATE, "joint_states")?,
                 wrench: on(arm, &WRENCH_STAMPED, "wrench")?,
-                frames: 0,
                 map_written: None,
                 joint_names: (1..=7).map(|i| format!("{n}_joint{i}")).collect(),
             });
         }
         Ok(Self {
-            path: path.to_path_buf(),
-            writer,
+            sink: writer,
             tf,
+            frames: vec![0; robots.len()],
             robots,
-            sequence: 0,
             buffer: Vec::new(),
         })
     }
@@ -496,22 +123,11 @@ impl Ros2Recorder {
         self.buffer.extend_from_slice(&[0, 1, 0, 0]);
         let body =
             cdr_encoding::to_vec::<T, byteorder::LittleEndian>(msg).map_err(|e| Error::Io {
-                path: self.path.clone(),
+                path: self.sink.path().to_path_buf(),
                 source: std::io::Error::other(e),
             })?;
         self.buffer.extend_from_slice(&body);
-        self.sequence += 1;
-        self.writer
-            .write_to_known_channel(
-                &MessageHeader {
-                    channel_id: channel,
-                    sequence: self.sequence,
-                    log_time: t_ns,
-                    publish_time: t_ns,
-                },
-                &self.buffer,
-            )
-            .map_err(err(&self.path))
+        self.sink.write(channel, t_ns, &self.buffer)
     }
 
     /// One camera frame: colour, depth, mask, camera info and the camera's transform.
@@ -608,16 +224,8 @@ impl Ros2Recorder {
         n: u64,
     ) -> Result<(), Error> {
         let t_ns = (n as f64 * model.dt_secs * 1e9).round() as u64;
-        if let Some(rig) = rig {
-            for (i, (r, x)) in model.robots.iter().zip(&rig.scratch).enumerate() {
-                let Some(out) = x.as_ref().and_then(|x| x.camera_output()) else {
-                    continue;
-                };
-                if out.frames > self.robots[i].frames {
-                    self.robots[i].frames = out.frames;
-                    self.camera(i, t_ns, r.name(), out)?;
-                }
-            }
+        for (i, out) in new_frames(rig, &mut self.frames) {
+            self.camera(i, t_ns, model.robots[i].name(), out)?;
         }
         // The rest at the trace's steps, stamped with the state's own time (after the
         // tick's physics step), so each message has the trace.csv row of its time.
@@ -773,8 +381,8 @@ impl Ros2Recorder {
     }
 
     /// Writes the summary and closes the file.
-    pub fn finish(mut self) -> Result<(), Error> {
-        self.writer.finish().map(|_| ()).map_err(err(&self.path))
+    pub fn finish(self) -> Result<(), Error> {
+        self.sink.close()
     }
 }
 
