@@ -216,6 +216,11 @@ impl Session {
         self.rig.as_ref()?.camera_output(robot)
     }
 
+    /// What the renderer runs on; `None` when no robot takes frames (no renderer).
+    pub fn adapter(&self) -> Option<roboloop_sim::render::AdapterSummary> {
+        self.rig.as_ref()?.adapter()
+    }
+
     /// The index of the robot named `name`.
     pub fn robot_index(&self, name: &str) -> Option<usize> {
         self.model.robots.iter().position(|r| r.name() == name)

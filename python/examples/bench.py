@@ -10,8 +10,8 @@ Three ways to run the same rover world (scenes/mr_go_to_goal.ron: 240 Hz physics
    through the bare `Sim` (advance, set_command: the Rust loop doing the env's work);
 3. `env`: `RoboloopEnv.step` with that command, full observations (frames as NumPy
    arrays, metrics) every step;
-4. `vec1`, `vec2`: `make_vec(..., 1)` and `make_vec(..., 2)`, the second stepping two
-   worlds in parallel.
+4. `make_vec(..., 1)` and `make_vec(..., 2)`, both ways: `threads` (one process, Rust
+   threads) and `processes` (a worker process per world).
 
 Each is timed `--repeats` times and the fastest kept. It also measures the machine's own
 ceiling for two cores: two processes of pure Python arithmetic against one (on a shared
@@ -80,15 +80,19 @@ def env(seconds: float) -> float:
     return wall
 
 
-def vec(seconds: float, n: int) -> float:
-    v = roboloop.make_vec(SCENE, n, set={**far_goal(seconds), **EXTERNAL})
-    t = time.perf_counter()
+def vec(seconds: float, n: int, vectorization: str) -> float:
+    # Steady-state steps only: the workers' start-up (spawn, import, the first renderer
+    # and its shaders) and the reset (opening the worlds) are left out.
+    v = roboloop.make_vec(SCENE, n, set={**far_goal(seconds), **EXTERNAL}, vectorization=vectorization)
     v.reset(seed=1)
+    t = time.perf_counter()
     actions = np.tile(np.array([0.15, 0.4], dtype=np.float32), (n, 1))
     steps = int(round(seconds * 30.0))
     for _ in range(steps):
         v.step(actions)
-    return time.perf_counter() - t
+    wall = time.perf_counter() - t
+    v.close()
+    return wall
 
 
 def ceiling() -> float:
@@ -119,7 +123,8 @@ def main():
     s = a.seconds
     best = lambda f, *args: min(f(*args) for _ in range(a.repeats))  # noqa: E731
     r, n, e = best(rust, s), best(native, s), best(env, s)
-    v1, v2 = best(vec, s, 1), best(vec, s, 2)
+    t1, t2 = best(vec, s, 1, "threads"), best(vec, s, 2, "threads")
+    p1, p2 = best(vec, s, 1, "processes"), best(vec, s, 2, "processes")
     c = max(ceiling() for _ in range(a.repeats))
     nc = min(cpu(native, s) for _ in range(a.repeats))
     ec = min(cpu(env, s) for _ in range(a.repeats))
@@ -130,8 +135,13 @@ def main():
         f"env   (RoboloopEnv.step):       {e:.3f} s wall  ({100 * (e / n - 1):+.1f} % against native, "
         f"{100 * (e / r - 1):+.1f} % against rust)"
     )
-    print(f"vec1  (make_vec, 1 world):      {v1:.3f} s wall")
-    print(f"vec2  (make_vec, 2 worlds):     {v2:.3f} s wall  ({2 * v1 / v2:.2f}x the steps/s of vec1)")
+    print("make_vec, steps after the reset:")
+    for name, v1, v2 in (("threads", t1, t2), ("processes", p1, p2)):
+        print(f"  {name:9}, 1 world:  {v1:.3f} s wall")
+        print(
+            f"  {name:9}, 2 worlds: {v2:.3f} s wall  ({2 * v1 / v2:.2f}x the steps/s of its 1 world, "
+            f"{2 * t1 / v2:.2f}x threads' 1 world)"
+        )
     print(f"CPU time: native {nc:.3f} s, env {ec:.3f} s ({100 * (ec / nc - 1):+.1f} %)")
     print(f"two processes of pure Python:   {c:.2f}x the throughput of one (this machine's ceiling)")
 

@@ -433,6 +433,20 @@ impl Sim {
         self.env.session.time_secs()
     }
 
+    /// What the renderer runs on: name, backend, device_type (`Cpu` for llvmpipe) and
+    /// driver; `None` when no robot takes frames.
+    fn adapter<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let Some(a) = self.env.session.adapter() else {
+            return Ok(None);
+        };
+        let d = PyDict::new(py);
+        d.set_item("name", a.name)?;
+        d.set_item("backend", a.backend)?;
+        d.set_item("device_type", a.device_type)?;
+        d.set_item("driver", a.driver)?;
+        Ok(Some(d))
+    }
+
     /// The run's seed (the scenario's, unless one was given).
     #[getter]
     fn seed(&self) -> u64 {
@@ -576,21 +590,105 @@ impl Batch {
             }
         }
         let envs = &mut self.envs;
+        let go = |(env, &go): (&mut Env, &bool)| {
+            if go {
+                env.advance_to_command(robot)
+            } else {
+                Ok(false)
+            }
+        };
         let out = py.detach(|| {
-            envs.par_iter_mut()
-                .zip(active.par_iter())
-                .map(|(env, &go)| {
-                    if go {
-                        env.advance_to_command(robot)
-                    } else {
-                        Ok(false)
-                    }
-                })
-                .collect::<Vec<_>>()
+            // One world steps on the calling thread: a hand-off to rayon costs more than
+            // nothing when there is nothing to run beside it.
+            if envs.len() == 1 {
+                envs.iter_mut()
+                    .zip(active.iter())
+                    .map(go)
+                    .collect::<Vec<_>>()
+            } else {
+                envs.par_iter_mut()
+                    .zip(active.par_iter())
+                    .map(go)
+                    .collect::<Vec<_>>()
+            }
         });
         out.into_iter()
             .collect::<Result<Vec<_>, _>>()
             .map_err(PyValueError::new_err)
+    }
+
+    /// Every environment's observation of the driven robot, stacked along a first axis of
+    /// length `len(batch)`: pose (n, 7), velocity (n, 6), joints (n, J), wrench (n, 6),
+    /// and with a camera color (n, H, W, 3), depth, labels and mask (n, H, W). The arrays
+    /// are filled in parallel with the GIL released, one copy out of each renderer's
+    /// buffer; an environment without a frame yet gives zeros.
+    fn observe_all<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let dims = self.dims()?;
+        let mut bufs = Buffers::zeros(&dims);
+        let (envs, robot) = (&mut self.envs, self.robot);
+        py.detach(|| fill_rows(envs, robot, &dims, bufs.rows()));
+        let Dims {
+            n, joints, w, h, ..
+        } = dims;
+        let d = PyDict::new(py);
+        d.set_item("pose", array(py, bufs.pose, &[n, 7])?)?;
+        d.set_item("velocity", array(py, bufs.velocity, &[n, 6])?)?;
+        bufs.joints.truncate(n * joints);
+        d.set_item("joints", array(py, bufs.joints, &[n, joints])?)?;
+        d.set_item("wrench", array(py, bufs.wrench, &[n, 6])?)?;
+        if dims.camera {
+            d.set_item("color", array(py, bufs.color, &[n, h, w, 3])?)?;
+            d.set_item("depth", array(py, bufs.depth, &[n, h, w])?)?;
+            d.set_item("labels", array(py, bufs.labels, &[n, h, w])?)?;
+            d.set_item("mask", array(py, bufs.mask, &[n, h, w])?)?;
+        }
+        Ok(d)
+    }
+
+    /// As `observe_all`, into the caller's arrays: `out` maps some of its keys to
+    /// C-contiguous writable arrays of its shapes and dtypes (a processes vector
+    /// environment's shared memory). Keys it leaves out are not returned.
+    fn observe_into(&mut self, py: Python<'_>, out: &Bound<'_, PyDict>) -> PyResult<()> {
+        let dims = self.dims()?;
+        let mut scratch = Buffers::zeros(&dims);
+        let Dims {
+            n, joints, w, h, ..
+        } = dims;
+        let mut pose = writable::<f64>(out, "pose", &[n, 7])?;
+        let mut velocity = writable::<f64>(out, "velocity", &[n, 6])?;
+        let mut joint_rows = writable::<f64>(out, "joints", &[n, joints])?;
+        let mut wrench = writable::<f64>(out, "wrench", &[n, 6])?;
+        let mut color = writable::<u8>(out, "color", &[n, h, w, 3])?;
+        let mut depth = writable::<f32>(out, "depth", &[n, h, w])?;
+        let mut labels = writable::<u8>(out, "labels", &[n, h, w])?;
+        let mut mask = writable::<u8>(out, "mask", &[n, h, w])?;
+        let rows = Rows {
+            pose: pick(&mut pose, &mut scratch.pose[..])?,
+            velocity: pick(&mut velocity, &mut scratch.velocity[..])?,
+            joints: pick(&mut joint_rows, &mut scratch.joints[..])?,
+            wrench: pick(&mut wrench, &mut scratch.wrench[..])?,
+            color: pick(&mut color, &mut scratch.color[..])?,
+            depth: pick(&mut depth, &mut scratch.depth[..])?,
+            labels: pick(&mut labels, &mut scratch.labels[..])?,
+            mask: pick(&mut mask, &mut scratch.mask[..])?,
+        };
+        let (envs, robot) = (&mut self.envs, self.robot);
+        py.detach(|| fill_rows(envs, robot, &dims, rows));
+        Ok(())
+    }
+
+    /// Every environment's driven robot's running metric `name` (0 where it has none).
+    fn metric_all(&self, name: &str) -> Vec<f64> {
+        self.envs
+            .iter()
+            .map(|env| {
+                env.session
+                    .robot_report(self.robot)
+                    .ok()
+                    .and_then(|r| r.metrics.get(name).copied())
+                    .unwrap_or(0.0)
+            })
+            .collect()
     }
 
     /// Environment `i`'s frame of the driven robot (see `Sim.frame`).
@@ -629,7 +727,217 @@ impl Batch {
     }
 }
 
+/// The sizes of a batch's observation rows.
+struct Dims {
+    n: usize,
+    joints: usize,
+    w: usize,
+    h: usize,
+    camera: bool,
+}
+
+impl Dims {
+    /// Rows of at least one element, so that every zipped iterator has `n` rows.
+    fn row_joints(&self) -> usize {
+        self.joints.max(1)
+    }
+    fn row_px(&self) -> usize {
+        (self.w * self.h).max(1)
+    }
+}
+
+/// Owned observation buffers for every environment of a batch.
+struct Buffers {
+    pose: Vec<f64>,
+    velocity: Vec<f64>,
+    joints: Vec<f64>,
+    wrench: Vec<f64>,
+    color: Vec<u8>,
+    depth: Vec<f32>,
+    labels: Vec<u8>,
+    mask: Vec<u8>,
+}
+
+impl Buffers {
+    fn zeros(d: &Dims) -> Self {
+        let (n, jn, pn) = (d.n, d.row_joints(), d.row_px());
+        Self {
+            pose: vec![0.0; n * 7],
+            velocity: vec![0.0; n * 6],
+            joints: vec![0.0; n * jn],
+            wrench: vec![0.0; n * 6],
+            color: vec![0; n * pn * 3],
+            depth: vec![0.0; n * pn],
+            labels: vec![0; n * pn],
+            mask: vec![0; n * pn],
+        }
+    }
+
+    fn rows(&mut self) -> Rows<'_> {
+        Rows {
+            pose: &mut self.pose,
+            velocity: &mut self.velocity,
+            joints: &mut self.joints,
+            wrench: &mut self.wrench,
+            color: &mut self.color,
+            depth: &mut self.depth,
+            labels: &mut self.labels,
+            mask: &mut self.mask,
+        }
+    }
+}
+
+/// Where [`fill_rows`] writes: each slice holds `n` rows.
+struct Rows<'a> {
+    pose: &'a mut [f64],
+    velocity: &'a mut [f64],
+    joints: &'a mut [f64],
+    wrench: &'a mut [f64],
+    color: &'a mut [u8],
+    depth: &'a mut [f32],
+    labels: &'a mut [u8],
+    mask: &'a mut [u8],
+}
+
+/// One environment and its rows, as [`fill_rows`] zips them.
+type Row<'a> = (
+    (
+        (
+            (
+                (
+                    (((&'a mut Env, &'a mut [f64]), &'a mut [f64]), &'a mut [f64]),
+                    &'a mut [f64],
+                ),
+                &'a mut [u8],
+            ),
+            &'a mut [f32],
+        ),
+        &'a mut [u8],
+    ),
+    &'a mut [u8],
+);
+
+/// Fills every environment's rows of `r` with robot `robot`'s observation and frame, in
+/// parallel for more than one environment (an environment without a frame keeps zeros).
+fn fill_rows(envs: &mut [Env], robot: usize, d: &Dims, r: Rows<'_>) {
+    let (w, h, px) = (d.w, d.h, d.w * d.h);
+    let (jn, pn) = (d.row_joints(), d.row_px());
+    let fill = |((((((((env, pose), vel), jo), wr), color), depth), labels), mask): Row<'_>| {
+        if let Ok(o) = env.session.observation(robot) {
+            pose.copy_from_slice(&o.pose);
+            vel.copy_from_slice(&o.velocity);
+            if o.joints.len() == jo.len() {
+                jo.copy_from_slice(&o.joints);
+            }
+            wr.copy_from_slice(&o.wrench);
+        }
+        let Some(out) = env.session.camera_output(robot) else {
+            return;
+        };
+        let f = &out.frame;
+        if px == 0 || (f.width as usize, f.height as usize) != (w, h) || f.depth_m.len() != px {
+            return;
+        }
+        for (dst, src) in color.chunks_exact_mut(3).zip(f.color_rgba.chunks_exact(4)) {
+            dst.copy_from_slice(&src[..3]);
+        }
+        depth.copy_from_slice(&f.depth_m);
+        labels.copy_from_slice(&f.class_id);
+        if out.floor.data.len() == px {
+            mask.copy_from_slice(&out.floor.data);
+        }
+    };
+    if envs.len() == 1 {
+        envs.iter_mut()
+            .zip(r.pose.chunks_mut(7))
+            .zip(r.velocity.chunks_mut(6))
+            .zip(r.joints.chunks_mut(jn))
+            .zip(r.wrench.chunks_mut(6))
+            .zip(r.color.chunks_mut(pn * 3))
+            .zip(r.depth.chunks_mut(pn))
+            .zip(r.labels.chunks_mut(pn))
+            .zip(r.mask.chunks_mut(pn))
+            .for_each(fill);
+    } else {
+        envs.par_iter_mut()
+            .zip(r.pose.par_chunks_mut(7))
+            .zip(r.velocity.par_chunks_mut(6))
+            .zip(r.joints.par_chunks_mut(jn))
+            .zip(r.wrench.par_chunks_mut(6))
+            .zip(r.color.par_chunks_mut(pn * 3))
+            .zip(r.depth.par_chunks_mut(pn))
+            .zip(r.labels.par_chunks_mut(pn))
+            .zip(r.mask.par_chunks_mut(pn))
+            .for_each(fill);
+    }
+}
+
+/// The slice of a caller's array, or `fallback` where there is none or its rows are
+/// empty (no joints, no camera).
+fn pick<'a, T: numpy::Element>(
+    a: &'a mut Option<numpy::PyReadwriteArrayDyn<'_, T>>,
+    fallback: &'a mut [T],
+) -> PyResult<&'a mut [T]> {
+    match a {
+        Some(a) if a.len() > 0 => a
+            .as_slice_mut()
+            .map_err(|e| PyValueError::new_err(e.to_string())),
+        _ => Ok(fallback),
+    }
+}
+
+/// `out[key]` as a writable array of `shape` and dtype `T`, or `None` when `out` has no
+/// such key.
+fn writable<'py, T: numpy::Element>(
+    out: &Bound<'py, PyDict>,
+    key: &str,
+    shape: &[usize],
+) -> PyResult<Option<numpy::PyReadwriteArrayDyn<'py, T>>> {
+    let Some(item) = out.get_item(key)? else {
+        return Ok(None);
+    };
+    let a = item
+        .extract::<numpy::PyReadwriteArrayDyn<'py, T>>()
+        .map_err(|_| {
+            PyValueError::new_err(format!(
+                "out[{key:?}] must be a writable array of dtype {}",
+                std::any::type_name::<T>()
+            ))
+        })?;
+    if a.shape() != shape {
+        return Err(PyValueError::new_err(format!(
+            "out[{key:?}] has shape {:?}; the batch's is {shape:?}",
+            a.shape()
+        )));
+    }
+    Ok(Some(a))
+}
+
 impl Batch {
+    /// The sizes of this batch's observation rows (from its first environment: every
+    /// environment runs the same scenario).
+    fn dims(&self) -> PyResult<Dims> {
+        let first = self.env(0)?;
+        let camera = first
+            .robot(self.robot)?
+            .camera()
+            .map(|c| (c.spec.width_px as usize, c.spec.height_px as usize));
+        let joints = first
+            .session
+            .observation(self.robot)
+            .map_err(|e| PyIndexError::new_err(e.to_string()))?
+            .joints
+            .len();
+        let (w, h) = camera.unwrap_or((0, 0));
+        Ok(Dims {
+            n: self.envs.len(),
+            joints,
+            w,
+            h,
+            camera: camera.is_some(),
+        })
+    }
+
     fn env(&self, i: usize) -> PyResult<&Env> {
         self.envs
             .get(i)

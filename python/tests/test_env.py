@@ -177,8 +177,12 @@ def test_replaying_the_command_lines_commands_from_python_gives_its_digest(tmp_p
     assert info["trace_sha256"] == cli["trace_sha256"]
 
 
-def test_the_vector_env_steps_each_world_as_a_single_env_would():
-    venv = roboloop.make_vec(SCENES / "mr_go_to_goal.ron", 2, set=ROVER)
+VECTORIZATIONS = ["threads", "processes"]
+
+
+@pytest.mark.parametrize("vectorization", VECTORIZATIONS)
+def test_the_vector_env_steps_each_world_as_a_single_env_would(vectorization):
+    venv = roboloop.make_vec(SCENES / "mr_go_to_goal.ron", 2, set=ROVER, vectorization=vectorization)
     obs, _ = venv.reset(seed=[4, 9])
     assert obs["color"].shape == (2, 120, 160, 3)
     assert venv.action_space.shape == (2, 2)
@@ -195,9 +199,13 @@ def test_the_vector_env_steps_each_world_as_a_single_env_would():
     assert not np.array_equal(obs["color"][0], obs["color"][1])
 
 
-def test_the_vector_env_resets_an_ended_world_on_the_next_step():
+@pytest.mark.parametrize("vectorization", VECTORIZATIONS)
+def test_the_vector_env_resets_an_ended_world_on_the_next_step(vectorization):
     venv = roboloop.make_vec(
-        SCENES / "mr_go_to_goal.ron", 2, set={**ROVER, "robots[0].task.time_limit_secs": 0.2}
+        SCENES / "mr_go_to_goal.ron",
+        2,
+        set={**ROVER, "robots[0].task.time_limit_secs": 0.2},
+        vectorization=vectorization,
     )
     venv.reset(seed=1)
     ended = None
@@ -209,6 +217,40 @@ def test_the_vector_env_resets_an_ended_world_on_the_next_step():
     assert ended == 5, ended  # 0.2 s at 30 Hz: the sixth command ends it
     _, rewards, terminated, truncated, _ = venv.step(np.zeros((2, 2), dtype=np.float32))
     assert not truncated.any() and not terminated.any() and (rewards == 0).all()
+    with pytest.raises(ValueError, match="environment 1 has a NaN"):
+        venv.step(np.array([[0.0, 0.0], [np.nan, 0.0]], dtype=np.float32))
+    with pytest.raises(TypeError, match="float array"):
+        venv.step(np.zeros((2, 2), dtype=np.int64))
+    with pytest.raises(ValueError, match=r"shape \(3, 2\)"):
+        venv.step(np.zeros((3, 2), dtype=np.float32))
+    venv.step(np.zeros((2, 2), dtype=np.float32))  # the refused actions left the worlds as they were
+    venv.close()
+
+
+def test_threads_and_processes_give_the_same_worlds_across_autoresets():
+    """Both vector environments: the same seeds and actions, the same observations and
+    rewards, through two autoresets (whose seeds each world draws from its own
+    generator)."""
+    sets = {**ROVER, "robots[0].task.time_limit_secs": 0.5}
+    runs = {}
+    for vectorization in VECTORIZATIONS:
+        venv = roboloop.make_vec(SCENES / "mr_go_to_goal.ron", 2, set=sets, vectorization=vectorization)
+        obs, _ = venv.reset(seed=[3, 11])
+        poses, rewards, ends, seeds = [obs["pose"]], [], [], []
+        for a in ACTIONS[:40]:
+            obs, r, terminated, truncated, _ = venv.step(np.stack([a, -a]))
+            poses.append(obs["pose"])
+            rewards.append(r)
+            ends.append(terminated | truncated)
+            seeds.append(list(venv.seeds))
+        last_color = obs["color"]
+        venv.close()
+        runs[vectorization] = (np.array(poses), np.array(rewards), np.array(ends), seeds, last_color)
+    (p1, r1, e1, s1, c1), (p2, r2, e2, s2, c2) = runs["threads"], runs["processes"]
+    assert e1.sum(axis=0).tolist() == [2, 2], e1.sum(axis=0)  # 0.5 s at 30 Hz: steps 14 and 30 end them
+    assert s1 == s2 and s1[-1][0] not in (3, 11)
+    assert np.array_equal(p1, p2) and np.array_equal(r1, r2) and np.array_equal(e1, e2)
+    assert np.array_equal(c1, c2)
 
 
 def test_bad_actions_and_misuse_get_clear_python_exceptions():
@@ -257,6 +299,8 @@ def test_bad_scenarios_and_settings_name_the_file_line_and_field():
         rover_env(robot="arm")
     with pytest.raises(ValueError, match="perception External"):
         roboloop.make_vec(SCENES / "mr_go_to_goal.ron", 2, set={**ROVER, "robots[0].perception": "External"})
+    with pytest.raises(ValueError, match="vectorization 'gpu'"):
+        roboloop.make_vec(SCENES / "mr_go_to_goal.ron", 2, set=ROVER, vectorization="gpu")
 
 
 def test_a_perception_function_that_returns_the_wrong_shape_is_refused():

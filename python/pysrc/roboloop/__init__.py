@@ -9,7 +9,8 @@ loop.
 >>> obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
 
 `make` gives one environment (`RoboloopEnv`), `make_vec` a vector of them stepped in
-parallel (`RoboloopVectorEnv`); `Sim` is the native run underneath (advance, masks,
+parallel (`RoboloopVectorEnv` on threads, `RoboloopProcessVectorEnv` on worker
+processes); `Sim` is the native run underneath (advance, masks,
 commands, frames), for loops that are not Gymnasium's.
 """
 
@@ -19,16 +20,23 @@ import json
 import os
 from typing import Any, Callable
 
-from ._native import Batch, Sim, __version__
-from .env import RoboloopEnv
-from .vector import RoboloopVectorEnv
+# As the `roboloop` binary does: llvmpipe rasterizes on the calling thread unless the
+# caller says otherwise. At the cameras' sizes its worker threads cost more in hand-offs
+# than they save, and each world of a vector environment would bring its own set of them
+# onto the same cores. Set before the first renderer opens (GPU drivers ignore it).
+os.environ.setdefault("LP_NUM_THREADS", "0")
 
-import gymnasium as _gym
+from ._native import Batch, Sim, __version__  # noqa: E402
+from .env import RoboloopEnv  # noqa: E402
+from . import vector  # noqa: E402
+from .vector import RoboloopProcessVectorEnv, RoboloopVectorEnv  # noqa: E402
+
+import gymnasium as _gym  # noqa: E402
 
 # `gymnasium.make("roboloop/Scenario-v0", scenario=..., set=...)` works too.
 _gym.register(id="roboloop/Scenario-v0", entry_point="roboloop.env:RoboloopEnv")
 
-__all__ = ["Batch", "RoboloopEnv", "RoboloopVectorEnv", "Sim", "make", "make_vec", "run", "__version__"]
+__all__ = ["Batch", "RoboloopProcessVectorEnv", "RoboloopEnv", "RoboloopVectorEnv", "Sim", "make", "make_vec", "run", "__version__"]
 
 
 def make(scenario: str | os.PathLike, seed: int | None = None, robot: int | str | None = None, **kwargs: Any) -> RoboloopEnv:
@@ -41,11 +49,17 @@ def make(scenario: str | os.PathLike, seed: int | None = None, robot: int | str 
     return RoboloopEnv(scenario, seed=seed, robot=robot, **kwargs)
 
 
-def make_vec(scenario: str | os.PathLike, num_envs: int, seed: int | None = None, **kwargs: Any) -> RoboloopVectorEnv:
+def make_vec(
+    scenario: str | os.PathLike, num_envs: int, seed: int | None = None, vectorization: str = "auto", **kwargs: Any
+) -> RoboloopVectorEnv | RoboloopProcessVectorEnv:
     """A `gymnasium.vector.VectorEnv` of ``num_envs`` runs of ``scenario`` (seeds
-    ``seed``, ``seed + 1``, ...), stepped in parallel. Keywords as for `make`, but for
-    ``perception`` and ``render_mode``."""
-    return RoboloopVectorEnv(scenario, num_envs, seed=seed, **kwargs)
+    ``seed``, ``seed + 1``, ...), stepped in parallel. ``vectorization``: "threads" (one
+    process, Rust threads, the GIL released), "processes" (worker
+    processes, up to one per core; each has its own software rasterizer) or "auto"
+    (processes when the scenario renders on llvmpipe, else threads). Keywords as for
+    `make`, but for ``perception`` and ``render_mode``. Worker processes are spawned: a
+    script that makes them needs the ``if __name__ == "__main__":`` guard."""
+    return vector.make(scenario, num_envs, seed=seed, vectorization=vectorization, **kwargs)
 
 
 def run(

@@ -114,6 +114,18 @@ def reward_of(reward: Any, info: dict) -> Any:
     return names[reward]
 
 
+def step_rewards(spec: Any, progress: np.ndarray, success: np.ndarray, failure: np.ndarray) -> np.ndarray:
+    """`step_reward` over a vector of environments."""
+    if spec == "Progress":
+        return np.asarray(progress, dtype=np.float64)
+    if spec == "Success":
+        return success.astype(np.float64)
+    if isinstance(spec, dict) and "Shaped" in spec:
+        s = spec["Shaped"]
+        return progress + s["success_bonus"] * success - s["failure_penalty"] * failure
+    return np.zeros(len(progress))
+
+
 def step_reward(spec: Any, progress: float, success: bool, failure: bool) -> float:
     """One step's reward under a `RewardSpec` (as JSON: "Progress", "Success", or
     {"Shaped": {...}})."""
@@ -139,6 +151,20 @@ def check_action(action: Any, space: spaces.Box) -> np.ndarray:
     if not math.isfinite(a.sum()):
         raise ValueError(f"the action {a.tolist()} has a NaN or infinite value")
     return np.minimum(np.maximum(a, space.low), space.high)
+
+
+def check_actions(actions: np.ndarray, space: spaces.Box) -> np.ndarray:
+    """`check_action` over the rows of a vector environment's actions, at once."""
+    a = np.asarray(actions)
+    if a.dtype.kind != "f":
+        raise TypeError(f"the actions must be a float array, not dtype {a.dtype}")
+    if a.shape[1:] != space.shape:
+        raise ValueError(f"the actions have rows of shape {a.shape[1:]}; the action space is {space.shape}")
+    a = a.astype(np.float64)
+    if not math.isfinite(a.sum()):
+        bad = int(np.flatnonzero(~np.isfinite(a).all(axis=1))[0])
+        raise ValueError(f"the action {a[bad].tolist()} of environment {bad} has a NaN or infinite value")
+    return np.ascontiguousarray(np.minimum(np.maximum(a, space.low), space.high))
 
 
 class RoboloopEnv(gym.Env):

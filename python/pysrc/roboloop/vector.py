@@ -1,24 +1,44 @@
-"""A Gymnasium vector environment: several runs of one scenario stepped in parallel.
+"""Gymnasium vector environments: several runs of one scenario stepped in parallel.
 
-The worlds step on Rust threads (rayon) with the GIL released, so ``num_envs`` worlds use
-up to ``num_envs`` cores. Perception runs in Rust (the labels or a model file); a robot
-with ``perception: External`` needs the single environment, whose perception function
-is called from Python.
+Two ways to run them (``make_vec(..., vectorization=)``):
+
+- ``"threads"`` (`RoboloopVectorEnv`): one process; the worlds step on Rust threads
+  (rayon) with the GIL released and their observations are filled in parallel. The
+  cheapest way where the renderer draws in parallel (a GPU) or nothing renders.
+- ``"processes"`` (`RoboloopProcessVectorEnv`): the worlds spread over worker processes
+  (one per core at most), each stepping its share as above, the observations in shared
+  memory. Mesa's llvmpipe has one rasterizer per process (per EGL display), taken under
+  a lock by every context of the process, so the threads of one process rasterize one
+  frame at a time; processes each have their own.
+- ``"auto"`` (the default): processes when the scenario renders on a software rasterizer
+  (the adapter's device type is ``Cpu``), threads otherwise.
+
+Both reset with Gymnasium's next-step autoreset, give world ``i`` the seed ``seed + i``,
+and draw an autoreset world's next seed from a generator seeded with its last seed, as
+`RoboloopEnv.reset` does: the same seeds and actions give the same observations and
+rewards either way.
 """
 
 from __future__ import annotations
 
 import json
+import multiprocessing as mp
 import os
+import time
+import traceback
 from typing import Any, Mapping
 
 import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode
+from gymnasium.utils import seeding
 from gymnasium.vector.utils import batch_space
 
 from . import _native
-from .env import PROGRESS, assignments, check_action, observe, pick_robot, reward_of, spaces_for, step_reward
+from .env import PROGRESS, assignments, check_actions, pick_robot, reward_of, spaces_for, step_rewards
+
+#: The ways `make_vec` can run its worlds.
+VECTORIZATIONS = ("auto", "threads", "processes")
 
 
 class RoboloopVectorEnv(gym.vector.VectorEnv):
@@ -66,6 +86,8 @@ class RoboloopVectorEnv(gym.vector.VectorEnv):
         self._progress = np.zeros(num_envs)
         self._episodes = 0
         self.seeds = [0] * num_envs
+        self._rngs = [seeding.np_random()[0] for _ in range(num_envs)]
+        self._into: dict[str, np.ndarray] | None = None
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
         super().reset(seed=seed[0] if isinstance(seed, (list, tuple)) else seed)
@@ -79,6 +101,9 @@ class RoboloopVectorEnv(gym.vector.VectorEnv):
             seeds = [int(s) for s in self.np_random.integers(0, 2**63 - 1, self.num_envs)]
         if len(seeds) != self.num_envs:
             raise ValueError(f"{len(seeds)} seeds for {self.num_envs} environments")
+        if isinstance(seed, (list, tuple)) or seed is not None:
+            # As RoboloopEnv.reset(seed=s) seeds its own generator (its autoreset seeds).
+            self._rngs = [seeding.np_random(s)[0] for s in seeds]
         self._episodes += 1
         if self._batch is None:
             self._batch = _native.Batch(self.scenario, seeds, self.robot, self._sets)
@@ -87,7 +112,7 @@ class RoboloopVectorEnv(gym.vector.VectorEnv):
             self._waiting = np.array(self._batch.reset_all(seeds), dtype=bool)
         self._ended = ~self._waiting
         self.seeds = seeds
-        self._progress = np.array([self._progress_of(i) for i in range(self.num_envs)])
+        self._progress = self._progress_all()
         return self._observations(), {}
 
     def step(self, actions):
@@ -96,29 +121,26 @@ class RoboloopVectorEnv(gym.vector.VectorEnv):
         actions = np.asarray(actions)
         if actions.shape != self.action_space.shape:
             raise ValueError(f"the actions have shape {actions.shape}; the action space is {self.action_space.shape}")
-        rows = np.stack([check_action(a, self.single_action_space) for a in actions])
+        rows = check_actions(actions, self.single_action_space)
         # Next-step autoreset: a run that ended on the previous step starts again now.
         restart = self._ended.copy()
         for i in np.flatnonzero(restart):
-            self.seeds[i] = int(self.np_random.integers(0, 2**63 - 1))
+            self.seeds[i] = int(self._rngs[i].integers(0, 2**63 - 1))
             self._waiting[i] = self._batch.reset(int(i), self.seeds[i])
             self._progress[i] = self._progress_of(int(i))
         active = self._waiting & ~restart
         stepped = self._batch.step(self.command, np.ascontiguousarray(rows), active.tolist())
         self._waiting[active] = np.array(stepped, dtype=bool)[active]
-        rewards = np.zeros(self.num_envs)
         terminated = np.zeros(self.num_envs, dtype=bool)
         truncated = np.zeros(self.num_envs, dtype=bool)
-        for i in np.flatnonzero(active):
-            p = self._progress_of(int(i))
-            success = False
-            if not self._waiting[i]:
-                cut = self._batch.truncated(int(i))
-                truncated[i], terminated[i] = cut, not cut
-                success = bool(terminated[i]) and (self.report(int(i)) or {}).get("outcome") == "success"
-            failure = bool(terminated[i]) and not success
-            rewards[i] = step_reward(self._reward, p - self._progress[i], success, failure)
-            self._progress[i] = p
+        success = np.zeros(self.num_envs, dtype=bool)
+        for i in np.flatnonzero(active & ~self._waiting):
+            cut = self._batch.truncated(int(i))
+            truncated[i], terminated[i] = cut, not cut
+            success[i] = not cut and (self.report(int(i)) or {}).get("outcome") == "success"
+        now = self._progress_all()
+        rewards = np.where(active, step_rewards(self._reward, now - self._progress, success, terminated & ~success), 0.0)
+        self._progress = np.where(active, now, self._progress)
         self._ended = active & ~self._waiting
         return self._observations(), rewards, terminated, truncated, {}
 
@@ -136,14 +158,239 @@ class RoboloopVectorEnv(gym.vector.VectorEnv):
         return json.loads(text) if text else None
 
     def _progress_of(self, i: int) -> float:
+        return float(self._progress_all()[i])
+
+    def _progress_all(self) -> np.ndarray:
         key, sign = PROGRESS.get(self.kind, (None, 0.0))
         if key is None:
-            return 0.0
-        return sign * self._batch.metrics(i).get(key, 0.0)
+            return np.zeros(self.num_envs)
+        return sign * np.array(self._batch.metric_all(key))
 
     def _observations(self):
-        single = [
-            observe(self.single_observation_space, self._batch.observation(i), self._batch.frame(i))
-            for i in range(self.num_envs)
-        ]
-        return {k: np.stack([o[k] for o in single]) for k in self.single_observation_space.spaces}
+        # One native call fills every world's arrays in parallel (see Batch.observe_all),
+        # or the arrays a processes environment shares (`_into`, see `_worker`).
+        if self._into is not None:
+            self._batch.observe_into(self._into)
+            return self._into
+        stacked = self._batch.observe_all()
+        return {k: stacked[k] for k in self.single_observation_space.spaces}
+
+
+def _spin(conn, seconds: float = 0.002) -> None:
+    """Polls `conn` for up to `seconds` before the caller blocks on it: on a virtual
+    machine a blocked process can take a tenth of a millisecond to wake, a tenth of a
+    world's step. Each process has a core of its own (one process per core at most)."""
+    end = time.perf_counter() + seconds
+    while not conn.poll() and time.perf_counter() < end:
+        pass
+
+
+def _worker(conn, lo: int, hi: int, total: int, args: dict, buffers: dict, layout: dict) -> None:
+    """A worker process: worlds ``lo..hi`` of the vector, as a `RoboloopVectorEnv` of its
+    own that writes its observations straight into the shared buffers."""
+    rows = {k: np.frombuffer(buffers[k], dtype).reshape((total, *shape))[lo:hi] for k, (shape, dtype) in layout.items()}
+    try:
+        venv = RoboloopVectorEnv(num_envs=hi - lo, **args)
+        venv._into = {k: rows[k] for k in venv.single_observation_space.spaces}
+        conn.send(("ok", None))
+    except Exception:  # noqa: BLE001
+        conn.send(("error", traceback.format_exc()))
+        return
+    while True:
+        _spin(conn)
+        command, arg = conn.recv()
+        if command == "close":
+            conn.close()
+            return
+        try:
+            if command == "reset":
+                venv.reset(seed=arg)  # the observations land in the shared rows
+                conn.send(("ok", None))
+            elif command == "step":
+                _, r, terminated, truncated, _ = venv.step(rows["_actions"])
+                rows["_results"][:, 0] = r
+                rows["_results"][:, 1] = terminated
+                rows["_results"][:, 2] = truncated
+                conn.send(("ok", None))
+            elif command == "seeds":
+                conn.send(("ok", list(venv.seeds)))
+            elif command == "report":
+                conn.send(("ok", venv.report(arg)))
+            else:
+                raise ValueError(f"unknown command {command!r}")
+        except Exception:  # noqa: BLE001 (every error goes back to the parent, named)
+            conn.send(("error", traceback.format_exc()))
+
+
+class RoboloopProcessVectorEnv(gym.vector.VectorEnv):
+    """``num_envs`` runs of one scenario spread over this process and worker processes
+    (one process per core at most), each stepping its share as a `RoboloopVectorEnv`; observations come back
+    through shared memory (see `roboloop.make_vec`). Episodes that end are reset on the
+    next ``step``. Worker processes are spawned: a script that makes one needs the
+    ``if __name__ == "__main__":`` guard, as for any spawned Python worker."""
+
+    metadata = {"render_modes": ["rgb_array"], "autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(
+        self,
+        scenario: str | os.PathLike,
+        num_envs: int,
+        seed: int | None = None,
+        robot: int | str | None = None,
+        set: Mapping[str, Any] | None = None,  # noqa: A002 (the CLI's name)
+        action: str | None = None,
+        reward: str | None = None,
+        workers: int | None = None,
+    ):
+        if num_envs < 1:
+            raise ValueError(f"num_envs must be at least 1, not {num_envs}")
+        # The checks and spaces of the threads environment, without its worlds.
+        template = RoboloopVectorEnv(scenario, num_envs, seed=seed, robot=robot, set=set, action=action, reward=reward)
+        self.scenario, self.robots, self.robot, self.kind = template.scenario, template.robots, template.robot, template.kind
+        self.single_action_space = template.single_action_space
+        self.single_observation_space = template.single_observation_space
+        self.action_space, self.observation_space = template.action_space, template.observation_space
+        self.num_envs = num_envs
+        self._seed = seed
+        self._episodes = 0
+        ctx = mp.get_context("spawn")
+        layout = {k: (sp.shape, sp.dtype) for k, sp in self.single_observation_space.spaces.items()}
+        layout["_actions"] = (self.single_action_space.shape, np.dtype(np.float64))
+        layout["_results"] = ((3,), np.dtype(np.float64))
+        buffers = {k: ctx.RawArray("B", max(1, num_envs * int(np.prod(shape)) * dtype.itemsize)) for k, (shape, dtype) in layout.items()}
+        self._shared = {
+            k: np.frombuffer(buffers[k], dtype, count=num_envs * int(np.prod(shape))).reshape((num_envs, *shape))
+            for k, (shape, dtype) in layout.items()
+        }
+        args = dict(scenario=self.scenario, robot=self.robot, set=dict(set or {}), action=action, reward=reward)
+        count = max(1, min(num_envs, workers or os.cpu_count() or 1))
+        bounds = np.linspace(0, num_envs, count + 1).round().astype(int)
+        self._ranges = list(zip(bounds[:-1].tolist(), bounds[1:].tolist()))
+        self._conns, self._procs = [], []
+        for lo, hi in self._ranges[1:]:
+            parent, child = ctx.Pipe()
+            proc = ctx.Process(target=_worker, args=(child, lo, hi, num_envs, args, buffers, layout), daemon=True)
+            proc.start()
+            child.close()
+            self._conns.append(parent)
+            self._procs.append(proc)
+        self._obs = None
+        # The first share steps in this process, while the workers step theirs: one core
+        # each, and the wait for the workers overlaps this process's own work.
+        lo, hi = self._ranges[0]
+        self._local = RoboloopVectorEnv(num_envs=hi - lo, **args)
+        self._local._into = {k: self._shared[k][lo:hi] for k in self.single_observation_space.spaces}
+        try:
+            self._answers()  # each worker has opened its share (or says why not)
+        except RuntimeError:
+            self.close_extras()
+            raise
+
+    def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
+        super().reset(seed=seed[0] if isinstance(seed, (list, tuple)) else seed)
+        if isinstance(seed, (list, tuple)):
+            seeds = [int(s) for s in seed]
+        elif seed is not None:
+            seeds = [int(seed) + i for i in range(self.num_envs)]
+        elif self._episodes == 0 and self._seed is not None:
+            seeds = [int(self._seed) + i for i in range(self.num_envs)]
+        else:
+            seeds = None
+        if seeds is not None and len(seeds) != self.num_envs:
+            raise ValueError(f"{len(seeds)} seeds for {self.num_envs} environments")
+        self._episodes += 1
+        parts = [None if seeds is None else seeds[lo:hi] for lo, hi in self._ranges]
+        self._send([("reset", part) for part in parts[1:]])
+        self._local.reset(seed=parts[0])
+        self._answers()
+        self._obs = self._observations()
+        return self._obs, {}
+
+    def step(self, actions):
+        if self._obs is None:
+            raise RuntimeError("step() before reset(): call reset() first")
+        actions = np.asarray(actions)
+        if actions.shape != self.action_space.shape:
+            raise ValueError(f"the actions have shape {actions.shape}; the action space is {self.action_space.shape}")
+        self._shared["_actions"][...] = check_actions(actions, self.single_action_space)
+        self._send([("step", None)] * len(self._conns))
+        hi = self._ranges[0][1]
+        _, r, terminated, truncated, _ = self._local.step(self._shared["_actions"][:hi])
+        results = self._shared["_results"]
+        results[:hi, 0], results[:hi, 1], results[:hi, 2] = r, terminated, truncated
+        self._answers()
+        self._obs = self._observations()
+        return self._obs, results[:, 0].copy(), results[:, 1] != 0, results[:, 2] != 0, {}
+
+    def render(self):
+        if self._obs is None or "color" not in self._obs:
+            return None
+        return tuple(self._obs["color"])
+
+    def close_extras(self, **kwargs):
+        for conn in self._conns:
+            try:
+                conn.send(("close", None))
+            except (BrokenPipeError, OSError):
+                pass
+        for proc in self._procs:
+            proc.join(timeout=5)
+            if proc.is_alive():
+                proc.terminate()
+        self._conns, self._procs = [], []
+
+    @property
+    def seeds(self) -> list[int]:
+        """Each world's current run seed."""
+        self._send([("seeds", None)] * len(self._conns))
+        return list(self._local.seeds) + [s for part in self._answers() for s in part]
+
+    def report(self, i: int) -> dict | None:
+        """Environment ``i``'s report once its run has ended (before its autoreset)."""
+        if not 0 <= i < self.num_envs:
+            raise IndexError(f"environment {i} of {self.num_envs}")
+        for w, (lo, hi) in enumerate(self._ranges):
+            if lo <= i < hi:
+                if w == 0:
+                    return self._local.report(i)
+                self._conns[w - 1].send(("report", i - lo))
+                return self._answer(w - 1)
+        return None
+
+    def _observations(self) -> dict:
+        return {k: self._shared[k].copy() for k in self.single_observation_space.spaces}
+
+    def _send(self, messages: list) -> None:
+        for conn, message in zip(self._conns, messages):
+            conn.send(message)
+
+    def _answers(self) -> list:
+        return [self._answer(w) for w in range(len(self._conns))]
+
+    def _answer(self, w: int):
+        try:
+            _spin(self._conns[w])
+            status, value = self._conns[w].recv()
+        except EOFError:
+            self._procs[w].join(timeout=1)
+            raise RuntimeError(f"vector worker {w + 1} exited (exit code {self._procs[w].exitcode})") from None
+        if status == "error":
+            raise RuntimeError(f"vector worker {w + 1} failed:\n{value}")
+        return value
+
+
+def make(
+    scenario: str | os.PathLike, num_envs: int, seed: int | None = None, vectorization: str = "auto", **kwargs: Any
+) -> RoboloopVectorEnv | RoboloopProcessVectorEnv:
+    """The vector environment `roboloop.make_vec` returns."""
+    if vectorization not in VECTORIZATIONS:
+        raise ValueError(f"vectorization {vectorization!r}: one of {', '.join(VECTORIZATIONS)}")
+    if vectorization == "auto":
+        probe = _native.Sim(os.fspath(scenario), seed, assignments(kwargs.get("set")))
+        adapter = probe.adapter()
+        probe.stop("probe")
+        software = adapter is not None and adapter["device_type"] == "Cpu"
+        vectorization = "processes" if software and num_envs > 1 else "threads"
+    if vectorization == "processes":
+        return RoboloopProcessVectorEnv(scenario, num_envs, seed=seed, **kwargs)
+    return RoboloopVectorEnv(scenario, num_envs, seed=seed, **kwargs)
