@@ -209,3 +209,61 @@ fn a_sweep_makes_one_row_per_configuration_and_errors_are_isolated() {
     );
     let _ = std::fs::remove_dir_all(&out);
 }
+
+/// A record without its wall time (which varies), for comparing batches.
+fn without_wall_time(mut records: Vec<RunRecord>) -> Vec<RunRecord> {
+    for r in &mut records {
+        r.wall_time_secs = 0.0;
+    }
+    records.sort_by(|a, b| a.key.cmp(&b.key));
+    records
+}
+
+#[test]
+fn worker_processes_and_threads_give_the_same_records() {
+    let (threads, processes) = (temp("threads"), temp("processes"));
+    for (dir, workers) in [(&threads, "threads"), (&processes, "processes")] {
+        let args = ["--seeds", "0..4", "--jobs", "2", "--workers", workers];
+        assert!(batch(&args, dir).status.success());
+    }
+    let (a, b) = (
+        without_wall_time(records(&threads)),
+        without_wall_time(records(&processes)),
+    );
+    assert_eq!(a.len(), 4);
+    assert!(a == b, "the records differ:\n{a:?}\n{b:?}");
+    for d in [threads, processes] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
+
+#[test]
+fn a_worker_process_that_dies_costs_only_its_run_and_is_started_again() {
+    use roboloop::tools::batch::{BatchOptions, BatchPlan, Workers, run_batch_with};
+    let out = temp("dying-worker");
+    let plan = BatchPlan::new(&[PathBuf::from(SCENE)], 0..3, &[]).expect("plan");
+    let options = BatchOptions {
+        jobs: 1,
+        shard: None,
+        backend: roboloop_sim::render::BackendChoice::Gl,
+        record: false,
+        retry_errors: false,
+    };
+    // A "worker" that takes its first run and is killed: every run is one worker's life.
+    let command = ["sh", "-c", "read run; kill -9 $$"]
+        .map(Into::into)
+        .to_vec();
+    let outcome =
+        run_batch_with(&plan, options, &out, &Workers::Processes { command }).expect("batch");
+    assert_eq!((outcome.ran, outcome.errors), (3, 3));
+    for r in records(&out) {
+        assert!(
+            r.reason
+                .starts_with("the worker process ended during this run")
+                && r.reason.contains('9'),
+            "{}",
+            r.reason
+        );
+    }
+    let _ = std::fs::remove_dir_all(out);
+}

@@ -1,9 +1,11 @@
 //! `roboloop batch`: every (scenario, configuration, seed) of an experiment.
 
+use std::ffi::OsString;
 use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+use roboloop::tools::batch::Workers;
 use roboloop::tools::batch::results::{CORRUPT_FILE, RUNS_FILE};
 use roboloop_sim::render::BackendChoice;
 
@@ -46,6 +48,15 @@ pub struct Args {
     /// Run again the runs recorded as `error`; the new record supersedes the old one.
     #[arg(long)]
     retry_errors: bool,
+    /// Where the runs execute: processes (a worker process per job), threads (a thread
+    /// per job, in this process) or auto (processes for more than one job). On llvmpipe
+    /// the threads of one process rasterize one frame at a time.
+    #[arg(long, default_value = "auto", value_parser = ["auto", "threads", "processes"])]
+    workers: String,
+    /// Serve runs to a parent batch: read SCENARIO CONFIG SEED lines on standard input,
+    /// write each run's record on standard output (what `--workers processes` starts).
+    #[arg(long, hide = true)]
+    serve_worker: bool,
 }
 
 /// Runs the batch.
@@ -60,8 +71,10 @@ pub fn execute(args: Args) -> anyhow::Result<ExitCode> {
         shard,
         backend,
         retry_errors,
+        workers,
+        serve_worker,
     } = args;
-    let plan = roboloop::tools::batch::BatchPlan::new(&scenes, seeds.0, &sets)?;
+    let plan = roboloop::tools::batch::BatchPlan::new(&scenes, seeds.0.clone(), &sets)?;
     let jobs = jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     let options = roboloop::tools::batch::BatchOptions {
         jobs,
@@ -70,7 +83,43 @@ pub fn execute(args: Args) -> anyhow::Result<ExitCode> {
         record,
         retry_errors,
     };
-    let result = roboloop::tools::batch::run_batch(&plan, options, &out)?;
+    if serve_worker {
+        let stdin = std::io::stdin().lock();
+        roboloop::tools::batch::serve_worker(
+            &plan,
+            options,
+            &out,
+            stdin,
+            std::io::stdout().lock(),
+        )?;
+        return Ok(ExitCode::SUCCESS);
+    }
+    let workers = if workers == "threads" || (workers == "auto" && jobs <= 1) {
+        Workers::Threads
+    } else {
+        // The worker rebuilds the same plan from the same arguments.
+        let mut command: Vec<OsString> = vec![
+            std::env::current_exe()?.into(),
+            "batch".into(),
+            "--serve-worker".into(),
+        ];
+        command.extend(scenes.iter().map(|p| p.clone().into_os_string()));
+        command.push("--seeds".into());
+        command.push(format!("{}..{}", seeds.0.start, seeds.0.end).into());
+        for axis in &sets {
+            command.push("--set".into());
+            command.push(format!("{}={}", axis.path, axis.values.join(",")).into());
+        }
+        command.push("--backend".into());
+        command.push(backend.to_string().into());
+        command.push("--out".into());
+        command.push(out.clone().into_os_string());
+        if record {
+            command.push("--record".into());
+        }
+        Workers::Processes { command }
+    };
+    let result = roboloop::tools::batch::run_batch_with(&plan, options, &out, &workers)?;
     let mut stdout = std::io::stdout().lock();
     let _ = write!(stdout, "{}", result.summary.table());
     let _ = writeln!(

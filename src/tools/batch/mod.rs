@@ -9,7 +9,7 @@
 //!   lines around it kept; the last record of a key supersedes earlier ones.
 //! - [`lock`]: `batch.lock`, one batch per folder at a time (an OS lock, gone with its
 //!   process), naming the holder's pid.
-//! - [`runner`]: the parallel, isolated runs.
+//! - [`runner`]: the parallel, isolated runs, on threads or in worker processes.
 //! - [`summary`]: success rates with Wilson 95 % intervals and per-metric statistics per
 //!   scenario and configuration, computed from the runs sorted by key, so it does not
 //!   depend on the number of jobs, the order runs finished in, or sharding.
@@ -23,5 +23,5 @@ pub mod summary;
 pub use lock::FolderLock;
 pub use plan::{BatchPlan, RunKey, Shard, SweepAxis};
 pub use results::{BadLine, ResultsFile, RunRecord, RunsText};
-pub use runner::{BatchOptions, BatchOutcome, run_batch};
+pub use runner::{BatchOptions, BatchOutcome, Workers, run_batch, run_batch_with, serve_worker};
 pub use summary::{GroupSummary, MetricStats, Summary, wilson_interval};

@@ -1,6 +1,7 @@
 //! Running a batch: the runs not yet in `runs.jsonl` (and with `--retry-errors` those
-//! recorded as `error`), in parallel on a rayon pool of `jobs` threads, each isolated (a
-//! panic or an error is recorded as an `error` run and the batch goes on), each appended
+//! recorded as `error`), in parallel on a rayon pool of `jobs` threads or in `jobs`
+//! worker processes ([`Workers`]), each isolated (a panic, an error or a dead worker is
+//! recorded as an `error` run and the batch goes on), each appended
 //! to `runs.jsonl` as it finishes, with the folder locked against a second batch.
 
 use std::collections::BTreeMap;
@@ -97,11 +98,21 @@ pub fn run_batch(
     options: BatchOptions,
     out_dir: &Path,
 ) -> Result<BatchOutcome, Error> {
+    run_batch_with(plan, options, out_dir, &Workers::Threads)
+}
+
+/// [`run_batch`] with the runs executed by `workers`.
+pub fn run_batch_with(
+    plan: &BatchPlan,
+    options: BatchOptions,
+    out_dir: &Path,
+    workers: &Workers,
+) -> Result<BatchOutcome, Error> {
     let mut results = ResultsFile::open(out_dir)?;
     let total = plan.keys(options.shard).len();
     let (todo, retried, not_retried) = to_do(plan, options, &results.records);
     let ran = todo.len();
-    run_all(plan, options, out_dir, &todo, &mut results)?;
+    run_all(plan, options, out_dir, &todo, &mut results, workers)?;
     let summary = Summary::of(&results.records);
     write_summary(&summary, out_dir)?;
     let errors = latest_per_key(&results.records)
@@ -119,13 +130,34 @@ pub fn run_batch(
     })
 }
 
-/// Runs `todo` on the pool, appending each record to `results` as it finishes.
+/// Where a batch's runs execute.
+#[derive(Clone, Debug, Default)]
+pub enum Workers {
+    /// On a rayon pool of `jobs` threads in this process.
+    #[default]
+    Threads,
+    /// In `jobs` worker processes, each started as `command` (a program and its
+    /// arguments: the `roboloop` binary with `batch --serve-worker` and the batch's own
+    /// scenarios, seeds, sweep, backend, recording and folder) and fed one run at a time
+    /// on its standard input ([`serve_worker`]). On a software rasterizer this is what
+    /// lets runs render in parallel: Mesa's llvmpipe has one rasterizer per process,
+    /// which every GL context of the process takes under one lock. A worker that dies
+    /// (a crash in a driver) costs the run it was on, recorded as an `error`, and is
+    /// started again for the next.
+    Processes {
+        /// The program, then its arguments.
+        command: Vec<std::ffi::OsString>,
+    },
+}
+
+/// Runs `todo` with `workers`, appending each record to `results` as it finishes.
 fn run_all(
     plan: &BatchPlan,
     options: BatchOptions,
     out_dir: &Path,
     todo: &[(usize, usize, RunKey)],
     results: &mut ResultsFile,
+    workers: &Workers,
 ) -> Result<(), Error> {
     let bar = ProgressBar::new(todo.len() as u64);
     bar.set_style(
@@ -133,6 +165,36 @@ fn run_all(
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     let (sender, receiver) = mpsc::channel::<RunRecord>();
+    if let Workers::Processes { command } = workers {
+        let next = std::sync::atomic::AtomicUsize::new(0);
+        let write_error = std::thread::scope(|scope| {
+            for _ in 0..options.jobs.max(1).min(todo.len()) {
+                let (tx, next) = (sender.clone(), &next);
+                scope.spawn(move || {
+                    let mut worker = WorkerProcess::new(command);
+                    loop {
+                        let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                        let Some((si, ci, key)) = todo.get(i) else {
+                            break;
+                        };
+                        let name = &plan.scenarios[*si].1.name;
+                        let start = Instant::now();
+                        let record = worker
+                            .run(*si, *ci, key)
+                            .unwrap_or_else(|reason| error_record(key, name, reason, start));
+                        if tx.send(record).is_err() {
+                            break;
+                        }
+                    }
+                    worker.finish();
+                });
+            }
+            drop(sender);
+            collect(receiver, results, &bar)
+        });
+        bar.finish_and_clear();
+        return write_error.map_or(Ok(()), Err);
+    }
     let mut write_error = None;
     // A scoped pool: its threads are joined (thread-locals destroyed) before this returns.
     // With a plain pool they could still be exiting when the process does, and Mesa's GL
@@ -149,27 +211,169 @@ fn run_all(
                         });
                     });
                 });
-                let (mut finished, mut successes) = (0u64, 0u64);
-                for record in receiver {
-                    finished += 1;
-                    successes += u64::from(record.outcome == Outcome::Success);
-                    if write_error.is_none()
-                        && let Err(e) = results.append(&record)
-                    {
-                        write_error = Some(e);
-                    }
-                    results.records.push(record);
-                    bar.set_message(format!(
-                        "{:.0} % success",
-                        100.0 * successes as f64 / finished as f64
-                    ));
-                    bar.inc(1);
-                }
+                write_error = collect(receiver, results, &bar);
             });
         });
     pooled.map_err(|e| Error::Unsupported(format!("thread pool: {e}")))?;
     bar.finish_and_clear();
     write_error.map_or(Ok(()), Err)
+}
+
+/// Appends each record from `receiver` to `results` as it comes, until every sender is
+/// gone; the first write error, if any (the records are kept in memory all the same).
+fn collect(
+    receiver: mpsc::Receiver<RunRecord>,
+    results: &mut ResultsFile,
+    bar: &ProgressBar,
+) -> Option<Error> {
+    let mut write_error = None;
+    let (mut finished, mut successes) = (0u64, 0u64);
+    for record in receiver {
+        finished += 1;
+        successes += u64::from(record.outcome == Outcome::Success);
+        if write_error.is_none()
+            && let Err(e) = results.append(&record)
+        {
+            write_error = Some(e);
+        }
+        results.records.push(record);
+        bar.set_message(format!(
+            "{:.0} % success",
+            100.0 * successes as f64 / finished as f64
+        ));
+        bar.inc(1);
+    }
+    write_error
+}
+
+/// The line a worker writes before each record on its standard output (anything else
+/// there is passed over).
+const RECORD_TAG: &str = "roboloop-record ";
+
+/// One worker process of [`Workers::Processes`], started on first use and again after
+/// it dies.
+struct WorkerProcess<'a> {
+    command: &'a [std::ffi::OsString],
+    child: Option<(
+        std::process::Child,
+        std::process::ChildStdin,
+        std::io::BufReader<std::process::ChildStdout>,
+    )>,
+}
+
+impl<'a> WorkerProcess<'a> {
+    fn new(command: &'a [std::ffi::OsString]) -> Self {
+        Self {
+            command,
+            child: None,
+        }
+    }
+
+    /// Runs one run in the worker and returns its record, or why there is none.
+    fn run(&mut self, si: usize, ci: usize, key: &RunKey) -> Result<RunRecord, String> {
+        use std::io::{BufRead, Write};
+        if self.child.is_none() {
+            let (program, args) = self
+                .command
+                .split_first()
+                .ok_or("an empty worker command")?;
+            let mut child = std::process::Command::new(program)
+                .args(args)
+                .stdin(std::process::Stdio::piped())
+                .stdout(std::process::Stdio::piped())
+                .spawn()
+                .map_err(|e| format!("starting a worker process {}: {e}", program.display()))?;
+            let (stdin, stdout) = child
+                .stdin
+                .take()
+                .zip(child.stdout.take())
+                .ok_or("a worker process without pipes")?;
+            self.child = Some((child, stdin, std::io::BufReader::new(stdout)));
+        }
+        let Some((_, stdin, stdout)) = self.child.as_mut() else {
+            return Err("no worker process".into());
+        };
+        let sent = writeln!(stdin, "{si} {ci} {}", key.seed).and_then(|()| stdin.flush());
+        let mut line = String::new();
+        loop {
+            line.clear();
+            let read = if sent.is_ok() {
+                stdout.read_line(&mut line)
+            } else {
+                Ok(0)
+            };
+            match read {
+                Ok(0) | Err(_) => {
+                    let status = self.child.take().map(|(mut c, stdin, _)| {
+                        drop(stdin);
+                        c.wait().map_or_else(|e| e.to_string(), |s| s.to_string())
+                    });
+                    return Err(format!(
+                        "the worker process ended during this run ({})",
+                        status.unwrap_or_default()
+                    ));
+                }
+                Ok(_) => {
+                    if let Some(json) = line.trim_end().strip_prefix(RECORD_TAG) {
+                        return serde_json::from_str(json)
+                            .map_err(|e| format!("the worker's record does not parse: {e}"));
+                    }
+                }
+            }
+        }
+    }
+
+    /// Closes the worker's input (it exits) and waits for it.
+    fn finish(self) {
+        if let Some((mut child, stdin, _)) = self.child {
+            drop(stdin);
+            let _ = child.wait();
+        }
+    }
+}
+
+/// A worker process's loop ([`Workers::Processes`]): reads `SCENARIO CONFIG SEED` lines
+/// (indices into `plan` and a seed) from `input`, runs each, and writes its record as
+/// one JSON line, tagged, to `output`, until the input ends.
+pub fn serve_worker(
+    plan: &BatchPlan,
+    options: BatchOptions,
+    out_dir: &Path,
+    input: impl std::io::BufRead,
+    mut output: impl std::io::Write,
+) -> Result<(), Error> {
+    let io = |source: std::io::Error| Error::Io {
+        path: "<worker pipe>".into(),
+        source,
+    };
+    for line in input.lines() {
+        let line = line.map_err(io)?;
+        let fields: Vec<&str> = line.split_whitespace().collect();
+        let parsed = match fields.as_slice() {
+            [si, ci, seed] => si
+                .parse::<usize>()
+                .ok()
+                .zip(ci.parse::<usize>().ok())
+                .zip(seed.parse::<u64>().ok())
+                .filter(|((si, ci), _)| *si < plan.scenarios.len() && *ci < plan.configs.len()),
+            _ => None,
+        };
+        let Some(((si, ci), seed)) = parsed else {
+            return Err(Error::Unsupported(format!(
+                "a batch worker's input line '{line}' is not SCENARIO CONFIG SEED of its plan"
+            )));
+        };
+        let key = RunKey {
+            scenario: plan.scenarios[si].0.display().to_string(),
+            config: plan.configs[ci].label.clone(),
+            seed,
+        };
+        let record = one_run(plan, si, ci, &key, options, out_dir);
+        let json = serde_json::to_string(&record).map_err(|e| io(e.into()))?;
+        writeln!(output, "{RECORD_TAG}{json}").map_err(io)?;
+        output.flush().map_err(io)?;
+    }
+    Ok(())
 }
 
 /// The file name of a run's recording: scenario name, a digest of the configuration
@@ -223,16 +427,7 @@ fn one_run(
         };
         Ok(simulate_recorded(&model, state, options.backend, std::io::sink(), recorder)?.0)
     }));
-    let failed = |reason: String| RunRecord {
-        key: key.clone(),
-        scenario_name: name.clone(),
-        outcome: Outcome::Error,
-        reason,
-        metrics: Default::default(),
-        sim_time_secs: 0.0,
-        wall_time_secs: start.elapsed().as_secs_f64(),
-        trace_sha256: String::new(),
-    };
+    let failed = |reason: String| error_record(key, &name, reason, start);
     match attempt {
         Ok(Ok(report)) => RunRecord {
             key: key.clone(),
@@ -253,5 +448,19 @@ fn one_run(
                 .unwrap_or_else(|| "unknown panic".into());
             failed(format!("panicked: {message}"))
         }
+    }
+}
+
+/// The record of a run that ended in an error (no report).
+fn error_record(key: &RunKey, name: &str, reason: String, start: Instant) -> RunRecord {
+    RunRecord {
+        key: key.clone(),
+        scenario_name: name.to_string(),
+        outcome: Outcome::Error,
+        reason,
+        metrics: Default::default(),
+        sim_time_secs: 0.0,
+        wall_time_secs: start.elapsed().as_secs_f64(),
+        trace_sha256: String::new(),
     }
 }
