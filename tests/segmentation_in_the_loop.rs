@@ -301,3 +301,30 @@ fn compositing_replaces_the_background_only() {
     }
     assert!(changed_background > 1000, "{changed_background}");
 }
+
+#[test]
+fn each_shipped_folded_file_is_its_model_folded_bit_for_bit() {
+    use roboloop::robots::segmentation::load_shared;
+    let models = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/models");
+    for name in [
+        "floor_binary_segnet",
+        "floor_generated_binary_segnet",
+        "road_binary_segnet",
+        "road_generated_binary_segnet",
+        "workpiece_binary_segnet",
+    ] {
+        let model = load_shared(&models.join(format!("{name}.safetensors"))).expect("model");
+        let folded =
+            load_shared(&models.join(format!("{name}.folded.safetensors"))).expect("folded");
+        assert!(
+            model.folded().is_some() && model.folded() == folded.folded(),
+            "{name}: the folded file is not the model's folding (re-run roboloop export)"
+        );
+        assert_eq!(
+            (model.config, model.parameters),
+            (folded.config, folded.parameters)
+        );
+        let bytes = std::fs::metadata(&folded.path).expect("file").len();
+        assert!(bytes < 150_000, "{name}: {bytes} bytes");
+    }
+}

@@ -163,3 +163,60 @@ fn engine_masks_agree_with_the_trained_models_forward_pass() {
     let agreement = same as f64 / total as f64;
     assert!(agreement > 0.97, "engine vs model agreement {agreement}");
 }
+
+#[test]
+fn the_folded_file_loads_to_the_same_network_and_bit_identical_logits() {
+    let (w, h) = (48u32, 36u32);
+    let mut rng = ChaCha8Rng::seed_from_u64(21);
+    let rgb: Vec<u8> = (0..w * h * 3).map(|_| rng.random()).collect();
+    for (config, seed) in [
+        (ModelConfig::binary_segnet(16), 5),
+        (ModelConfig::binary_segnet(12), 6),
+        (ModelConfig::real_segnet(4), 7),
+    ] {
+        let mut model = Model::new(config, seed).expect("valid");
+        randomize_norms(&mut model, seed);
+        let folded = FoldedNet::from_model(&model).expect("folds");
+        let bytes = folded
+            .to_safetensors(model.parameter_count())
+            .expect("serialises");
+        let (back, parameters) = FoldedNet::from_safetensors(&bytes).expect("loads");
+        assert_eq!(parameters, model.parameter_count());
+        assert!(
+            back == folded,
+            "{}: the folded network changed",
+            config.arch.name()
+        );
+        let mut logits = Vec::new();
+        for net in [&folded, &back] {
+            let mut engine = Engine::new(net, w, h, KernelPath::Scalar).expect("engine");
+            let mut mask = Mask::new(w, h);
+            engine.segment(&rgb, w, h, &mut mask).expect("segments");
+            logits.push(bits(engine.logit_diff()));
+        }
+        assert_eq!(logits[0], logits[1]);
+        if config == ModelConfig::binary_segnet(16) {
+            // 1 bit a binary weight: the file is a small fraction of the f32 model's.
+            let f32_file = model.to_safetensors().expect("model file").len();
+            assert!(
+                bytes.len() * 20 < f32_file,
+                "{} against {f32_file} bytes",
+                bytes.len()
+            );
+        }
+        // A file with a tensor missing or of the wrong shape names it.
+        let st = safetensors::SafeTensors::deserialize(&bytes).expect("parses");
+        let (_, meta) = safetensors::SafeTensors::read_metadata(&bytes).expect("header");
+        let mut views: Vec<(String, safetensors::tensor::TensorView<'_>)> = st
+            .tensors()
+            .into_iter()
+            .filter(|(n, _)| n != "fuse.bias")
+            .collect();
+        views.sort_by(|a, b| a.0.cmp(&b.0));
+        let cut = safetensors::serialize(views, meta.metadata().clone()).expect("serialises");
+        let err = FoldedNet::from_safetensors(&cut)
+            .expect_err("incomplete")
+            .to_string();
+        assert!(err.contains("fuse.bias"), "{err}");
+    }
+}

@@ -12,6 +12,7 @@ mod camera_study;
 mod check;
 mod dataset;
 mod eval;
+mod export;
 mod generate;
 mod merge;
 mod plot;
@@ -38,6 +39,7 @@ enum Command {
     Dataset(dataset::Args),
     Train(train::Args),
     Eval(eval::Args),
+    Export(export::Args),
     Plot(plot::Args),
     CameraStudy(camera_study::Args),
     Check(check::Args),
@@ -106,6 +108,7 @@ impl Cli {
             Command::Dataset(a) => dataset::execute(a),
             Command::Train(a) => train::execute(a),
             Command::Eval(a) => eval::execute(a),
+            Command::Export(a) => export::execute(a),
             Command::Plot(a) => plot::execute(a),
             Command::CameraStudy(a) => camera_study::execute(a),
             Command::Check(a) => check::execute(a),

@@ -14,7 +14,8 @@ use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex, PoisonError};
 
 use roboloop_perception::Mask;
-use roboloop_perception::segnet::{Arch, Engine, FoldedNet, Model as SegModel};
+use roboloop_perception::segnet::io::file_kind;
+use roboloop_perception::segnet::{Arch, Engine, FoldedNet, Model as SegModel, ModelConfig};
 use sha2::{Digest, Sha256};
 
 use crate::error::Error;
@@ -26,16 +27,39 @@ pub struct LoadedModel {
     pub path: PathBuf,
     /// SHA-256 of the file's bytes (the cache key; also written into reports).
     pub sha256: String,
-    /// The network (for the IRDC baseline, which runs through the graph).
-    pub net: SegModel,
-    /// The folded network for the engine (Binary-SegNet and its twin).
-    pub folded: Option<FoldedNet>,
+    /// The architecture.
+    pub config: ModelConfig,
+    /// The parameter count of the trained model (of the model a folded file came from).
+    pub parameters: usize,
+    /// What runs it.
+    pub network: Network,
+}
+
+/// How a loaded model runs.
+#[derive(Debug)]
+pub enum Network {
+    /// The folded, bit-packed engine (Binary-SegNet and its twin), from a model file or a
+    /// deployable folded file.
+    Folded(Box<FoldedNet>),
+    /// The training graph in eval mode (the IRDC baseline).
+    Graph(Box<SegModel>),
+}
+
+impl LoadedModel {
+    /// The folded network, when the engine runs this model.
+    pub fn folded(&self) -> Option<&FoldedNet> {
+        match &self.network {
+            Network::Folded(f) => Some(f),
+            Network::Graph(_) => None,
+        }
+    }
 }
 
 /// Models already parsed in this process, by content hash.
 static CACHE: Mutex<BTreeMap<String, Arc<LoadedModel>>> = Mutex::new(BTreeMap::new());
 
-/// Loads `path`, or returns the copy this process already parsed from identical bytes.
+/// Loads `path` (a model file, or a folded file from `roboloop export`), or returns the
+/// copy this process already parsed from identical bytes.
 pub fn load_shared(path: &Path) -> Result<Arc<LoadedModel>, Error> {
     let bytes = std::fs::read(path).map_err(|source| Error::Io {
         path: path.to_path_buf(),
@@ -46,24 +70,31 @@ pub fn load_shared(path: &Path) -> Result<Arc<LoadedModel>, Error> {
     if let Some(m) = cache.get(&sha256) {
         return Ok(Arc::clone(m));
     }
-    let net = SegModel::from_safetensors(&bytes, None).map_err(|e| Error::Model {
+    let err = |source| Error::Model {
         path: path.to_path_buf(),
-        source: e,
-    })?;
-    let folded = match net.config.arch {
-        Arch::Irdc => None,
-        Arch::BinarySegnet | Arch::RealSegnet => {
-            Some(FoldedNet::from_model(&net).map_err(|e| Error::Model {
-                path: path.to_path_buf(),
-                source: e,
-            })?)
-        }
+        source,
+    };
+    let folded_file = file_kind(&bytes).is_ok_and(|k| k == "folded");
+    let (config, parameters, network) = if folded_file {
+        let (net, parameters) = FoldedNet::from_safetensors(&bytes).map_err(err)?;
+        (net.config, parameters, Network::Folded(Box::new(net)))
+    } else {
+        let net = SegModel::from_safetensors(&bytes, None).map_err(err)?;
+        let (config, parameters) = (net.config, net.parameter_count());
+        let network = match net.config.arch {
+            Arch::Irdc => Network::Graph(Box::new(net)),
+            Arch::BinarySegnet | Arch::RealSegnet => {
+                Network::Folded(Box::new(FoldedNet::from_model(&net).map_err(err)?))
+            }
+        };
+        (config, parameters, network)
     };
     let loaded = Arc::new(LoadedModel {
         path: path.to_path_buf(),
         sha256: sha256.clone(),
-        net,
-        folded,
+        config,
+        parameters,
+        network,
     });
     cache.insert(sha256, Arc::clone(&loaded));
     Ok(loaded)
@@ -88,8 +119,8 @@ impl Segmenter {
             path: model.path.clone(),
             source,
         };
-        let runner = match &model.folded {
-            Some(folded) => Runner::Engine(Box::new(
+        let runner = match &model.network {
+            Network::Folded(folded) => Runner::Engine(Box::new(
                 Engine::new(
                     folded,
                     width,
@@ -98,7 +129,7 @@ impl Segmenter {
                 )
                 .map_err(err)?,
             )),
-            None => Runner::Graph(Box::new(model.net.clone())),
+            Network::Graph(net) => Runner::Graph(net.clone()),
         };
         // Only the training graph needs the frame as RGB; the engine reads RGBA.
         let rgb_bytes = match runner {

@@ -223,7 +223,8 @@ fn segmentation_bench(models: &[(&Path, [u32; 2])]) -> Result<Vec<SegmentationBe
         .map_err(|e| Error::Unsupported(format!("thread pool: {e}")))?;
     let mut out = Vec::new();
     for (path, [w, h]) in models {
-        let m = crate::robots::segmentation::load_shared(path)?;
+        use crate::robots::segmentation::{Network, load_shared};
+        let m = load_shared(path)?;
         let err = |source| Error::Model {
             path: path.to_path_buf(),
             source,
@@ -251,9 +252,9 @@ fn segmentation_bench(models: &[(&Path, [u32; 2])]) -> Result<Vec<SegmentationBe
             Ok(times[times.len() / 2])
         };
         let name = path.display().to_string();
-        let arch = m.net.config.arch.name().to_string();
-        match &m.folded {
-            Some(folded) => {
+        let arch = m.config.arch.name().to_string();
+        match &m.network {
+            Network::Folded(folded) => {
                 for kp in KernelPath::ALL.into_iter().filter(|k| k.is_available()) {
                     let mut engine = Engine::new(folded, *w, *h, kp).map_err(err)?;
                     let ms = pool.install(|| {
@@ -268,8 +269,8 @@ fn segmentation_bench(models: &[(&Path, [u32; 2])]) -> Result<Vec<SegmentationBe
                     });
                 }
             }
-            None => {
-                let mut net = m.net.clone();
+            Network::Graph(net) => {
+                let mut net = net.clone();
                 let ms = pool
                     .install(|| time(&mut || net.predict(&rgb, *w, *h, &mut mask).map_err(err)))?;
                 out.push(SegmentationBench {

@@ -296,14 +296,11 @@ fn eval_one(
     let mean = times.iter().sum::<f64>() / times.len().max(1) as f64;
     times.sort_by(f64::total_cmp);
     let median = times.get(times.len() / 2).copied().unwrap_or(f64::NAN);
-    let size_bytes = m
-        .folded
-        .as_ref()
-        .map_or(m.net.parameter_count() * 4, |f| f.size_bytes());
+    let size_bytes = m.folded().map_or(m.parameters * 4, |f| f.size_bytes());
     Ok(EvalRow {
         model: m.path.display().to_string(),
-        arch: m.net.config.arch.name().into(),
-        width: m.net.config.width,
+        arch: m.config.arch.name().into(),
+        width: m.config.width,
         frames: data.samples.len(),
         accuracy: total.pixel_accuracy().unwrap_or(f64::NAN),
         iou: total.iou_positive().unwrap_or(f64::NAN),
@@ -313,7 +310,7 @@ fn eval_one(
         load_ms: f64::NAN,
         latency_ms: median,
         throughput_fps: 1e3 / mean,
-        parameters: m.net.parameter_count(),
+        parameters: m.parameters,
         size_bytes,
         file_bytes: std::fs::metadata(&m.path).map(|md| md.len()).unwrap_or(0),
     })

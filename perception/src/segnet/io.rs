@@ -3,7 +3,8 @@
 //! Every tensor is F32 under its parameter name (`enc.s2.b0.conv1.weight`, batch-norm
 //! `running_mean` / `running_var` included). The header metadata says what the file is:
 //! `format = roboloop-segnet`, `version` ([`FORMAT_VERSION`]), `kind` (`model` or
-//! `checkpoint`), `arch`, `width`, `binary_encoder`; a checkpoint adds `epochs_done`,
+//! `checkpoint`, or `folded`: the deployable bit-packed engine parameters, see
+//! [`FoldedNet::to_safetensors`]), `arch`, `width`, `binary_encoder`; a checkpoint adds `epochs_done`,
 //! `adam_step`, `adam_lr`, `history` and the Adam moments as `adam.m.NAME` / `adam.v.NAME`.
 //!
 //! Loading rebuilds the architecture the metadata names, then checks that the file holds
@@ -18,6 +19,7 @@ use std::path::Path;
 use safetensors::{Dtype, SafeTensors, tensor::TensorView};
 
 use super::adam::Adam;
+use super::engine::fold::{FoldedKind, FoldedNet};
 use super::error::{Result, SegnetError};
 use super::models::{Arch, Model, ModelConfig};
 use super::train::{Checkpoint, EpochStats};
@@ -354,4 +356,142 @@ impl Checkpoint {
     pub fn load(path: &Path) -> Result<Self> {
         Self::from_safetensors(&read_file(path)?)
     }
+}
+
+/// The deployable file of a folded Binary-SegNet (or twin): `kind = folded`.
+///
+/// Per convolution (`stem`, `blocks.I.conv1`, `blocks.I.conv2`, `blocks.I.down`, `psp.I`,
+/// `fuse`, `head`): a binary one stores its weight signs bit-packed as `NAME.signs` (U8,
+/// bit `i % 8` of byte `i / 8` is weight `i`, 1 for +1) and its folded batch norm as
+/// `NAME.scale` and `NAME.bias` (F32 per output channel, from which the engine derives
+/// its integer sign thresholds); a real one stores `NAME.weight` and `NAME.bias` (F32,
+/// batch norm folded in). The metadata adds `parameters`, the parameter count of the
+/// model it was folded from. The layer geometry is not stored: it is the architecture's,
+/// rebuilt from `arch`, `width` and `binary_encoder`, and every tensor is checked against
+/// it on loading. A width-16 Binary-SegNet is about 125 KB (its f32 model file 3.5 MB),
+/// and loads to the very folded parameters, so the engine's logits are bit-identical.
+impl FoldedNet {
+    /// The folded network as safetensors bytes; `parameters` is the source model's
+    /// parameter count (reported by `roboloop eval`).
+    pub fn to_safetensors(&self, parameters: usize) -> Result<Vec<u8>> {
+        let mut tensors: Vec<(String, Dtype, Vec<usize>, Vec<u8>)> = Vec::new();
+        for (name, conv) in self.named_convs() {
+            match &conv.kind {
+                FoldedKind::Binary { signs, scale, bias } => {
+                    let mut bits = vec![0u8; signs.len().div_ceil(8)];
+                    for (i, &s) in signs.iter().enumerate() {
+                        if s > 0 {
+                            bits[i / 8] |= 1 << (i % 8);
+                        }
+                    }
+                    tensors.push((format!("{name}.signs"), Dtype::U8, vec![bits.len()], bits));
+                    tensors.push((
+                        format!("{name}.scale"),
+                        Dtype::F32,
+                        vec![scale.len()],
+                        f32_bytes(scale),
+                    ));
+                    tensors.push((
+                        format!("{name}.bias"),
+                        Dtype::F32,
+                        vec![bias.len()],
+                        f32_bytes(bias),
+                    ));
+                }
+                FoldedKind::Real { weight, bias } => {
+                    tensors.push((
+                        format!("{name}.weight"),
+                        Dtype::F32,
+                        vec![weight.len()],
+                        f32_bytes(weight),
+                    ));
+                    tensors.push((
+                        format!("{name}.bias"),
+                        Dtype::F32,
+                        vec![bias.len()],
+                        f32_bytes(bias),
+                    ));
+                }
+            }
+        }
+        let mut meta = header(&self.config, "folded");
+        meta.insert("parameters".into(), parameters.to_string());
+        let views = tensors
+            .iter()
+            .map(|(n, d, s, b)| Ok((n.clone(), TensorView::new(*d, s.clone(), b)?)))
+            .collect::<Result<Vec<_>>>()?;
+        Ok(safetensors::serialize(views, Some(meta))?)
+    }
+
+    /// A folded network from the bytes [`FoldedNet::to_safetensors`] wrote, with the
+    /// source model's parameter count.
+    pub fn from_safetensors(bytes: &[u8]) -> Result<(Self, usize)> {
+        let (st, meta) = split_header(bytes)?;
+        let config = read_header(&meta, "folded")?;
+        let parameters = parse(&meta, "parameters")?;
+        // The architecture's own layout, whose values the file replaces.
+        let mut net = FoldedNet::from_model(&Model::new(config, 0)?)?;
+        let mut known = Vec::new();
+        for (name, conv) in net.named_convs_mut() {
+            let cout = conv.cout;
+            match &mut conv.kind {
+                FoldedKind::Binary { signs, scale, bias } => {
+                    let n = signs.len();
+                    let bits = read_u8(&st, &format!("{name}.signs"), &[n.div_ceil(8)])?;
+                    for (i, s) in signs.iter_mut().enumerate() {
+                        *s = if bits[i / 8] >> (i % 8) & 1 == 1 {
+                            1
+                        } else {
+                            -1
+                        };
+                    }
+                    *scale = read_f32(&st, &format!("{name}.scale"), &[cout])?;
+                    *bias = read_f32(&st, &format!("{name}.bias"), &[cout])?;
+                    known.extend([
+                        format!("{name}.signs"),
+                        format!("{name}.scale"),
+                        format!("{name}.bias"),
+                    ]);
+                }
+                FoldedKind::Real { weight, bias } => {
+                    *weight = read_f32(&st, &format!("{name}.weight"), &[weight.len()])?;
+                    *bias = read_f32(&st, &format!("{name}.bias"), &[cout])?;
+                    known.extend([format!("{name}.weight"), format!("{name}.bias")]);
+                }
+            }
+        }
+        reject_unexpected(&st, |n| known.iter().any(|k| k == n))?;
+        Ok((net, parameters))
+    }
+
+    /// Writes [`FoldedNet::to_safetensors`] to `path`.
+    pub fn save(&self, path: &Path, parameters: usize) -> Result<()> {
+        write_file(path, &self.to_safetensors(parameters)?)
+    }
+}
+
+/// What a roboloop safetensors file holds: its `kind` (`model`, `checkpoint`, `folded`).
+pub fn file_kind(bytes: &[u8]) -> Result<String> {
+    let (_, meta) = split_header(bytes)?;
+    Ok(meta_value(&meta, "kind")?.to_owned())
+}
+
+fn read_u8(st: &SafeTensors<'_>, name: &str, shape: &[usize]) -> Result<Vec<u8>> {
+    let view = st
+        .tensor(name)
+        .map_err(|_| SegnetError::MissingTensor { name: name.into() })?;
+    if view.dtype() != Dtype::U8 {
+        return Err(SegnetError::Dtype {
+            name: name.into(),
+            found: format!("{:?}", view.dtype()),
+        });
+    }
+    if view.shape() != shape {
+        return Err(SegnetError::ShapeMismatch {
+            name: name.into(),
+            expected: shape.to_vec(),
+            found: view.shape().to_vec(),
+        });
+    }
+    Ok(view.data().to_vec())
 }

@@ -173,6 +173,42 @@ impl FoldedNet {
         })
     }
 
+    /// Every convolution with its name in the deployable file, in order.
+    pub fn named_convs(&self) -> Vec<(String, &FoldedConv)> {
+        let mut out = vec![("stem".to_string(), &self.stem)];
+        for (i, b) in self.blocks.iter().enumerate() {
+            out.push((format!("blocks.{i}.conv1"), &b.conv1));
+            out.push((format!("blocks.{i}.conv2"), &b.conv2));
+            if let Some(d) = &b.down {
+                out.push((format!("blocks.{i}.down"), d));
+            }
+        }
+        for (i, (_, c)) in self.psp.iter().enumerate() {
+            out.push((format!("psp.{i}"), c));
+        }
+        out.push(("fuse".to_string(), &self.fuse));
+        out.push(("head".to_string(), &self.head));
+        out
+    }
+
+    /// [`FoldedNet::named_convs`], mutable.
+    pub fn named_convs_mut(&mut self) -> Vec<(String, &mut FoldedConv)> {
+        let mut out = vec![("stem".to_string(), &mut self.stem)];
+        for (i, b) in self.blocks.iter_mut().enumerate() {
+            out.push((format!("blocks.{i}.conv1"), &mut b.conv1));
+            out.push((format!("blocks.{i}.conv2"), &mut b.conv2));
+            if let Some(d) = &mut b.down {
+                out.push((format!("blocks.{i}.down"), d));
+            }
+        }
+        for (i, (_, c)) in self.psp.iter_mut().enumerate() {
+            out.push((format!("psp.{i}"), c));
+        }
+        out.push(("fuse".to_string(), &mut self.fuse));
+        out.push(("head".to_string(), &mut self.head));
+        out
+    }
+
     /// Bytes of the weights as the engine stores them: 1 bit per binary weight, 4 bytes
     /// per real weight, 8 bytes per channel affine.
     pub fn size_bytes(&self) -> usize {
