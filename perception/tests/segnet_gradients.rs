@@ -290,50 +290,121 @@ fn activations_pooling_resizing_and_concat() {
     assert_eq!((&parts[0], &parts[1]), (&a, &b));
 }
 
-/// Whole networks: max pooling and ReLU6 have kinks that a finite difference can straddle
-/// (a perturbed stem weight moves every activation), so here at least 90 % (tanh network)
-/// or 80 % (ReLU6 network, with many more kinks) of the sampled entries must agree within
-/// 3 %; a wrong backward anywhere fails most of the entries upstream of it.
-#[test]
-fn whole_real_segnet_and_irdc_agree_with_finite_differences() {
-    for (config, percent) in [
-        (ModelConfig::real_segnet(2), 90),
-        (ModelConfig::irdc(2), 80),
-    ] {
-        let mut rng = ChaCha8Rng::seed_from_u64(7);
-        let mut model = Model::new(config, 7).expect("valid config");
-        let x = random_tensor(&mut rng, 2, 3, 24, 32);
-        let y = model.forward(&x, true);
-        assert_eq!(y.shape(), (2, 2, 24, 32));
-        let r: Vec<f32> = (0..y.data.len())
-            .map(|_| rng.random_range(-1.0..1.0))
-            .collect();
-        model.params.zero_grad();
-        model.backward(&Tensor::from_vec(2, 2, 24, 32, r.clone()));
-        let loss = |m: &Model| dot(&m.clone().forward(&x, true), &r);
-        let (mut good, mut total) = (0, 0);
-        for idx in 0..model.params.params.len() {
-            if !model.params.params[idx].trainable {
-                continue;
-            }
-            for j in [0, model.params.params[idx].data.len() / 2] {
-                let eps = 1e-3;
+/// One whole-model finite-difference comparison: the parameter, the centred difference
+/// (Richardson-extrapolated from steps `EPS` and `EPS / 2`, so truncation is O(eps^4) and
+/// the steps can be large enough for f32's rounding), the analytic gradient, and whether
+/// the two steps disagree by more than 1 % (a kink straddled: max pooling, ReLU6).
+struct Entry {
+    name: String,
+    fd: f64,
+    analytic: f64,
+    kink: bool,
+}
+
+const EPS: f32 = 1e-2;
+
+fn relative(a: f64, b: f64) -> f64 {
+    (a - b).abs() / 1.0f64.max(a.abs()).max(b.abs())
+}
+
+/// Three entries (first, middle, last) of every trainable tensor of `config`'s model.
+fn whole_model_entries(config: ModelConfig) -> Vec<Entry> {
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let mut model = Model::new(config, 7).expect("valid config");
+    let x = random_tensor(&mut rng, 2, 3, 24, 32);
+    let y = model.forward(&x, true);
+    assert_eq!(y.shape(), (2, 2, 24, 32));
+    let r: Vec<f32> = (0..y.data.len())
+        .map(|_| rng.random_range(-1.0..1.0))
+        .collect();
+    model.params.zero_grad();
+    model.backward(&Tensor::from_vec(2, 2, 24, 32, r.clone()));
+    let loss = |m: &Model| dot(&m.clone().forward(&x, true), &r);
+    let mut out = Vec::new();
+    for idx in 0..model.params.params.len() {
+        let p = &model.params.params[idx];
+        if !p.trainable {
+            continue;
+        }
+        let n = p.data.len();
+        let mut picks = vec![0, n / 2, n - 1];
+        picks.dedup();
+        for j in picks {
+            let fd = |eps: f32| {
                 let mut m = model.clone();
                 m.params.params[idx].data[j] += eps;
                 let up = loss(&m);
                 m.params.params[idx].data[j] -= 2.0 * eps;
                 let down = loss(&m);
-                let fd = (up - down) / (2.0 * f64::from(eps));
-                let a = f64::from(model.params.params[idx].grad[j]);
-                let err = (fd - a).abs() / 1.0f64.max(fd.abs()).max(a.abs());
-                total += 1;
-                good += usize::from(err < 3e-2);
-            }
+                (up - down) / (2.0 * f64::from(eps))
+            };
+            let (coarse, fine) = (fd(EPS), fd(EPS / 2.0));
+            out.push(Entry {
+                name: format!("{}[{j}]", p.name),
+                fd: (4.0 * fine - coarse) / 3.0,
+                analytic: f64::from(model.params.params[idx].grad[j]),
+                kink: relative(coarse, fine) > 1e-2,
+            });
         }
+    }
+    out
+}
+
+/// The tanh network end to end: every sampled entry of every trainable tensor agrees
+/// within 0.5 % (relative, or absolute below 1), but for at most 3 % that straddle a max
+/// pooling kink; and the same comparison against gradients 1 % off fails, so an error of
+/// 1 % anywhere in the backward pass fails this test (tried: batch norm's gamma gradient
+/// scaled by 1.01 fails it at `stem.bn.gamma[0]`, 0.96 % off).
+#[test]
+fn whole_real_segnet_agrees_with_finite_differences_within_half_a_percent() {
+    let entries = whole_model_entries(ModelConfig::real_segnet(2));
+    let kinks = entries.iter().filter(|e| e.kink).count();
+    assert!(
+        kinks * 100 <= entries.len() * 3,
+        "{kinks} of {} entries straddle a kink",
+        entries.len()
+    );
+    let smooth: Vec<&Entry> = entries.iter().filter(|e| !e.kink).collect();
+    for e in &smooth {
+        let err = relative(e.fd, e.analytic);
         assert!(
-            good * 100 >= total * percent,
-            "{:?}: only {good} of {total} gradient entries agree",
-            config.arch
+            err < 5e-3,
+            "{}: finite difference {:.6}, analytic {:.6} ({:.2} %)",
+            e.name,
+            e.fd,
+            e.analytic,
+            100.0 * err
         );
     }
+    // A backward 1 % off: the entries with a gradient of magnitude 1 or more (where the
+    // tolerance is relative) all see it.
+    let large: Vec<&&Entry> = smooth.iter().filter(|e| e.analytic.abs() >= 1.0).collect();
+    assert!(large.len() >= 20, "only {} large entries", large.len());
+    for e in large {
+        assert!(
+            relative(e.fd, 1.01 * e.analytic) > 5e-3,
+            "{}: a 1 % error would pass",
+            e.name
+        );
+    }
+}
+
+/// The ReLU6 network: with random weights many units sit within a step of a ReLU6 kink
+/// (about half the sampled entries are flagged), and some straddled kinks go unflagged
+/// (both steps cross them), so its check is statistical: at least 85 % of the unflagged
+/// entries within 1 %. Its layers are each checked entry by entry above (within 0.2-0.5 %).
+#[test]
+fn whole_irdc_agrees_with_finite_differences_where_no_kink_is_straddled() {
+    let entries = whole_model_entries(ModelConfig::irdc(2));
+    let smooth: Vec<&Entry> = entries.iter().filter(|e| !e.kink).collect();
+    let good = smooth
+        .iter()
+        .filter(|e| relative(e.fd, e.analytic) < 1e-2)
+        .count();
+    assert!(
+        smooth.len() * 3 >= entries.len() && good * 100 >= smooth.len() * 85,
+        "{good} of {} unflagged entries agree ({} sampled)",
+        smooth.len(),
+        entries.len()
+    );
 }
