@@ -99,8 +99,25 @@ pub fn simulate_recorded<W: Write>(
         r.finish()?;
     }
     let (sink, digest) = writer.finish().map_err(io)?;
-    let report = Report::new(model, &state, &ending, &timers, wall, digest);
+    let mut report = Report::new(model, &state, &ending, &timers, wall, digest);
+    if let Some(rig) = &rig {
+        add_calibrations(model, rig, &mut report);
+    }
     Ok((report, sink))
+}
+
+/// Each calibrated rover's fit, as metrics of its report: `homography_rms_px` (the
+/// corners' residual) and `homography_vs_analytic_px` (the largest difference from the
+/// analytic homography over the bird's-eye view).
+pub fn add_calibrations(model: &Model, rig: &SensorRig, report: &mut Report) {
+    for (i, r) in model.robots.iter().enumerate() {
+        if let (Some(c), Some(rr)) = (rig.calibration(i), report.robots.get_mut(r.name())) {
+            rr.metrics
+                .insert("homography_rms_px".into(), c.reprojection_rms_px);
+            rr.metrics
+                .insert("homography_vs_analytic_px".into(), c.max_difference_px);
+        }
+    }
 }
 
 /// Runs `model` and writes `out_dir/trace.csv` and `out_dir/report.json`, each atomically,

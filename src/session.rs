@@ -281,14 +281,18 @@ impl Session {
             _ => String::new(),
         };
         let wall = self.started.elapsed().as_secs_f64();
-        self.report = Some(Report::new(
+        let mut report = Report::new(
             &self.model,
             &self.state,
             &ending,
             &self.timers,
             wall,
             digest,
-        ));
+        );
+        if let Some(rig) = &self.rig {
+            crate::run::add_calibrations(&self.model, rig, &mut report);
+        }
+        self.report = Some(report);
         self.ending = Some(ending);
     }
 

@@ -71,3 +71,58 @@ fn dlt_from_a_rendered_checkerboard_matches_the_analytic_homography() {
     );
     eprintln!("calibrated H agrees with the analytic H within {worst:.3} px over {checked} pixels");
 }
+
+/// In the loop: a rover's rig calibrates its homography when the run starts (the default,
+/// `homography: Calibrated`) to a fraction of a pixel at the corners and within 2 px of
+/// the analytic one over the bird's-eye view; `homography: Analytic` skips it and runs
+/// the pipeline as it was before calibration became the default, digest for digest.
+#[test]
+fn the_pipeline_calibrates_its_homography_by_default_and_analytic_is_the_old_pipeline() {
+    use roboloop::scenario::overrides::Assignment;
+    let scene = Path::new("scenes/mr_scenario2.ron");
+    let calibrated = roboloop::prepare(scene, None).expect("loads");
+    let state = RunState::initial(&calibrated).expect("state");
+    let rig = SensorRig::new(&calibrated, &state, BackendChoice::Gl)
+        .expect("renderer")
+        .expect("camera");
+    let c = rig.calibration(0).expect("calibrated");
+    assert!(
+        c.reprojection_rms_px < 0.5,
+        "corner rms {}",
+        c.reprojection_rms_px
+    );
+    assert!(
+        c.max_difference_px < 2.0,
+        "{} px from the analytic H",
+        c.max_difference_px
+    );
+    drop(rig);
+
+    let analytic = roboloop::run::prepare_with(
+        scene,
+        None,
+        &[Assignment {
+            path: "robots[0].controller.homography".into(),
+            value: "Analytic".into(),
+        }],
+    )
+    .expect("loads");
+    let state = RunState::initial(&analytic).expect("state");
+    let rig = SensorRig::new(&analytic, &state, BackendChoice::Gl)
+        .expect("renderer")
+        .expect("camera");
+    assert!(rig.calibration(0).is_none());
+    drop(rig);
+    let (report, _) = roboloop::run::simulate_from(&analytic, state, BackendChoice::Gl, Vec::new())
+        .expect("runs");
+    // The golden digest of scenes/mr_scenario2.ron before the calibrated default.
+    assert_eq!(
+        report.trace_sha256,
+        "2def114a4aac49ea5917835d1e21c3a93917d8274670a9dec1e8ae078fa4e307"
+    );
+    assert!(
+        !report.robots["rover"]
+            .metrics
+            .contains_key("homography_rms_px")
+    );
+}

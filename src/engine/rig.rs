@@ -13,7 +13,8 @@ use roboloop_sim::scene_view::LightSpec;
 use crate::engine::model::Model;
 use crate::engine::state::RunState;
 use crate::error::Error;
-use crate::robots::{Robot, RobotScratch, Shooter, mismatch};
+use crate::robots::rover::Controller;
+use crate::robots::{Robot, RobotModel, RobotScratch, Shooter, mismatch};
 
 /// Serialises opening and closing render devices across threads. Mesa's EGL display
 /// set-up and tear-down are not reliably thread-safe: a batch of parallel runs crashed
@@ -27,10 +28,40 @@ pub struct SensorRig {
     view: SceneView,
     /// Indexed like the model's robots; `None` for robots that take no frames.
     pub scratch: Vec<Option<RobotScratch>>,
+    /// Indexed like the model's robots: each calibrated rover's ground homography.
+    calibrations: Vec<Option<crate::robots::rover::calibration::Calibration>>,
+}
+
+/// Each robot's scratch (`None` for robots that take no frames).
+fn scratch_of(model: &Model, state: &RunState) -> Result<Vec<Option<RobotScratch>>, Error> {
+    model
+        .robots
+        .iter()
+        .zip(&state.robots)
+        .map(|(r, s)| r.scratch(s))
+        .collect()
+}
+
+/// Whether robot `r`'s navigation takes a calibrated ground homography.
+fn wants_calibration(r: &RobotModel) -> bool {
+    matches!(r, RobotModel::Rover(m) if m.camera.is_some()
+        && matches!(&m.controller, Controller::Navigation(n)
+            if n.tuning.homography == crate::scenario::HomographySource::Calibrated))
+}
+
+/// Drops a renderer under [`DEVICE_LIFECYCLE`].
+fn release(renderer: Renderer) {
+    let _guard = DEVICE_LIFECYCLE
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    drop(renderer);
 }
 
 impl SensorRig {
-    /// The rig for `model`, or `None` when no robot takes frames.
+    /// The rig for `model`, or `None` when no robot takes frames. A rover whose
+    /// navigation takes a calibrated homography (`controller.homography: Calibrated`) is
+    /// calibrated here, with this rig's renderer, before the run's first frame (see
+    /// [`crate::robots::rover::calibration`]).
     pub fn new(
         model: &Model,
         state: &RunState,
@@ -39,28 +70,94 @@ impl SensorRig {
         if state.robots.len() != model.robots.len() {
             return Err(mismatch("(any)"));
         }
-        let scratch = model
-            .robots
-            .iter()
-            .zip(&state.robots)
-            .map(|(r, s)| r.scratch(s))
-            .collect::<Result<Vec<_>, _>>()?;
+        let scratch = scratch_of(model, state)?;
         if scratch.iter().all(Option::is_none) {
             return Ok(None);
         }
-        let mut renderer = {
+        let renderer = {
             let _guard = DEVICE_LIFECYCLE
                 .lock()
                 .unwrap_or_else(std::sync::PoisonError::into_inner);
             Renderer::new(backend)?
         };
+        let mut slot = Some(renderer);
+        let mut calibrations = Vec::with_capacity(model.robots.len());
+        for (i, r) in model.robots.iter().enumerate() {
+            if !wants_calibration(r) {
+                calibrations.push(None);
+                continue;
+            }
+            match crate::robots::rover::calibration::calibrate(model, i, &mut slot) {
+                Ok(c) => calibrations.push(Some(c)),
+                Err(e) => {
+                    if let Some(r) = slot {
+                        release(r);
+                    }
+                    return Err(e);
+                }
+            }
+        }
+        let built = Self::build(model, state, &mut slot, scratch);
+        if let Some(r) = slot {
+            release(r);
+        }
+        let mut rig = built?;
+        for (i, c) in calibrations.iter().enumerate() {
+            if let (Some(c), RobotModel::Rover(m), Some(RobotScratch::Rover(x))) =
+                (c, &model.robots[i], rig.scratch[i].as_mut())
+                && let (Controller::Navigation(nav), Some(nav_scratch)) =
+                    (&m.controller, &mut x.nav)
+            {
+                nav_scratch.set_homography(m, nav, &c.homography)?;
+            }
+        }
+        rig.calibrations = calibrations;
+        Ok(Some(rig))
+    }
+
+    /// A rig for `model` (no calibration) on the renderer in `slot`, which gets it back
+    /// when this fails.
+    pub fn with_renderer(
+        model: &Model,
+        state: &RunState,
+        slot: &mut Option<Renderer>,
+    ) -> Result<Self, Error> {
+        let scratch = scratch_of(model, state)?;
+        Self::build(model, state, slot, scratch)
+    }
+
+    fn build(
+        model: &Model,
+        state: &RunState,
+        slot: &mut Option<Renderer>,
+        scratch: Vec<Option<RobotScratch>>,
+    ) -> Result<Self, Error> {
+        let mut renderer = slot
+            .take()
+            .ok_or_else(|| Error::Unsupported("no renderer for the sensor rig".into()))?;
         let lights = light_specs(model);
-        let view = SceneView::new(&mut renderer, &state.world, model.lights.ambient, &lights)?;
-        Ok(Some(Self {
-            renderer: Some(renderer),
-            view,
-            scratch,
-        }))
+        match SceneView::new(&mut renderer, &state.world, model.lights.ambient, &lights) {
+            Ok(view) => Ok(Self {
+                renderer: Some(renderer),
+                view,
+                scratch,
+                calibrations: vec![None; model.robots.len()],
+            }),
+            Err(e) => {
+                *slot = Some(renderer);
+                Err(e.into())
+            }
+        }
+    }
+
+    /// The renderer, the rig given up.
+    pub fn into_renderer(mut self) -> Option<Renderer> {
+        self.renderer.take()
+    }
+
+    /// Robot `i`'s ground-homography calibration, when it was calibrated.
+    pub fn calibration(&self, i: usize) -> Option<&crate::robots::rover::calibration::Calibration> {
+        self.calibrations.get(i)?.as_ref()
     }
 
     /// Robot `i`'s camera output, if it takes frames.

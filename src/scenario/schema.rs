@@ -481,6 +481,13 @@ pub struct NavigationSpec {
     /// lying down) then lands up to its overhang behind its near side. This conservative
     /// rule marks the cells that far in front of the boundary as obstacles.
     pub obstacle_overhang_m: f64,
+    /// Where the bird's-eye view's ground homography comes from: `Calibrated` (the
+    /// default, as the papers do it: when the run starts the camera renders a
+    /// checkerboard lying on the floor in front of the robot, the board's inner corners
+    /// are found to sub-pixel accuracy, and `H` is their DLT fit refined by
+    /// Levenberg-Marquardt) or `Analytic` (`H = K [r1 r2 t]` from the camera's intrinsics
+    /// and mount).
+    pub homography: HomographySource,
     /// A periodic replan keeps the current path unless the new path's cost (A*'s safety
     /// cost, from the robot to the goal) is lower by more than this fraction of it (as
     /// TEB's `selection_cost_hysteresis`); a replan after DWA found the way blocked always
@@ -494,6 +501,16 @@ pub struct NavigationSpec {
     pub smoothing: roboloop_control::SmoothingParams,
     /// Adaptive DWA (its `control_period_secs` is set from `rate_hz`).
     pub dwa: roboloop_control::DwaParams,
+}
+
+/// Where a rover's ground homography comes from (see [`NavigationSpec::homography`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum HomographySource {
+    /// A checkerboard on the floor, rendered by the robot's camera, its corners fitted.
+    #[default]
+    Calibrated,
+    /// `H = K [r1 r2 t]` from the camera's intrinsics and mount.
+    Analytic,
 }
 
 impl Default for NavigationSpec {
@@ -511,6 +528,7 @@ impl Default for NavigationSpec {
             confident_range_m: 0.6,
             far_occupied_probability: 0.62,
             obstacle_overhang_m: 0.0,
+            homography: HomographySource::Calibrated,
             replan_hysteresis: 0.25,
             inflation: roboloop_control::InflationParams::default(),
             astar: roboloop_control::AStarParams::default(),

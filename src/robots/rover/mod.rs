@@ -26,6 +26,7 @@ use crate::robots::{
 };
 use crate::scenario::{ControllerSpec, RobotSpec, Scenario};
 
+pub mod calibration;
 pub mod navigation;
 pub mod optimal;
 mod robot;

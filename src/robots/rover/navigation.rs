@@ -125,6 +125,23 @@ pub fn ground_homography(robot: &RoverModel) -> Result<Homography, Error> {
     )?)
 }
 
+/// The bird's-eye projector of `robot`'s camera through ground homography `h`.
+fn projector(
+    spec: BevSpec,
+    robot: &RoverModel,
+    nav: &NavigationModel,
+    h: &Homography,
+) -> Result<BevProjector, Error> {
+    let camera = robot
+        .camera
+        .as_ref()
+        .ok_or_else(|| Error::Unsupported(format!("robot '{}' has no camera", robot.name)))?;
+    Ok(
+        BevProjector::new(spec, camera.spec.width_px, camera.spec.height_px, h)?
+            .with_overhang_m(nav.tuning.obstacle_overhang_m)?,
+    )
+}
+
 impl NavScratch {
     /// Buffers for one robot.
     pub fn new(robot: &RoverModel, nav: &NavigationModel, state: &NavState) -> Result<Self, Error> {
@@ -146,8 +163,7 @@ impl NavScratch {
             ),
         };
         let h = ground_homography(robot)?;
-        let projector = BevProjector::new(spec, camera.spec.width_px, camera.spec.height_px, &h)?
-            .with_overhang_m(nav.tuning.obstacle_overhang_m)?;
+        let projector = projector(spec, robot, nav, &h)?;
         let bev = projector.new_grid();
         let view_cells = (0..spec.cells_y)
             .flat_map(|iy| (0..spec.cells_x).map(move |ix| (ix, iy)))
@@ -187,6 +203,18 @@ impl NavScratch {
             smoother: PathSmoother::new(nav.tuning.smoothing.clone()),
             dwa: DwaPlanner::new(nav.tuning.dwa.clone()),
         })
+    }
+
+    /// Projects the bird's-eye view through `h` (ground metres -> pixels) from now on:
+    /// the calibrated homography, in place of the analytic one `new` starts with.
+    pub fn set_homography(
+        &mut self,
+        robot: &RoverModel,
+        nav: &NavigationModel,
+        h: &Homography,
+    ) -> Result<(), Error> {
+        self.projector = projector(*self.projector.spec(), robot, nav, h)?;
+        Ok(())
     }
 
     fn refresh_costs(&mut self, nav: &NavigationModel, state: &NavState) {
