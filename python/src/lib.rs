@@ -847,28 +847,22 @@ fn fill_rows(envs: &mut [Env], robot: usize, d: &Dims, r: Rows<'_>) {
             mask.copy_from_slice(&out.floor.data);
         }
     };
-    if envs.len() == 1 {
-        envs.iter_mut()
-            .zip(r.pose.chunks_mut(7))
-            .zip(r.velocity.chunks_mut(6))
-            .zip(r.joints.chunks_mut(jn))
-            .zip(r.wrench.chunks_mut(6))
-            .zip(r.color.chunks_mut(pn * 3))
-            .zip(r.depth.chunks_mut(pn))
-            .zip(r.labels.chunks_mut(pn))
-            .zip(r.mask.chunks_mut(pn))
-            .for_each(fill);
+    let rows: Vec<Row<'_>> = envs
+        .iter_mut()
+        .zip(r.pose.chunks_mut(7))
+        .zip(r.velocity.chunks_mut(6))
+        .zip(r.joints.chunks_mut(jn))
+        .zip(r.wrench.chunks_mut(6))
+        .zip(r.color.chunks_mut(pn * 3))
+        .zip(r.depth.chunks_mut(pn))
+        .zip(r.labels.chunks_mut(pn))
+        .zip(r.mask.chunks_mut(pn))
+        .collect();
+    // One environment on the calling thread: a hand-off to rayon costs more than nothing.
+    if rows.len() == 1 {
+        rows.into_iter().for_each(fill);
     } else {
-        envs.par_iter_mut()
-            .zip(r.pose.par_chunks_mut(7))
-            .zip(r.velocity.par_chunks_mut(6))
-            .zip(r.joints.par_chunks_mut(jn))
-            .zip(r.wrench.par_chunks_mut(6))
-            .zip(r.color.par_chunks_mut(pn * 3))
-            .zip(r.depth.par_chunks_mut(pn))
-            .zip(r.labels.par_chunks_mut(pn))
-            .zip(r.mask.par_chunks_mut(pn))
-            .for_each(fill);
+        rows.into_par_iter().for_each(fill);
     }
 }
 

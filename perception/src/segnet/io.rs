@@ -138,11 +138,17 @@ fn check_expected(found: &ModelConfig, expected: Option<&ModelConfig>) -> Result
     Ok(())
 }
 
-fn read_f32(st: &SafeTensors<'_>, name: &str, shape: &[usize]) -> Result<Vec<f32>> {
+/// Tensor `name` of `st`, checked to have `dtype` and `shape`.
+fn checked_view<'a>(
+    st: &'a SafeTensors<'_>,
+    name: &str,
+    dtype: Dtype,
+    shape: &[usize],
+) -> Result<TensorView<'a>> {
     let view = st
         .tensor(name)
         .map_err(|_| SegnetError::MissingTensor { name: name.into() })?;
-    if view.dtype() != Dtype::F32 {
+    if view.dtype() != dtype {
         return Err(SegnetError::Dtype {
             name: name.into(),
             found: format!("{:?}", view.dtype()),
@@ -155,6 +161,11 @@ fn read_f32(st: &SafeTensors<'_>, name: &str, shape: &[usize]) -> Result<Vec<f32
             found: view.shape().to_vec(),
         });
     }
+    Ok(view)
+}
+
+fn read_f32(st: &SafeTensors<'_>, name: &str, shape: &[usize]) -> Result<Vec<f32>> {
+    let view = checked_view(st, name, Dtype::F32, shape)?;
     let values: Vec<f32> = view
         .data()
         .chunks_exact(4)
@@ -477,21 +488,5 @@ pub fn file_kind(bytes: &[u8]) -> Result<String> {
 }
 
 fn read_u8(st: &SafeTensors<'_>, name: &str, shape: &[usize]) -> Result<Vec<u8>> {
-    let view = st
-        .tensor(name)
-        .map_err(|_| SegnetError::MissingTensor { name: name.into() })?;
-    if view.dtype() != Dtype::U8 {
-        return Err(SegnetError::Dtype {
-            name: name.into(),
-            found: format!("{:?}", view.dtype()),
-        });
-    }
-    if view.shape() != shape {
-        return Err(SegnetError::ShapeMismatch {
-            name: name.into(),
-            expected: shape.to_vec(),
-            found: view.shape().to_vec(),
-        });
-    }
-    Ok(view.data().to_vec())
+    Ok(checked_view(st, name, Dtype::U8, shape)?.data().to_vec())
 }

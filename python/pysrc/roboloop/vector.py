@@ -41,6 +41,22 @@ from .env import PROGRESS, assignments, check_actions, pick_robot, reward_of, sp
 VECTORIZATIONS = ("auto", "threads", "processes")
 
 
+def requested_seeds(seed, episodes: int, make_seed: int | None, n: int) -> list[int] | None:
+    """The worlds' seeds a reset asks for: ``seed`` (one per world, or ``seed + i``), else
+    on the first episode make_vec's ``seed + i``, else None (the caller draws them)."""
+    if isinstance(seed, (list, tuple)):
+        seeds = [int(s) for s in seed]
+    elif seed is not None:
+        seeds = [int(seed) + i for i in range(n)]
+    elif episodes == 0 and make_seed is not None:
+        seeds = [int(make_seed) + i for i in range(n)]
+    else:
+        return None
+    if len(seeds) != n:
+        raise ValueError(f"{len(seeds)} seeds for {n} environments")
+    return seeds
+
+
 class RoboloopVectorEnv(gym.vector.VectorEnv):
     """``num_envs`` runs of one scenario (see `roboloop.make_vec`). Episodes that end are
     reset on the next ``step`` (Gymnasium's next-step autoreset)."""
@@ -91,17 +107,10 @@ class RoboloopVectorEnv(gym.vector.VectorEnv):
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
         super().reset(seed=seed[0] if isinstance(seed, (list, tuple)) else seed)
-        if isinstance(seed, (list, tuple)):
-            seeds = [int(s) for s in seed]
-        elif seed is not None:
-            seeds = [int(seed) + i for i in range(self.num_envs)]
-        elif self._episodes == 0 and self._seed is not None:
-            seeds = [int(self._seed) + i for i in range(self.num_envs)]
-        else:
+        seeds = requested_seeds(seed, self._episodes, self._seed, self.num_envs)
+        if seeds is None:
             seeds = [int(s) for s in self.np_random.integers(0, 2**63 - 1, self.num_envs)]
-        if len(seeds) != self.num_envs:
-            raise ValueError(f"{len(seeds)} seeds for {self.num_envs} environments")
-        if isinstance(seed, (list, tuple)) or seed is not None:
+        if seed is not None:
             # As RoboloopEnv.reset(seed=s) seeds its own generator (its autoreset seeds).
             self._rngs = [seeding.np_random(s)[0] for s in seeds]
         self._episodes += 1
@@ -224,9 +233,9 @@ def _worker(conn, lo: int, hi: int, total: int, args: dict, buffers: dict, layou
 
 class RoboloopProcessVectorEnv(gym.vector.VectorEnv):
     """``num_envs`` runs of one scenario spread over this process and worker processes
-    (one process per core at most), each stepping its share as a `RoboloopVectorEnv`; observations come back
-    through shared memory (see `roboloop.make_vec`). Episodes that end are reset on the
-    next ``step``. Worker processes are spawned: a script that makes one needs the
+    (one process per core at most), each stepping its share as a `RoboloopVectorEnv`;
+    observations come back through shared memory (see `roboloop.make_vec`). Episodes
+    that end are reset on the next ``step``. Worker processes are spawned: a script that makes one needs the
     ``if __name__ == "__main__":`` guard, as for any spawned Python worker."""
 
     metadata = {"render_modes": ["rgb_array"], "autoreset_mode": AutoresetMode.NEXT_STEP}
@@ -288,16 +297,8 @@ class RoboloopProcessVectorEnv(gym.vector.VectorEnv):
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
         super().reset(seed=seed[0] if isinstance(seed, (list, tuple)) else seed)
-        if isinstance(seed, (list, tuple)):
-            seeds = [int(s) for s in seed]
-        elif seed is not None:
-            seeds = [int(seed) + i for i in range(self.num_envs)]
-        elif self._episodes == 0 and self._seed is not None:
-            seeds = [int(self._seed) + i for i in range(self.num_envs)]
-        else:
-            seeds = None
-        if seeds is not None and len(seeds) != self.num_envs:
-            raise ValueError(f"{len(seeds)} seeds for {self.num_envs} environments")
+        # None: each worker draws its worlds' seeds itself.
+        seeds = requested_seeds(seed, self._episodes, self._seed, self.num_envs)
         self._episodes += 1
         parts = [None if seeds is None else seeds[lo:hi] for lo, hi in self._ranges]
         self._send([("reset", part) for part in parts[1:]])
