@@ -110,12 +110,25 @@ pub fn simulate_recorded<W: Write>(
 /// corners' residual) and `homography_vs_analytic_px` (the largest difference from the
 /// analytic homography over the bird's-eye view).
 pub fn add_calibrations(model: &Model, rig: &SensorRig, report: &mut Report) {
+    let several = model.robots.len() > 1;
     for (i, r) in model.robots.iter().enumerate() {
-        if let (Some(c), Some(rr)) = (rig.calibration(i), report.robots.get_mut(r.name())) {
-            rr.metrics
-                .insert("homography_rms_px".into(), c.reprojection_rms_px);
-            rr.metrics
-                .insert("homography_vs_analytic_px".into(), c.max_difference_px);
+        let Some(c) = rig.calibration(i) else {
+            continue;
+        };
+        for (k, v) in [
+            ("homography_rms_px", c.reprojection_rms_px),
+            ("homography_vs_analytic_px", c.max_difference_px),
+        ] {
+            if let Some(rr) = report.robots.get_mut(r.name()) {
+                rr.metrics.insert(k.into(), v);
+            }
+            // The run's metrics name a robot's as `Report::new` does.
+            let key = if several {
+                format!("{}/{k}", r.name())
+            } else {
+                k.to_string()
+            };
+            report.metrics.insert(key, v);
         }
     }
 }
