@@ -8,9 +8,9 @@
 //! scenario with no walls, obstacles or other robots, the robot at the origin facing +x
 //! and a board of 5 x 5 inner corners centred where the image's centre column meets the
 //! floor at 60 % of the image height, its squares a quarter of that point's distance from
-//! the camera's foot (10 cm squares at 0.45 m for the shipped rovers' camera). The
-//! analytic homography only predicts where each corner is to look for it; the fit uses
-//! nothing but the detected pixels and the board's geometry.
+//! the camera's foot (squares of about 7 cm, 0.4 m ahead, for the shipped rovers'
+//! camera). The analytic homography only predicts where each corner is to look for it;
+//! the fit uses nothing but the detected pixels and the board's geometry.
 
 use nalgebra::{Isometry2, Point2, Vector2};
 use roboloop_perception::{
