@@ -29,7 +29,7 @@ pub struct SensorRig {
     /// Indexed like the model's robots; `None` for robots that take no frames.
     pub scratch: Vec<Option<RobotScratch>>,
     /// Indexed like the model's robots: each calibrated rover's ground homography.
-    calibrations: Vec<Option<crate::robots::rover::calibration::Calibration>>,
+    calibrations: Vec<Option<crate::engine::calibration::Calibration>>,
 }
 
 /// Each robot's scratch (`None` for robots that take no frames).
@@ -61,7 +61,7 @@ impl SensorRig {
     /// The rig for `model`, or `None` when no robot takes frames. A rover whose
     /// navigation takes a calibrated homography (`controller.homography: Calibrated`) is
     /// calibrated here, with this rig's renderer, before the run's first frame (see
-    /// [`crate::robots::rover::calibration`]).
+    /// [`crate::engine::calibration`]).
     pub fn new(
         model: &Model,
         state: &RunState,
@@ -87,7 +87,7 @@ impl SensorRig {
                 calibrations.push(None);
                 continue;
             }
-            match crate::robots::rover::calibration::calibrate(model, i, &mut slot) {
+            match crate::engine::calibration::calibrate(model, i, &mut slot) {
                 Ok(c) => calibrations.push(Some(c)),
                 Err(e) => {
                     if let Some(r) = slot {
@@ -156,7 +156,7 @@ impl SensorRig {
     }
 
     /// Robot `i`'s ground-homography calibration, when it was calibrated.
-    pub fn calibration(&self, i: usize) -> Option<&crate::robots::rover::calibration::Calibration> {
+    pub fn calibration(&self, i: usize) -> Option<&crate::engine::calibration::Calibration> {
         self.calibrations.get(i)?.as_ref()
     }
 

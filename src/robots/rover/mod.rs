@@ -26,7 +26,6 @@ use crate::robots::{
 };
 use crate::scenario::{ControllerSpec, RobotSpec, Scenario};
 
-pub mod calibration;
 pub mod navigation;
 pub mod optimal;
 mod robot;

@@ -19,13 +19,14 @@ use roboloop_perception::{
 use roboloop_sim::render::Renderer;
 use roboloop_sim::{Appearance, SemanticClass, ShapeSpec, TextureKind};
 
-use super::navigation::ground_homography;
-use crate::engine::model::{Model, compile};
-use crate::engine::rig::SensorRig;
-use crate::engine::state::RunState;
-use crate::engine::tick::{StageTimers, tick};
+use super::model::{Model, compile};
+use super::rig::SensorRig;
+use super::state::RunState;
+use super::tick::{StageTimers, tick};
 use crate::error::Error;
 use crate::robots::RobotModel;
+use crate::robots::rover::Controller;
+use crate::robots::rover::navigation::ground_homography;
 use crate::scenario::{ControllerSpec, HomographySource, ObstacleSpec, PerceptionSpec};
 
 /// A calibrated ground homography and how well it fits.
@@ -169,7 +170,7 @@ fn calibration_world(
     scenario.generator = None;
     scenario.duration_secs = 1.0;
     let range_m = match &rover.controller {
-        super::Controller::Navigation(n) => n.tuning.view_range_m,
+        Controller::Navigation(n) => n.tuning.view_range_m,
         _ => 2.0,
     };
     let world = compile(scenario, &model.source)?;
