@@ -235,8 +235,9 @@ class RoboloopProcessVectorEnv(gym.vector.VectorEnv):
     """``num_envs`` runs of one scenario spread over this process and worker processes
     (one process per core at most), each stepping its share as a `RoboloopVectorEnv`;
     observations come back through shared memory (see `roboloop.make_vec`). Episodes
-    that end are reset on the next ``step``. Worker processes are spawned: a script that makes one needs the
-    ``if __name__ == "__main__":`` guard, as for any spawned Python worker."""
+    that end are reset on the next ``step``. Worker processes are spawned: a script that
+    makes one needs the ``if __name__ == "__main__":`` guard, as for any spawned Python
+    worker."""
 
     metadata = {"render_modes": ["rgb_array"], "autoreset_mode": AutoresetMode.NEXT_STEP}
 
@@ -253,12 +254,20 @@ class RoboloopProcessVectorEnv(gym.vector.VectorEnv):
     ):
         if num_envs < 1:
             raise ValueError(f"num_envs must be at least 1, not {num_envs}")
-        # The checks and spaces of the threads environment, without its worlds.
-        template = RoboloopVectorEnv(scenario, num_envs, seed=seed, robot=robot, set=set, action=action, reward=reward)
-        self.scenario, self.robots, self.robot, self.kind = template.scenario, template.robots, template.robot, template.kind
-        self.single_action_space = template.single_action_space
-        self.single_observation_space = template.single_observation_space
-        self.action_space, self.observation_space = template.action_space, template.observation_space
+        count = max(1, min(num_envs, workers or os.cpu_count() or 1))
+        bounds = np.linspace(0, num_envs, count + 1).round().astype(int)
+        self._ranges = list(zip(bounds[:-1].tolist(), bounds[1:].tolist()))
+        # The first share steps in this process, while the workers step theirs: one core
+        # each, and the wait for the workers overlaps this process's own work. It also
+        # checks the arguments and gives the spaces.
+        lo, hi = self._ranges[0]
+        local = RoboloopVectorEnv(scenario, hi - lo, robot=robot, set=set, action=action, reward=reward)
+        self._local = local
+        self.scenario, self.robots, self.robot, self.kind = local.scenario, local.robots, local.robot, local.kind
+        self.single_action_space = local.single_action_space
+        self.single_observation_space = local.single_observation_space
+        self.action_space = batch_space(self.single_action_space, num_envs)
+        self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.num_envs = num_envs
         self._seed = seed
         self._episodes = 0
@@ -266,15 +275,16 @@ class RoboloopProcessVectorEnv(gym.vector.VectorEnv):
         layout = {k: (sp.shape, sp.dtype) for k, sp in self.single_observation_space.spaces.items()}
         layout["_actions"] = (self.single_action_space.shape, np.dtype(np.float64))
         layout["_results"] = ((3,), np.dtype(np.float64))
-        buffers = {k: ctx.RawArray("B", max(1, num_envs * int(np.prod(shape)) * dtype.itemsize)) for k, (shape, dtype) in layout.items()}
+        buffers = {
+            k: ctx.RawArray("B", max(1, num_envs * int(np.prod(shape)) * dtype.itemsize))
+            for k, (shape, dtype) in layout.items()
+        }
         self._shared = {
             k: np.frombuffer(buffers[k], dtype, count=num_envs * int(np.prod(shape))).reshape((num_envs, *shape))
             for k, (shape, dtype) in layout.items()
         }
+        local._into = {k: self._shared[k][lo:hi] for k in self.single_observation_space.spaces}
         args = dict(scenario=self.scenario, robot=self.robot, set=dict(set or {}), action=action, reward=reward)
-        count = max(1, min(num_envs, workers or os.cpu_count() or 1))
-        bounds = np.linspace(0, num_envs, count + 1).round().astype(int)
-        self._ranges = list(zip(bounds[:-1].tolist(), bounds[1:].tolist()))
         self._conns, self._procs = [], []
         for lo, hi in self._ranges[1:]:
             parent, child = ctx.Pipe()
@@ -284,11 +294,6 @@ class RoboloopProcessVectorEnv(gym.vector.VectorEnv):
             self._conns.append(parent)
             self._procs.append(proc)
         self._obs = None
-        # The first share steps in this process, while the workers step theirs: one core
-        # each, and the wait for the workers overlaps this process's own work.
-        lo, hi = self._ranges[0]
-        self._local = RoboloopVectorEnv(num_envs=hi - lo, **args)
-        self._local._into = {k: self._shared[k][lo:hi] for k in self.single_observation_space.spaces}
         try:
             self._answers()  # each worker has opened its share (or says why not)
         except RuntimeError:
