@@ -36,6 +36,47 @@ fn the_arm_fills_all_five_holes_and_repeats_bit_for_bit() {
     assert_eq!(a.trace_sha256, b.trace_sha256);
 }
 
+/// The paper's closed-loop IK (Eq. 5, K = 150 I, k = 5) instead of ours for the approach,
+/// search and insertion: the same five holes, within the same strict criterion.
+#[test]
+fn the_papers_closed_loop_ik_fills_all_five_holes() {
+    let src = scene().replace(
+        "kind: Arm(",
+        "kind: Arm(\n            ik: (method: Clik(position_gain_per_s: 150.0, alignment_gain_per_s: 5.0)),",
+    );
+    assert!(src.contains("Clik"), "the scene's arm entry moved");
+    let (a, _) = run(&src);
+    assert_eq!(a.outcome, roboloop::Outcome::Success, "{}", a.reason);
+    assert_eq!(a.metrics["holes_inserted"], 5.0);
+    assert!(
+        a.metrics["axis_offset_max_mm"] < 0.7,
+        "{}",
+        a.metrics["axis_offset_max_mm"]
+    );
+    let (dls, _) = run(&scene());
+    assert_ne!(
+        a.trace_sha256, dls.trace_sha256,
+        "the IK option changed nothing"
+    );
+}
+
+#[test]
+fn an_unstable_closed_loop_ik_gain_is_refused_by_name() {
+    let src = scene().replace(
+        "kind: Arm(",
+        "kind: Arm(\n            ik: (method: Clik(position_gain_per_s: 5000.0)),",
+    );
+    let path = Path::new("scenes/arm_peg_in_hole.ron");
+    let scenario = roboloop::scenario::parse_str(&src, path).expect("valid");
+    let err = roboloop::engine::model::compile(scenario, path)
+        .expect_err("refused")
+        .to_string();
+    assert!(
+        err.contains("position_gain_per_s") && err.contains("unstable"),
+        "{err}"
+    );
+}
+
 #[test]
 fn estimates_beyond_the_search_radius_fail_with_a_named_reason() {
     // 2 cm estimate errors: far outside the 4 mm search spiral.

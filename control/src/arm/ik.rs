@@ -15,9 +15,20 @@
 //! leak into the pose task to first order; [`DifferentialIk::solve`] fades it (and the damping)
 //! out below 1 mm of error so the iteration converges to machine-level pose error.
 //!
+//! [`IkMethod::Clik`] is the paper's alternative (peg-in-hole-segmentation.txt, Eq. 4-5,
+//! Table 3): one integration step per control tick of
+//!
+//! `dq_r = J_a^+ (-k |z_e - n|^2) + J_P^+ (dp_r + K (p_r - p_e))`,
+//!
+//! two tasks summed as the paper writes them (no nullspace projection between them): the
+//! alignment of the flange's z axis `z_e` with the target axis `n` (a scalar task, Jacobian
+//! `J_a = 2 (n - z_e)^T S(z_e) J_O`) and the flange position (`J_P`), with `K = 150 I` and
+//! `k = 5` (1/s). The rotation about the peg axis and the remaining three degrees of freedom
+//! are left to the pseudo-inverses' minimum-norm solution ([`DifferentialIk::clik_step`]).
+//!
 //! It does not avoid obstacles or self-collisions.
 
-use nalgebra::{Isometry3, Matrix6, SMatrix, Vector6};
+use nalgebra::{Isometry3, Matrix3, Matrix6, SMatrix, Vector3, Vector6};
 use serde::{Deserialize, Serialize};
 
 use super::kinematics::{ARM_DOF, ArmModel, JointVector};
@@ -55,6 +66,67 @@ pub struct IkParams {
     pub tolerance_rad: f64,
     /// Preferred posture for the nullspace, radians (the Panda's ready pose by default).
     pub posture_rad: [f64; ARM_DOF],
+    /// How the peg-in-hole controller's desired pose becomes joint targets each tick.
+    pub method: IkMethod,
+}
+
+/// How a desired flange pose becomes joint targets each control tick.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub enum IkMethod {
+    /// Ours: [`DifferentialIk::solve`] to convergence every tick (the full pose, with the
+    /// nullspace posture task).
+    #[default]
+    DampedLeastSquares,
+    /// The paper's closed-loop IK (Eq. 5): one step of [`DifferentialIk::clik_step`] per
+    /// tick; the axis and the position only.
+    Clik(ClikGains),
+}
+
+/// The gains of the paper's closed-loop IK (Eq. 5, Table 3).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ClikGains {
+    /// `K` (times the 3x3 identity), the position task's gain, 1/s (the paper: 150).
+    pub position_gain_per_s: f64,
+    /// `k`, the alignment task's gain, 1/s (the paper: 5).
+    pub alignment_gain_per_s: f64,
+}
+
+impl Default for ClikGains {
+    fn default() -> Self {
+        Self {
+            position_gain_per_s: 150.0,
+            alignment_gain_per_s: 5.0,
+        }
+    }
+}
+
+impl ClikGains {
+    /// Checks that both gains are positive and that the explicit Euler step of the position
+    /// task is stable at the control period `dt_secs` (`K dt < 2`; the error shrinks by
+    /// `1 - K dt` a tick).
+    pub fn validate(&self, dt_secs: f64) -> Result<(), String> {
+        for (field, v) in [
+            ("position_gain_per_s", self.position_gain_per_s),
+            ("alignment_gain_per_s", self.alignment_gain_per_s),
+        ] {
+            if !(v > 0.0 && v.is_finite()) {
+                return Err(format!("{field} must be positive and finite, not {v}"));
+            }
+        }
+        for (field, v) in [
+            ("position_gain_per_s", self.position_gain_per_s),
+            ("alignment_gain_per_s", self.alignment_gain_per_s),
+        ] {
+            if v * dt_secs >= 2.0 {
+                return Err(format!(
+                    "{field} {v} at a {dt_secs} s control period is unstable (gain x period \
+                     must stay below 2)"
+                ));
+            }
+        }
+        Ok(())
+    }
 }
 
 impl Default for IkParams {
@@ -70,6 +142,7 @@ impl Default for IkParams {
             tolerance_m: 1e-7,
             tolerance_rad: 1e-7,
             posture_rad: ArmModel::ready_posture().into(),
+            method: IkMethod::DampedLeastSquares,
         }
     }
 }
@@ -188,6 +261,67 @@ impl DifferentialIk {
         })
     }
 
+    /// One tick of the paper's closed-loop IK (Eq. 5) from the reference joints `q`:
+    /// returns the new reference `q + dq_r dt` (clamped into the limits) and its rate.
+    ///
+    /// `desired` gives the target position `p_r` and, by its z axis, the target axis `n`;
+    /// its rotation about that axis is not tracked. `desired_velocity_mps` is `dp_r` (the
+    /// reference's velocity, feed-forward). `J_P^+` is damped near a singularity as in
+    /// [`DifferentialIk::step`]; the scalar alignment task's pseudo-inverse
+    /// `J_a^T / (J_a J_a^T)` is dropped once `J_a` vanishes (the axes agree to within
+    /// about 1e-6).
+    pub fn clik_step(
+        &self,
+        gains: &ClikGains,
+        q: &JointVector,
+        desired: &Isometry3<f64>,
+        desired_velocity_mps: &Vector3<f64>,
+        dt_secs: f64,
+    ) -> (JointVector, JointVector) {
+        let poses = self.model.forward_kinematics(q);
+        let jac = self.model.jacobian_from_poses(&poses);
+        let j_p = jac.fixed_rows::<3>(0).into_owned();
+        let j_o = jac.fixed_rows::<3>(3).into_owned();
+
+        // Alignment: sigma = |z_e - n|^2 driven to zero at rate k.
+        let z_e = poses.flange.rotation * Vector3::z();
+        let n = desired.rotation * Vector3::z();
+        let sigma = (z_e - n).norm_squared();
+        let j_a = ((n - z_e).transpose() * z_e.cross_matrix() * j_o) * 2.0;
+        let j_a_sq = j_a.norm_squared();
+        let align_dq = if j_a_sq > 1e-12 {
+            j_a.transpose() * (-gains.alignment_gain_per_s * sigma / j_a_sq)
+        } else {
+            JointVector::zeros()
+        };
+
+        // Position: J_P^+ (dp_r + K (p_r - p_e)), damped near a singularity.
+        let v = desired_velocity_mps
+            + (desired.translation.vector - poses.flange.translation.vector)
+                * gains.position_gain_per_s;
+        let sigma_min = j_p.svd(false, false).singular_values.min();
+        let eps = self.params.singular_threshold;
+        let lambda_sq = if sigma_min < eps {
+            (1.0 - (sigma_min / eps).powi(2)) * self.params.max_damping.powi(2)
+        } else {
+            0.0
+        };
+        let jjt = j_p * j_p.transpose() + Matrix3::identity() * lambda_sq;
+        let pos_dq = match jjt.cholesky() {
+            Some(chol) => j_p.transpose() * chol.solve(&v),
+            None => JointVector::zeros(),
+        };
+
+        let mut dq = (align_dq + pos_dq) * dt_secs;
+        let largest = dq.amax();
+        if largest > self.params.max_step_rad {
+            dq *= self.params.max_step_rad / largest;
+        }
+        let next = self.model.clamp_to_limits(&(q + dq));
+        let rate = (next - q) / dt_secs.max(1e-12);
+        (next, rate)
+    }
+
     /// Iterates [`DifferentialIk::step`] from `seed` until the tolerances are met.
     pub fn solve(&self, desired: &Isometry3<f64>, seed: &JointVector) -> IkSolution {
         let mut q = self.model.clamp_to_limits(seed);
@@ -233,5 +367,71 @@ mod tests {
         let sol = ik.solve(&target, &ArmModel::ready_posture());
         assert!(sol.converged, "{sol:?}");
         assert!(ik.model.within_limits(&sol.q));
+    }
+
+    /// Eq. 5 at a fixed target: the position error shrinks by `1 - K dt` a tick (to first
+    /// order) and the axis converges at the slower `k`; the yaw about the axis is free.
+    #[test]
+    fn clik_converges_at_its_gains() {
+        let ik = DifferentialIk::new(ArmModel::panda(), IkParams::default());
+        let gains = ClikGains::default();
+        let q0 = ArmModel::ready_posture();
+        let start = ik.model.flange_pose(&q0);
+        let mut target = start;
+        target.translation.vector += Vector3::new(0.01, -0.02, 0.015);
+        target.rotation = nalgebra::UnitQuaternion::from_scaled_axis(Vector3::new(0.1, -0.05, 0.3))
+            * target.rotation;
+        let n = target.rotation * Vector3::z();
+        let dt = 0.001;
+        let mut q = q0;
+        let position_error = |q: &JointVector| {
+            (target.translation.vector - ik.model.flange_pose(q).translation.vector).norm()
+        };
+        let axis_error =
+            |q: &JointVector| (ik.model.flange_pose(q).rotation * Vector3::z() - n).norm();
+        let e0 = position_error(&q);
+        (q, _) = ik.clik_step(&gains, &q, &target, &Vector3::zeros(), dt);
+        let ratio = position_error(&q) / e0;
+        assert!(
+            (ratio - (1.0 - 150.0 * dt)).abs() < 0.02,
+            "one tick shrinks by {ratio}"
+        );
+        let a0 = axis_error(&q);
+        for _ in 0..250 {
+            (q, _) = ik.clik_step(&gains, &q, &target, &Vector3::zeros(), dt);
+        }
+        // The axis error |z_e - n| = sqrt(sigma) starts decaying at k / 2 ...
+        let rate = (a0 / axis_error(&q)).ln() / 0.25;
+        assert!((rate - 2.5).abs() < 0.25, "axis error decays at {rate} 1/s");
+        for _ in 250..3000 {
+            (q, _) = ik.clik_step(&gains, &q, &target, &Vector3::zeros(), dt);
+        }
+        // ... and slows down as it shrinks (to about 0.8 1/s, measured): the two tasks are
+        // summed, not prioritised, so the position task's correction of the alignment's
+        // motion undoes part of it. The position lags by about the alignment's velocity / K.
+        assert!(axis_error(&q) < 2e-3, "axis {}", axis_error(&q));
+        assert!(position_error(&q) < 2e-5, "position {}", position_error(&q));
+        assert!(ik.model.within_limits(&q));
+    }
+
+    #[test]
+    fn clik_gains_refuse_an_unstable_period() {
+        let gains = ClikGains::default();
+        assert!(gains.validate(0.001).is_ok());
+        assert!(
+            gains
+                .validate(0.02)
+                .expect_err("unstable")
+                .contains("unstable")
+        );
+        let bad = ClikGains {
+            alignment_gain_per_s: 0.0,
+            ..ClikGains::default()
+        };
+        assert!(
+            bad.validate(0.001)
+                .expect_err("refused")
+                .contains("alignment_gain_per_s")
+        );
     }
 }

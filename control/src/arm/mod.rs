@@ -4,7 +4,7 @@
 //! - [`kinematics`]: modified-DH forward kinematics of every link and the flange, the 6x7
 //!   geometric Jacobian, data-sheet joint limits.
 //! - [`ik`]: damped-least-squares differential IK with a nullspace posture / joint-limit
-//!   task, returning [`JointTargets`].
+//!   task, returning [`JointTargets`]; and the paper's two-task closed-loop IK (Eq. 5).
 //! - [`trajectory`]: minimum-jerk Cartesian segments (position) with slerp (orientation),
 //!   timed from speed and acceleration limits.
 //! - [`lissajous`]: the paper's Lissajous search pattern (Eq. 6, Table 3) and a coverage
@@ -26,7 +26,7 @@ pub mod peg_in_hole;
 pub mod trajectory;
 
 pub use admittance::{AdmittanceAxis, AdmittanceParams, InsertionCriterion, LowPassFilter};
-pub use ik::{DifferentialIk, IkParams, IkSolution, JointTargets, pose_error};
+pub use ik::{ClikGains, DifferentialIk, IkMethod, IkParams, IkSolution, JointTargets, pose_error};
 pub use kinematics::{ARM_DOF, ArmJacobian, ArmModel, ArmPoses, DhJoint, JointLimits, JointVector};
 pub use lissajous::LissajousParams;
 pub use peg_in_hole::{

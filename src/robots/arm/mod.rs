@@ -40,8 +40,9 @@
 use nalgebra::{Isometry3, Translation3, Unit, Vector3};
 use rand::Rng;
 use roboloop_control::arm::{
-    ARM_DOF, AdmittanceAxis, DifferentialIk, HoleEstimate, HoleOutcome, InsertionCriterion,
-    JointVector, LowPassFilter, PegInHoleController, PegInHoleInput, PegInHoleParams, PegPhase,
+    ARM_DOF, AdmittanceAxis, DifferentialIk, HoleEstimate, HoleOutcome, IkMethod,
+    InsertionCriterion, JointVector, LowPassFilter, PegInHoleController, PegInHoleInput,
+    PegInHoleParams, PegPhase,
 };
 use roboloop_sim::{Panda, SimWorld, Workpiece};
 use serde::{Deserialize, Serialize};
@@ -148,6 +149,11 @@ pub fn compile(
     }
     if !(spec.judge_window_secs.is_finite() && spec.judge_window_secs >= 0.0) {
         return unsupported("judge_window_secs must be finite and >= 0".into());
+    }
+    if let IkMethod::Clik(gains) = &spec.ik.method
+        && let Err(e) = gains.validate(dt)
+    {
+        return unsupported(format!("ik.method.Clik: {e}"));
     }
     spec.workpiece.validate()?;
     if (spec.workpiece.peg_radius_m - spec.arm.peg_radius_m).abs() > 1e-9 {
@@ -285,6 +291,9 @@ pub struct ArmState {
     /// axis (`AdmittanceParams::lateral`: 1000 N/m, at most 5 mm), driven by the wrist
     /// force.
     pub external_admittance: [AdmittanceAxis; 3],
+    /// `IkMethod::Clik`: the last tick's target position (base frame), for the
+    /// feed-forward velocity of Eq. 5.
+    pub clik_previous_target_m: Option<Vector3<f64>>,
 }
 
 /// The state at t = 0: places the workpiece
@@ -405,6 +414,7 @@ fn initial_state(
         external_admittance: std::array::from_fn(|_| {
             AdmittanceAxis::new(roboloop_control::arm::AdmittanceParams::lateral())
         }),
+        clik_previous_target_m: None,
     })
 }
 

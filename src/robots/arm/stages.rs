@@ -146,11 +146,28 @@ pub(super) fn control(
         }
         return Ok(());
     }
-    follow(m, st, &desired, dt_secs);
+    match &m.ik.params.method {
+        IkMethod::DampedLeastSquares => follow(m, st, &desired, dt_secs),
+        IkMethod::Clik(gains) => {
+            let p_r = desired.translation.vector;
+            let velocity = st
+                .clik_previous_target_m
+                .map_or_else(Vector3::zeros, |prev| (p_r - prev) / dt_secs.max(1e-9));
+            st.clik_previous_target_m = Some(p_r);
+            let q_r = JointVector::from(st.q_cmd);
+            let (q, rate) = m.ik.clik_step(gains, &q_r, &desired, &velocity, dt_secs);
+            if q.iter().all(|v| v.is_finite()) {
+                st.q_cmd = q.into();
+                st.qd_cmd = rate.into();
+            }
+        }
+    }
     Ok(())
 }
 
-/// The joint targets that bring the flange to `desired` (base frame), by the IK.
+/// The joint targets that bring the flange to `desired` (base frame), by the IK solved to
+/// convergence (the scan and the `External` controller always use it: they track the full
+/// pose, the camera's rotation about its axis included).
 fn follow(m: &ArmModel, st: &mut ArmState, desired: &Isometry3<f64>, dt_secs: f64) {
     let seed = JointVector::from(st.q_cmd);
     let sol = m.ik.solve(desired, &seed);
