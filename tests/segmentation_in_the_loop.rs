@@ -233,7 +233,7 @@ fn the_generated_rooms_model_segments_unseen_rooms() {
 }
 
 /// The generated-roads model, on frames rendered now from reserved test roads (never
-/// trained on; the stated floor is below the 0.941 IoU measured on 600 such pairs).
+/// trained on; the stated floor is below the 0.953 IoU measured on 600 such pairs).
 #[test]
 fn the_generated_roads_model_segments_unseen_roads() {
     let options = DatasetOptions {
@@ -254,8 +254,8 @@ fn the_generated_roads_model_segments_unseen_roads() {
         "gen-roads",
     );
     assert!(
-        r.iou > 0.85,
-        "test-road IoU {:.4} (stated floor: 0.85)",
+        r.iou > 0.90,
+        "test-road IoU {:.4} (stated floor: 0.90)",
         r.iou
     );
 }
@@ -327,4 +327,56 @@ fn each_shipped_folded_file_is_its_model_folded_bit_for_bit() {
         let bytes = std::fs::metadata(&folded.path).expect("file").len();
         assert!(bytes < 150_000, "{name}: {bytes} bytes");
     }
+}
+
+/// `perception: Model(.., threshold_logit: t)`: the mask keeps the pixels whose logit
+/// difference exceeds `t`, a subset of the argmax's; a graph-run model refuses one by name.
+#[test]
+fn a_decision_threshold_keeps_a_subset_of_the_argmax_mask() {
+    use roboloop::robots::segmentation::{Segmenter, load_shared};
+    let model = load_shared(Path::new(
+        "assets/models/floor_generated_binary_segnet.folded.safetensors",
+    ))
+    .expect("model");
+    let (w, h) = (160u32, 120u32);
+    // A synthetic frame: the property holds for any input.
+    let rgba: Vec<u8> = (0..w * h)
+        .flat_map(|i| {
+            let (x, y) = ((i % w) as u8, (i / w) as u8);
+            [x, y.wrapping_mul(2), x ^ y, 255]
+        })
+        .collect();
+    let mut argmax = roboloop_perception::Mask::default();
+    let mut sure = roboloop_perception::Mask::default();
+    Segmenter::new(&model, w, h)
+        .expect("segmenter")
+        .segment(&rgba, w, h, &mut argmax)
+        .expect("segments");
+    Segmenter::new(&model, w, h)
+        .expect("segmenter")
+        .with_threshold(2.0)
+        .segment(&rgba, w, h, &mut sure)
+        .expect("segments");
+    let count = |m: &roboloop_perception::Mask| m.data.iter().filter(|&&v| v != 0).count();
+    assert!(
+        argmax.data.iter().zip(&sure.data).all(|(&a, &s)| s <= a),
+        "a thresholded pixel that the argmax did not keep"
+    );
+    assert!(
+        count(&sure) < count(&argmax),
+        "{} vs {}",
+        count(&sure),
+        count(&argmax)
+    );
+
+    let path = Path::new("scenes/mr_scenario2.ron");
+    let src = std::fs::read_to_string(path).expect("scene").replace(
+        "kind: DiffDrive",
+        "perception: Model(path: \"../assets/models/floor_irdc.safetensors\", threshold_logit: 1.0),\n            kind: DiffDrive",
+    );
+    let scenario = roboloop::scenario::parse_str(&src, path).expect("valid");
+    let err = roboloop::engine::model::compile(scenario, path)
+        .expect_err("refused")
+        .to_string();
+    assert!(err.contains("threshold_logit"), "{err}");
 }

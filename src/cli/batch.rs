@@ -31,7 +31,8 @@ pub struct Args {
     /// Output folder.
     #[arg(long)]
     out: PathBuf,
-    /// Sweep a field over values, PATH=V1,V2,... (repeatable: the grid of all
+    /// Sweep a field over values, PATH=V1,V2,... (commas inside JSON brackets or quotes do
+    /// not split; repeatable: the grid of all
     /// combinations), e.g. robots[0].sensors.camera.tilt_down_deg=20,30.
     #[arg(long = "set")]
     sets: Vec<roboloop::tools::batch::SweepAxis>,

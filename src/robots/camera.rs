@@ -54,8 +54,9 @@ pub fn compile(scenario: &Scenario, r: &RobotSpec) -> Option<CameraModel> {
 pub enum Perception {
     /// The renderer's labels.
     GroundTruth,
-    /// A trained model, shared read-only by every run in the process that loads it.
-    Model(std::sync::Arc<LoadedModel>),
+    /// A trained model, shared read-only by every run in the process that loads it, and
+    /// its decision threshold on the logit difference (0: the argmax).
+    Model(std::sync::Arc<LoadedModel>, f32),
     /// The caller's masks ([`CameraOutput::set_external_mask`]).
     External,
 }
@@ -86,11 +87,10 @@ impl CameraOutput {
     pub fn new(camera: &CameraModel, perception: &Perception) -> Result<Self, Error> {
         let segmenter = match perception {
             Perception::GroundTruth | Perception::External => None,
-            Perception::Model(m) => Some(Segmenter::new(
-                m,
-                camera.spec.width_px,
-                camera.spec.height_px,
-            )?),
+            Perception::Model(m, threshold) => Some(
+                Segmenter::new(m, camera.spec.width_px, camera.spec.height_px)?
+                    .with_threshold(*threshold),
+            ),
         };
         Ok(Self {
             frame: Frame::new(),

@@ -399,9 +399,21 @@ impl RobotModel {
     ) -> Result<Self, Error> {
         let perception = match &r.perception {
             PerceptionSpec::GroundTruth => Perception::GroundTruth,
-            PerceptionSpec::Model { path } => Perception::Model(
-                segmentation::load_shared(&base.join(path)).map_err(|e| e.at("perception.path"))?,
-            ),
+            PerceptionSpec::Model {
+                path,
+                threshold_logit,
+            } => {
+                let model = segmentation::load_shared(&base.join(path))
+                    .map_err(|e| e.at("perception.path"))?;
+                if *threshold_logit != 0.0 && model.folded().is_none() {
+                    return Err(Error::Unsupported(format!(
+                        "a threshold_logit needs a Binary-SegNet or real-SegNet model, not {}",
+                        path
+                    ))
+                    .at("perception.threshold_logit"));
+                }
+                Perception::Model(model, *threshold_logit)
+            }
             PerceptionSpec::External => Perception::External,
         };
         let default_class = match r.kind {

@@ -105,6 +105,7 @@ pub struct Segmenter {
     runner: Runner,
     rgb: Vec<u8>,
     path: PathBuf,
+    threshold_logit: f32,
 }
 
 enum Runner {
@@ -140,7 +141,16 @@ impl Segmenter {
             runner,
             rgb: Vec::with_capacity(rgb_bytes),
             path: model.path.clone(),
+            threshold_logit: 0.0,
         })
+    }
+
+    /// The same segmenter with a decision threshold on the logit difference: a pixel is
+    /// positive where it exceeds `threshold_logit` (0: the argmax). The engine only (the
+    /// scenario refuses a threshold for a graph-run model).
+    pub fn with_threshold(mut self, threshold_logit: f32) -> Self {
+        self.threshold_logit = threshold_logit;
+        self
     }
 
     /// Segments an RGBA frame into `mask` (1 = the task's positive class).
@@ -153,7 +163,14 @@ impl Segmenter {
     ) -> Result<(), Error> {
         let result = match &mut self.runner {
             // The engine reads RGBA as it is.
-            Runner::Engine(e) => e.segment_rgba(rgba, width, height, mask),
+            Runner::Engine(e) => e.segment_rgba(rgba, width, height, mask).map(|()| {
+                if self.threshold_logit != 0.0 {
+                    let t = self.threshold_logit;
+                    for (m, &d) in mask.data.iter_mut().zip(e.logit_diff()) {
+                        *m = u8::from(d > t);
+                    }
+                }
+            }),
             Runner::Graph(m) => {
                 self.rgb.clear();
                 for px in rgba.chunks_exact(4) {

@@ -329,6 +329,10 @@ impl Default for CameraSpec {
     }
 }
 
+fn is_zero(v: &f32) -> bool {
+    *v == 0.0
+}
+
 /// Where a robot's segmentation labels come from.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub enum PerceptionSpec {
@@ -340,6 +344,13 @@ pub enum PerceptionSpec {
     Model {
         /// The model weights.
         path: String,
+        /// The decision threshold on the logit difference (positive class - the other): a
+        /// pixel is positive where the difference exceeds it. 0 (the default) is the
+        /// argmax; above 0 the mask keeps only the pixels the model is surer of (for the
+        /// floor: less floor, more obstacle). Choose it on validation worlds
+        /// (docs/protocol.md). Binary-SegNet and its real twin only.
+        #[serde(default, skip_serializing_if = "is_zero")]
+        threshold_logit: f32,
     },
     /// The caller supplies the mask for each frame (the library's
     /// `session::Session::set_mask`, or a Python function through the `roboloop` Python

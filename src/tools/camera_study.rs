@@ -500,7 +500,7 @@ pub fn run_study(model: &Model, options: &StudyOptions) -> Result<StudyReport, E
         robot: robot.name.clone(),
         perception: match robot.perception {
             crate::robots::Perception::GroundTruth => "labels".into(),
-            crate::robots::Perception::Model(_) => "model".into(),
+            crate::robots::Perception::Model(..) => "model".into(),
             crate::robots::Perception::External => "external".into(),
         },
         frames: poses.len(),

@@ -56,8 +56,16 @@ pub(super) fn check_robot(c: &mut Checker, p: &str, r: &RobotSpec, base: &Path) 
     if let Some(cam) = &r.sensors.camera {
         check_camera(c, &format!("{p}.sensors.camera"), cam);
     }
-    if let PerceptionSpec::Model { path } = &r.perception {
+    if let PerceptionSpec::Model {
+        path,
+        threshold_logit,
+    } = &r.perception
+    {
         c.file(&format!("{p}.perception.path"), base, path);
+        c.finite(
+            &format!("{p}.perception.threshold_logit"),
+            f64::from(*threshold_logit),
+        );
     }
     let q = format!("{p}.controller");
     match &r.controller {

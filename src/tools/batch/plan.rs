@@ -25,7 +25,10 @@ impl std::str::FromStr for SweepAxis {
         let (path, values) = s
             .split_once('=')
             .ok_or_else(|| format!("'{s}' is not PATH=V1,V2,..."))?;
-        let values: Vec<String> = values.split(',').map(|v| v.trim().to_string()).collect();
+        let values: Vec<String> = split_top_level(values)
+            .into_iter()
+            .map(|v| v.trim().to_string())
+            .collect();
         if path.trim().is_empty() || values.iter().any(String::is_empty) {
             return Err(format!("'{s}' is not PATH=V1,V2,..."));
         }
@@ -34,6 +37,36 @@ impl std::str::FromStr for SweepAxis {
             values,
         })
     }
+}
+
+/// `values` split at the commas outside brackets, braces and double quotes, so that a
+/// JSON value (`{"Model":{"path":"m.safetensors","threshold_logit":1}}`) is one value.
+fn split_top_level(values: &str) -> Vec<&str> {
+    let mut parts = Vec::new();
+    let (mut depth, mut quoted, mut escaped, mut start) = (0i32, false, false, 0);
+    for (i, c) in values.char_indices() {
+        if quoted {
+            match (escaped, c) {
+                (true, _) => escaped = false,
+                (false, '\\') => escaped = true,
+                (false, '"') => quoted = false,
+                _ => {}
+            }
+            continue;
+        }
+        match c {
+            '"' => quoted = true,
+            '{' | '[' | '(' => depth += 1,
+            '}' | ']' | ')' => depth -= 1,
+            ',' if depth == 0 => {
+                parts.push(&values[start..i]);
+                start = i + 1;
+            }
+            _ => {}
+        }
+    }
+    parts.push(&values[start..]);
+    parts
 }
 
 /// A deterministic share of a batch: the runs whose index in canonical order is `index`
@@ -166,5 +199,27 @@ impl BatchPlan {
         let mut s = overrides::apply(base, &self.configs[config].assignments, path)?;
         s.seed = seed;
         compile(s, path)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::SweepAxis;
+
+    #[test]
+    fn a_sweep_splits_at_top_level_commas_only() {
+        let axis: SweepAxis = r#"robots[0].perception={"Model":{"path":"a,b.safetensors","threshold_logit":1}}, GroundTruth"#
+            .parse()
+            .expect("parses");
+        assert_eq!(
+            axis.values,
+            [
+                r#"{"Model":{"path":"a,b.safetensors","threshold_logit":1}}"#,
+                "GroundTruth"
+            ]
+        );
+        let axis: SweepAxis = "x=1,2.5,3".parse().expect("parses");
+        assert_eq!(axis.values, ["1", "2.5", "3"]);
+        assert!("x=1,,2".parse::<SweepAxis>().is_err());
     }
 }
