@@ -264,7 +264,10 @@ impl DifferentialIk {
     /// One tick of the paper's closed-loop IK (Eq. 5) from the reference joints `q`:
     /// returns the new reference `q + dq_r dt` (clamped into the limits) and its rate.
     ///
-    /// `desired` gives the target position `p_r` and, by its z axis, the target axis `n`;
+    /// `desired` is a flange pose; `flange_from_tool` places the tool point (the peg's
+    /// tip) whose position the position task tracks (the paper's `p_e`, "the position of
+    /// the peg", so that a residual tilt does not move the tip). The target position `p_r`
+    /// is `desired * flange_from_tool`'s, and `desired`'s z axis is the target axis `n`;
     /// its rotation about that axis is not tracked. `desired_velocity_mps` is `dp_r` (the
     /// reference's velocity, feed-forward). `J_P^+` is damped near a singularity as in
     /// [`DifferentialIk::step`]; the scalar alignment task's pseudo-inverse
@@ -275,13 +278,18 @@ impl DifferentialIk {
         gains: &ClikGains,
         q: &JointVector,
         desired: &Isometry3<f64>,
+        flange_from_tool: &Isometry3<f64>,
         desired_velocity_mps: &Vector3<f64>,
         dt_secs: f64,
     ) -> (JointVector, JointVector) {
         let poses = self.model.forward_kinematics(q);
         let jac = self.model.jacobian_from_poses(&poses);
-        let j_p = jac.fixed_rows::<3>(0).into_owned();
         let j_o = jac.fixed_rows::<3>(3).into_owned();
+        // The tool point's Jacobian: v_tool = v_flange + omega x r = (J_v - S(r) J_O) dq.
+        let tool = (poses.flange * flange_from_tool).translation.vector;
+        let target = (desired * flange_from_tool).translation.vector;
+        let r = tool - poses.flange.translation.vector;
+        let j_p = jac.fixed_rows::<3>(0).into_owned() - r.cross_matrix() * j_o;
 
         // Alignment: sigma = |z_e - n|^2 driven to zero at rate k.
         let z_e = poses.flange.rotation * Vector3::z();
@@ -296,9 +304,7 @@ impl DifferentialIk {
         };
 
         // Position: J_P^+ (dp_r + K (p_r - p_e)), damped near a singularity.
-        let v = desired_velocity_mps
-            + (desired.translation.vector - poses.flange.translation.vector)
-                * gains.position_gain_per_s;
+        let v = desired_velocity_mps + (target - tool) * gains.position_gain_per_s;
         let sigma_min = j_p.svd(false, false).singular_values.min();
         let eps = self.params.singular_threshold;
         let lambda_sq = if sigma_min < eps {
@@ -383,34 +389,42 @@ mod tests {
             * target.rotation;
         let n = target.rotation * Vector3::z();
         let dt = 0.001;
+        // A tool point 0.1 m along the flange's z, as the peg's tip.
+        let tool = Isometry3::translation(0.0, 0.0, 0.1);
         let mut q = q0;
-        let position_error = |q: &JointVector| {
-            (target.translation.vector - ik.model.flange_pose(q).translation.vector).norm()
+        let tip_error = |q: &JointVector, target: &Isometry3<f64>| {
+            ((target * tool).translation.vector
+                - (ik.model.flange_pose(q) * tool).translation.vector)
+                .norm()
         };
+        let position_error = |q: &JointVector| tip_error(q, &target);
         let axis_error =
             |q: &JointVector| (ik.model.flange_pose(q).rotation * Vector3::z() - n).norm();
-        let e0 = position_error(&q);
-        (q, _) = ik.clik_step(&gains, &q, &target, &Vector3::zeros(), dt);
-        let ratio = position_error(&q) / e0;
+        // With the axis already aligned, one tick shrinks the tip's error by 1 - K dt.
+        let mut shifted = start;
+        shifted.translation.vector = target.translation.vector;
+        let (q1, _) = ik.clik_step(&gains, &q0, &shifted, &tool, &Vector3::zeros(), dt);
+        let ratio = tip_error(&q1, &shifted) / tip_error(&q0, &shifted);
         assert!(
-            (ratio - (1.0 - 150.0 * dt)).abs() < 0.02,
+            (ratio - (1.0 - 150.0 * dt)).abs() < 0.01,
             "one tick shrinks by {ratio}"
         );
         let a0 = axis_error(&q);
         for _ in 0..250 {
-            (q, _) = ik.clik_step(&gains, &q, &target, &Vector3::zeros(), dt);
+            (q, _) = ik.clik_step(&gains, &q, &target, &tool, &Vector3::zeros(), dt);
         }
         // The axis error |z_e - n| = sqrt(sigma) starts decaying at k / 2 ...
         let rate = (a0 / axis_error(&q)).ln() / 0.25;
         assert!((rate - 2.5).abs() < 0.25, "axis error decays at {rate} 1/s");
         for _ in 250..3000 {
-            (q, _) = ik.clik_step(&gains, &q, &target, &Vector3::zeros(), dt);
+            (q, _) = ik.clik_step(&gains, &q, &target, &tool, &Vector3::zeros(), dt);
         }
-        // ... and slows down as it shrinks (to about 0.8 1/s, measured): the two tasks are
-        // summed, not prioritised, so the position task's correction of the alignment's
-        // motion undoes part of it. The position lags by about the alignment's velocity / K.
-        assert!(axis_error(&q) < 2e-3, "axis {}", axis_error(&q));
-        assert!(position_error(&q) < 2e-5, "position {}", position_error(&q));
+        // ... and slows down as it shrinks (0.104 to 4.3e-3 in 3 s, measured): the two
+        // tasks are summed, not prioritised, so the position task's correction of the
+        // alignment's motion (which swings the tip) undoes part of it, more so along one
+        // tilt direction than the other. The tip lags by about that motion / K (22 um).
+        assert!(axis_error(&q) < 5e-3, "axis {}", axis_error(&q));
+        assert!(position_error(&q) < 5e-5, "position {}", position_error(&q));
         assert!(ik.model.within_limits(&q));
     }
 

@@ -149,13 +149,15 @@ pub(super) fn control(
     match &m.ik.params.method {
         IkMethod::DampedLeastSquares => follow(m, st, &desired, dt_secs),
         IkMethod::Clik(gains) => {
-            let p_r = desired.translation.vector;
+            let tool = &m.peg_in_hole.flange_from_tip;
+            let p_r = (desired * tool).translation.vector;
             let velocity = st
                 .clik_previous_target_m
                 .map_or_else(Vector3::zeros, |prev| (p_r - prev) / dt_secs.max(1e-9));
             st.clik_previous_target_m = Some(p_r);
             let q_r = JointVector::from(st.q_cmd);
-            let (q, rate) = m.ik.clik_step(gains, &q_r, &desired, &velocity, dt_secs);
+            let (q, rate) =
+                m.ik.clik_step(gains, &q_r, &desired, tool, &velocity, dt_secs);
             if q.iter().all(|v| v.is_finite()) {
                 st.q_cmd = q.into();
                 st.qd_cmd = rate.into();
