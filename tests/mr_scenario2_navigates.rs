@@ -60,3 +60,31 @@ fn without_obstacle_boundaries_in_the_map_it_collides() {
     let (report, _) = roboloop::simulate(&m, std::io::sink()).expect("runs");
     assert!(report.metrics["collisions"] >= 1.0, "{:?}", report.metrics);
 }
+
+/// `localization: Odometry`: the map, A* and DWA run on the wheel odometry. The robot
+/// still reaches the goal (judged on the true pose), on a different trajectory, and the
+/// estimate it drove on ends centimetres from the truth.
+#[test]
+fn it_reaches_the_goal_on_its_own_odometry() {
+    let path = Path::new("scenes/mr_scenario2.ron");
+    let src = std::fs::read_to_string(path).expect("scene").replace(
+        "planner_rate_hz: 2.0,",
+        "planner_rate_hz: 2.0, localization: Odometry,",
+    );
+    assert!(
+        src.contains("Odometry"),
+        "the scene's controller entry moved"
+    );
+    let scenario = roboloop::scenario::parse_str(&src, path).expect("valid");
+    let m = roboloop::engine::model::compile(scenario, path).expect("compiles");
+    let (odometry, _) = roboloop::simulate(&m, std::io::sink()).expect("runs");
+    let truth = roboloop::prepare(path, None).expect("loads");
+    let (truth, _) = roboloop::simulate(&truth, std::io::sink()).expect("runs");
+    assert_eq!(odometry.outcome, Outcome::Success, "{}", odometry.reason);
+    assert_ne!(
+        odometry.trace_sha256, truth.trace_sha256,
+        "the option changed nothing"
+    );
+    let error = odometry.metrics["odometry_error_m"];
+    assert!(error > 0.001 && error < 0.2, "odometry error {error} m");
+}

@@ -499,6 +499,10 @@ pub struct NavigationSpec {
     /// Levenberg-Marquardt) or `Analytic` (`H = K [r1 r2 t]` from the camera's intrinsics
     /// and mount).
     pub homography: HomographySource,
+    /// Which pose the map, A* and DWA work on: `GroundTruth` (the default: the simulator's
+    /// pose of the chassis) or `Odometry` (the robot's own dead reckoning from its wheel
+    /// encoders, drifting as the wheels slip; the task is still judged on the true pose).
+    pub localization: Localization,
     /// A periodic replan keeps the current path unless the new path's cost (A*'s safety
     /// cost, from the robot to the goal) is lower by more than this fraction of it (as
     /// TEB's `selection_cost_hysteresis`); a replan after DWA found the way blocked always
@@ -512,6 +516,17 @@ pub struct NavigationSpec {
     pub smoothing: roboloop_control::SmoothingParams,
     /// Adaptive DWA (its `control_period_secs` is set from `rate_hz`).
     pub dwa: roboloop_control::DwaParams,
+}
+
+/// Which pose a rover navigates on (see [`NavigationSpec::localization`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Localization {
+    /// The simulator's pose of the chassis.
+    #[default]
+    GroundTruth,
+    /// Dead reckoning from the wheel encoders (midpoint integration of the wheel
+    /// arc lengths), from the start pose.
+    Odometry,
 }
 
 /// Where a rover's ground homography comes from (see [`NavigationSpec::homography`]).
@@ -540,6 +555,7 @@ impl Default for NavigationSpec {
             far_occupied_probability: 0.62,
             obstacle_overhang_m: 0.0,
             homography: HomographySource::Calibrated,
+            localization: Localization::GroundTruth,
             replan_hysteresis: 0.25,
             inflation: roboloop_control::InflationParams::default(),
             astar: roboloop_control::AStarParams::default(),

@@ -152,16 +152,11 @@ impl Robot for RoverModel {
             state.metrics.mask_iou_sum += iou;
             state.metrics.mask_frames += 1;
         }
+        let pose = self.navigation_pose(state);
         if let (Controller::Navigation(nav), Some(nav_state), Some(nav_scratch)) =
             (&self.controller, state.nav.as_mut(), scratch.nav.as_mut())
         {
-            navigation::map_frame(
-                nav,
-                nav_state,
-                nav_scratch,
-                &scratch.out.floor,
-                state.ground_truth,
-            )?;
+            navigation::map_frame(nav, nav_state, nav_scratch, &scratch.out.floor, pose)?;
         }
         Ok(())
     }
@@ -176,7 +171,7 @@ impl Robot for RoverModel {
         if state.status != TaskStatus::Running {
             return;
         }
-        let pose = state.ground_truth;
+        let pose = self.navigation_pose(state);
         if let Some((nav, nav_state, nav_scratch)) = self.navigation(state, scratch)
             && (ctx.n.is_multiple_of(nav.plan_period) || nav_state.replan)
         {
@@ -201,7 +196,7 @@ impl Robot for RoverModel {
         if !ctx.n.is_multiple_of(self.control_period) {
             return Ok(());
         }
-        let (pose, held) = (state.ground_truth, state.held_velocity);
+        let (pose, held) = (self.navigation_pose(state), state.held_velocity);
         let geometry = self.params.geometry();
         let mut wheels = None;
         let cmd = if state.status != TaskStatus::Running {
@@ -466,5 +461,20 @@ impl Robot for RoverModel {
 
     fn time_limit_steps(&self) -> u64 {
         self.time_limit_steps
+    }
+}
+
+impl RoverModel {
+    /// The pose the navigation pipeline works on: the odometry's with
+    /// `localization: Odometry`, else the ground truth (`GoToGoal` always uses the truth).
+    fn navigation_pose(&self, state: &RoverState) -> Pose2 {
+        match &self.controller {
+            Controller::Navigation(n)
+                if n.tuning.localization == crate::scenario::Localization::Odometry =>
+            {
+                state.odometry.pose
+            }
+            _ => state.ground_truth,
+        }
     }
 }
