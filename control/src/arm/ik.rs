@@ -213,13 +213,7 @@ impl DifferentialIk {
         let err = pose_error(&poses.flange, desired) * self.params.task_gain;
 
         let svd = jac.svd(true, true);
-        let sigma_min = svd.singular_values.min();
-        let eps = self.params.singular_threshold;
-        let lambda_sq = if sigma_min < eps {
-            (1.0 - (sigma_min / eps).powi(2)) * self.params.max_damping.powi(2) * nullspace_scale
-        } else {
-            0.0
-        };
+        let lambda_sq = self.damping_sq(svd.singular_values.min()) * nullspace_scale;
         let jjt = jac * jac.transpose() + Matrix6::identity() * lambda_sq;
         let task_dq = match jjt.cholesky() {
             Some(chol) => jac.transpose() * chol.solve(&err),
@@ -245,6 +239,17 @@ impl DifferentialIk {
             dq *= self.params.max_step_rad / norm;
         }
         self.model.clamp_to_limits(&(q + dq))
+    }
+
+    /// The squared damping factor at smallest singular value `sigma_min`: zero above
+    /// `singular_threshold`, growing to `max_damping^2` at a singularity.
+    fn damping_sq(&self, sigma_min: f64) -> f64 {
+        let eps = self.params.singular_threshold;
+        if sigma_min < eps {
+            (1.0 - (sigma_min / eps).powi(2)) * self.params.max_damping.powi(2)
+        } else {
+            0.0
+        }
     }
 
     /// Descent direction of `0.5 |q - q_posture|^2 + w sum 1 / (distance to limit)` scaled by
@@ -305,13 +310,7 @@ impl DifferentialIk {
 
         // Position: J_P^+ (dp_r + K (p_r - p_e)), damped near a singularity.
         let v = desired_velocity_mps + (target - tool) * gains.position_gain_per_s;
-        let sigma_min = j_p.svd(false, false).singular_values.min();
-        let eps = self.params.singular_threshold;
-        let lambda_sq = if sigma_min < eps {
-            (1.0 - (sigma_min / eps).powi(2)) * self.params.max_damping.powi(2)
-        } else {
-            0.0
-        };
+        let lambda_sq = self.damping_sq(j_p.svd(false, false).singular_values.min());
         let jjt = j_p * j_p.transpose() + Matrix3::identity() * lambda_sq;
         let pos_dq = match jjt.cholesky() {
             Some(chol) => j_p.transpose() * chol.solve(&v),
