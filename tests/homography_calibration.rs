@@ -126,3 +126,37 @@ fn the_pipeline_calibrates_its_homography_by_default_and_analytic_is_the_old_pip
             .contains_key("homography_rms_px")
     );
 }
+
+/// A narrower lens than the shipped rovers' (60 and 45 degrees instead of 90) sees the
+/// default board's near corners at the image's edge: the calibration shrinks the board
+/// until every corner's windows fit, and still agrees with the analytic H.
+#[test]
+fn a_narrow_lens_calibrates_on_a_smaller_board() {
+    use roboloop::scenario::overrides::Assignment;
+    for fov in ["60.0", "45.0"] {
+        let m = roboloop::run::prepare_with(
+            Path::new("scenes/mr_scenario2.ron"),
+            None,
+            &[Assignment {
+                path: "robots[0].sensors.camera.fov_deg".into(),
+                value: fov.into(),
+            }],
+        )
+        .expect("loads");
+        let state = RunState::initial(&m).expect("state");
+        let rig = SensorRig::new(&m, &state, BackendChoice::Gl)
+            .unwrap_or_else(|e| panic!("fov {fov}: {e}"))
+            .expect("camera");
+        let c = rig.calibration(0).expect("calibrated");
+        assert!(
+            c.reprojection_rms_px < 0.5,
+            "fov {fov}: rms {}",
+            c.reprojection_rms_px
+        );
+        assert!(
+            c.max_difference_px < 2.0,
+            "fov {fov}: {} px from the analytic H",
+            c.max_difference_px
+        );
+    }
+}

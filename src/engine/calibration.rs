@@ -115,14 +115,40 @@ fn calibration_world(
         .apply_in_front(&Point2::new(0.5 * w, 0.6 * h))
         .ok_or_else(|| Error::Unsupported("the camera does not see the floor".into()))?;
     let foot = camera.spec.mount_position_m[0];
-    let square = (0.25 * (centre.x - foot)).clamp(0.01, 0.5);
-    // Corners at whole squares from the origin, as the procedural texture draws them.
-    let cx = (centre.x / square).round() * square;
-    let board = CheckerboardSpec {
-        inner_cols: 5,
-        inner_rows: 5,
-        square_m: square,
-        ground_from_board: Isometry2::new(Vector2::new(cx - 2.0 * square, -2.0 * square), 0.0),
+    // Squares a quarter of the centre's distance, made smaller (10 % at a time) until
+    // every corner's predicted pixel leaves room for its search and refinement windows
+    // inside the image: a camera tilted or zoomed beyond the usual (a generated world's
+    // jitter) would otherwise put the near corners at the image's edge.
+    let params = CornerParams::default();
+    let margin = f64::from(params.window_radius_px + params.search_radius_px + 1);
+    let fits = |board: &CheckerboardSpec| {
+        board.corner_ground_points().iter().all(|g| {
+            analytic.apply_in_front(g).is_some_and(|p| {
+                p.x >= margin && p.y >= margin && p.x <= w - margin && p.y <= h - margin
+            })
+        })
+    };
+    let mut square = (0.25 * (centre.x - foot)).clamp(0.01, 0.5);
+    let (board, cx) = loop {
+        // Corners at whole squares from the origin, as the procedural texture draws them.
+        let cx = (centre.x / square).round() * square;
+        let board = CheckerboardSpec {
+            inner_cols: 5,
+            inner_rows: 5,
+            square_m: square,
+            ground_from_board: Isometry2::new(Vector2::new(cx - 2.0 * square, -2.0 * square), 0.0),
+        };
+        if fits(&board) {
+            break (board, cx);
+        }
+        square *= 0.9;
+        if square < 0.01 {
+            return Err(Error::Unsupported(
+                "no checkerboard of 5 x 5 corners with squares of 1 cm or more fits in the \
+                 camera's image"
+                    .into(),
+            ));
+        }
     };
     let mut scenario = model.scenario.clone();
     let Some(mut robot) = scenario
