@@ -64,6 +64,11 @@ pub struct Args {
     /// drives itself (DAgger's data), still labelled by the renderer.
     #[arg(long)]
     keep_perception: bool,
+    /// Keep only the runs that fail, and of each only the frames of its last SECS
+    /// simulated seconds (the latest --frames-per-run of them): the frames just before a
+    /// collision, the hardest of DAgger's data when --keep-perception drives on a model.
+    #[arg(long, value_name = "SECS")]
+    before_failure: Option<f64>,
     #[command(flatten)]
     overrides: Overrides,
 }
@@ -85,8 +90,14 @@ pub fn execute(args: Args) -> anyhow::Result<ExitCode> {
         backend,
         test_block,
         keep_perception,
+        before_failure,
         overrides,
     } = args;
+    if let Some(secs) = before_failure
+        && !(secs.is_finite() && secs > 0.0)
+    {
+        anyhow::bail!("--before-failure must be a positive number of seconds, not {secs}");
+    }
     if !(0.0..=1.0).contains(&composite) {
         anyhow::bail!("--composite must be a probability in [0, 1], not {composite}");
     }
@@ -109,6 +120,7 @@ pub fn execute(args: Args) -> anyhow::Result<ExitCode> {
         sets: roboloop::scenario::overrides::pairs(&overrides.sets),
         test_block,
         keep_perception,
+        before_failure_secs: before_failure,
         ..Default::default()
     };
     if let Some(names) = floor_textures {

@@ -76,7 +76,15 @@ pub struct DatasetOptions {
     /// Drive with the scenario's own perception rather than the labels (the pairs are
     /// labelled by the renderer either way).
     pub keep_perception: bool,
+    /// Keep only the runs that end in failure, and of each only the due frames of its
+    /// last this many simulated seconds (at most `frames_per_run`, the latest): the frames
+    /// just before a collision. `None`: every run, from its start.
+    pub before_failure_secs: Option<f64>,
 }
+
+/// With [`DatasetOptions::before_failure_secs`], the runs in a row that may end without a
+/// failure before `generate` gives up.
+const MAX_RUNS_WITHOUT_FAILURE: usize = 2000;
 
 impl Default for DatasetOptions {
     fn default() -> Self {
@@ -99,6 +107,7 @@ impl Default for DatasetOptions {
             sets: Vec::new(),
             test_block: false,
             keep_perception: false,
+            before_failure_secs: None,
         }
     }
 }
@@ -186,10 +195,25 @@ pub fn generate(
             out_dir,
             &mut manifest,
             &mut frames,
-        )?;
+        )
+        .map_err(|e| match e {
+            // A scenario's own error already names its file and field.
+            Error::Scenario(_) => e,
+            e => Error::Unsupported(format!(
+                "dataset: {} with seed {seed}: {e}",
+                scene.display()
+            )),
+        })?;
         if frames.len() == before {
             empty_runs += 1;
-            if empty_runs >= scenes.len() * 3 {
+            if options.before_failure_secs.is_some() {
+                if empty_runs >= MAX_RUNS_WITHOUT_FAILURE {
+                    return Err(Error::Unsupported(format!(
+                        "dataset: {empty_runs} runs in a row ended without a failure \
+                         (--before-failure keeps only failed runs)"
+                    )));
+                }
+            } else if empty_runs >= scenes.len() * 3 {
                 return Err(Error::Unsupported(format!(
                     "dataset: {} runs in a row produced no frame (does every scenario have \
                      a camera?)",
@@ -272,6 +296,14 @@ fn render_run(
     let mut label = Vec::new();
     let mut composite_rng = stream(seed, "dataset/composite");
     let mut seen = vec![0u64; model.robots.len()];
+    let first = frames.len();
+    // Keeping only a failed run's end, the run's frames are all written first and
+    // trimmed when it ends.
+    let per_run_cap = if options.before_failure_secs.is_some() {
+        usize::MAX
+    } else {
+        options.frames_per_run
+    };
     loop {
         let n = state.step;
         let ending = tick(&model, &mut state, Some(&mut rig), &mut timers);
@@ -312,10 +344,64 @@ fn render_run(
             });
             taken += 1;
         }
-        if ending.is_some() || taken >= options.frames_per_run || frames.len() >= options.frames {
+        if let (Some(ending), Some(secs)) = (&ending, options.before_failure_secs) {
+            let end_secs = n as f64 * model.dt_secs;
+            let keep = ending.outcome == crate::robots::Outcome::Failure;
+            return keep_run_end(frames, first, keep, end_secs - secs, options, out_dir);
+        }
+        let full = options.before_failure_secs.is_none() && frames.len() >= options.frames;
+        if ending.is_some() || taken >= per_run_cap || full {
             return Ok(());
         }
     }
+}
+
+/// Of the pairs a run wrote (`frames[first..]`), keeps those from `from_secs` on when
+/// `keep` (the latest `frames_per_run`, within the dataset's `frames`), renumbered to
+/// follow `frames[..first]`, and deletes the others' files.
+fn keep_run_end(
+    frames: &mut Vec<ManifestEntry>,
+    first: usize,
+    keep: bool,
+    from_secs: f64,
+    options: &DatasetOptions,
+    out_dir: &Path,
+) -> Result<(), Error> {
+    let run: Vec<ManifestEntry> = frames.drain(first..).collect();
+    let room = options
+        .frames
+        .saturating_sub(first)
+        .min(options.frames_per_run);
+    let kept: Vec<bool> = if keep {
+        let late = run.iter().filter(|f| f.time_secs >= from_secs).count();
+        let skip = run.len() - late.min(room);
+        (0..run.len()).map(|i| i >= skip).collect()
+    } else {
+        vec![false; run.len()]
+    };
+    let remove = |path: &Path| std::fs::remove_file(path).map_err(io(path));
+    for (entry, keep) in run.into_iter().zip(kept) {
+        if !keep {
+            remove(&out_dir.join(&entry.image))?;
+            remove(&out_dir.join(&entry.label))?;
+            continue;
+        }
+        let k = frames.len();
+        let image = format!("images/{k:06}.png");
+        let label = format!("labels/{k:06}.png");
+        for (from, to) in [(&entry.image, &image), (&entry.label, &label)] {
+            if from != to {
+                let target = out_dir.join(to);
+                std::fs::rename(out_dir.join(from), &target).map_err(io(&target))?;
+            }
+        }
+        frames.push(ManifestEntry {
+            image,
+            label,
+            ..entry
+        });
+    }
+    Ok(())
 }
 
 /// Starts the manifest from the first frame, or checks that `frame`'s size and
@@ -520,6 +606,83 @@ mod tests {
     use roboloop_sim::Appearance;
 
     use super::*;
+
+    /// A run that wrote pairs `first..` (every 0.5 s up to 6 s): kept from `from_secs`
+    /// on when it failed (at most `per_run`, the latest, renumbered after the earlier
+    /// runs' pairs), deleted otherwise.
+    fn run_end(keep: bool, from_secs: f64, per_run: usize) -> (Vec<ManifestEntry>, Vec<String>) {
+        let dir = std::env::temp_dir().join(format!(
+            "roboloop-keep-run-end-{}-{keep}-{from_secs}-{per_run}",
+            std::process::id()
+        ));
+        let _ = std::fs::remove_dir_all(&dir);
+        for sub in ["images", "labels"] {
+            std::fs::create_dir_all(dir.join(sub)).expect("temp dir");
+        }
+        let entry = |k: usize, t: f64| ManifestEntry {
+            image: format!("images/{k:06}.png"),
+            label: format!("labels/{k:06}.png"),
+            scenario: "s.ron".into(),
+            seed: 7,
+            time_secs: t,
+            split: "train".into(),
+        };
+        let mut frames = vec![entry(0, 0.0), entry(1, 0.5)];
+        for k in 2..14 {
+            let e = entry(k, 0.5 * (k - 2) as f64);
+            for f in [&e.image, &e.label] {
+                std::fs::write(dir.join(f), format!("{k}")).expect("write");
+            }
+            frames.push(e);
+        }
+        let options = DatasetOptions {
+            frames: 100,
+            frames_per_run: per_run,
+            ..DatasetOptions::default()
+        };
+        keep_run_end(&mut frames, 2, keep, from_secs, &options, &dir).expect("trim");
+        let mut files: Vec<String> = std::fs::read_dir(dir.join("images"))
+            .expect("read")
+            .map(|e| {
+                let p = e.expect("entry").path();
+                let body = std::fs::read_to_string(&p).expect("read");
+                format!(
+                    "{}={body}",
+                    p.file_name().unwrap_or_default().to_string_lossy()
+                )
+            })
+            .collect();
+        files.sort();
+        let _ = std::fs::remove_dir_all(&dir);
+        (frames, files)
+    }
+
+    #[test]
+    fn before_failure_keeps_a_failed_runs_last_seconds_renumbered_and_deletes_the_rest() {
+        // Failed: the pairs from 4 s on (4.0, 4.5, 5.0, 5.5), renumbered 2..6.
+        let (frames, files) = run_end(true, 4.0, 20);
+        let times: Vec<f64> = frames.iter().map(|f| f.time_secs).collect();
+        assert_eq!(times, [0.0, 0.5, 4.0, 4.5, 5.0, 5.5]);
+        assert_eq!(frames[5].image, "images/000005.png");
+        assert_eq!(frames[5].label, "labels/000005.png");
+        assert_eq!(
+            files,
+            [
+                "000002.png=10",
+                "000003.png=11",
+                "000004.png=12",
+                "000005.png=13"
+            ]
+        );
+        // At most `frames_per_run`, the latest.
+        let (frames, files) = run_end(true, 0.0, 3);
+        assert_eq!(frames.len(), 5);
+        assert_eq!(files, ["000002.png=11", "000003.png=12", "000004.png=13"]);
+        // A run that did not fail leaves nothing.
+        let (frames, files) = run_end(false, 0.0, 20);
+        assert_eq!(frames.len(), 2);
+        assert!(files.is_empty(), "{files:?}");
+    }
 
     fn corridor() -> scenario::Scenario {
         scenario::load(Path::new("scenes/mr_corridor.ron")).expect("loads")
