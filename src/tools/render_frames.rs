@@ -1,5 +1,6 @@
 //! `roboloop render`: run a scenario and write each camera's first frames as PNGs
-//! (colour, labels as a colour map, depth as a grey ramp).
+//! (colour, labels as a colour map, depth as a grey ramp, and with a model in the loop its
+//! mask against the labels').
 
 use std::path::{Path, PathBuf};
 
@@ -10,6 +11,37 @@ use crate::engine::rig::SensorRig;
 use crate::engine::state::RunState;
 use crate::engine::tick::{StageTimers, tick};
 use crate::error::Error;
+use roboloop_perception::mask::Mask;
+
+/// Writes the robot's mask against the labels' as an RGB PNG: green where both say
+/// positive (floor, road, workpiece), black where both say negative, red where the mask
+/// says positive and the labels do not (the error that drives into an obstacle), blue where
+/// the mask misses a positive pixel.
+fn write_mask_comparison(path: &Path, mask: &Mask, truth: &Mask) -> Result<(), Error> {
+    let rgb: Vec<u8> = mask
+        .data
+        .iter()
+        .zip(&truth.data)
+        .flat_map(|(&m, &t)| match (m != 0, t != 0) {
+            (true, true) => [40, 170, 60],
+            (false, false) => [0, 0, 0],
+            (true, false) => [230, 30, 30],
+            (false, true) => [40, 90, 230],
+        })
+        .collect();
+    image::save_buffer_with_format(
+        path,
+        &rgb,
+        mask.width,
+        mask.height,
+        image::ExtendedColorType::Rgb8,
+        image::ImageFormat::Png,
+    )
+    .map_err(|e| Error::Io {
+        path: path.to_owned(),
+        source: std::io::Error::other(e),
+    })
+}
 
 /// Runs `model` until every camera has taken `frames` frames (or the run ends) and writes
 /// `out_dir/<robot>/<k>_{colour,labels,depth}.png`, for every robot kind with a camera
@@ -55,6 +87,11 @@ pub fn render_frames(
             png::write_labels(&labels, &out.frame)?;
             png::write_depth(&depth, &out.frame)?;
             written.extend([colour, labels, depth]);
+            if out.segmenter.is_some() || out.external {
+                let mask = dir.join(format!("{k}_mask.png"));
+                write_mask_comparison(&mask, &out.floor, &out.truth)?;
+                written.push(mask);
+            }
         }
         if all_done || ending.is_some() {
             return Ok(written);
