@@ -53,11 +53,10 @@ fn the_papers_closed_loop_ik_fills_all_five_holes() {
         "{}",
         a.metrics["axis_offset_max_mm"]
     );
-    let (dls, _) = run(&scene());
-    assert_ne!(
-        a.trace_sha256, dls.trace_sha256,
-        "the IK option changed nothing"
-    );
+    // The run with our damped least squares is the scene's golden (tests/determinism.rs
+    // runs it).
+    let dls = std::fs::read_to_string("tests/data/golden/arm_peg_in_hole.sha256").expect("golden");
+    assert_ne!(a.trace_sha256, dls.trim(), "the IK option changed nothing");
 }
 
 #[test]

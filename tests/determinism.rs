@@ -303,29 +303,36 @@ fn shipped_scenarios_match_their_golden_digests_and_stated_outcomes() {
         .collect();
     scenes.sort();
     assert!(!scenes.is_empty());
-    let mut mismatches = Vec::new();
-    for scene in scenes {
-        let m = roboloop::prepare(&scene, None).expect("shipped scenario loads");
-        let (_, report) = trace_of(&m);
-        let stem = scene
-            .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        mismatches.extend(outcome_shortfalls(&stem, &report));
-        let golden = Path::new("tests/data/golden").join(format!("{stem}.sha256"));
-        if bless {
-            std::fs::write(&golden, format!("{}\n", report.trace_sha256)).expect("bless");
-            continue;
-        }
-        let expected = std::fs::read_to_string(&golden).unwrap_or_default();
-        if expected.trim() != report.trace_sha256 {
-            mismatches.push(format!(
-                "{}: trace digest {} != golden {:?} (re-bless if intended, see the module docs)",
-                scene.display(),
-                report.trace_sha256,
-                expected.trim()
-            ));
-        }
-    }
+    // The scenes run on rayon's threads (both cores of a CI machine): each run is
+    // deterministic on its own, and the problems are gathered in the scenes' order.
+    use rayon::prelude::*;
+    let per_scene: Vec<Vec<String>> = scenes
+        .par_iter()
+        .map(|scene| {
+            let m = roboloop::prepare(scene, None).expect("shipped scenario loads");
+            let (_, report) = trace_of(&m);
+            let stem = scene
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            let mut problems = outcome_shortfalls(&stem, &report);
+            let golden = Path::new("tests/data/golden").join(format!("{stem}.sha256"));
+            if bless {
+                std::fs::write(&golden, format!("{}\n", report.trace_sha256)).expect("bless");
+                return problems;
+            }
+            let expected = std::fs::read_to_string(&golden).unwrap_or_default();
+            if expected.trim() != report.trace_sha256 {
+                problems.push(format!(
+                    "{}: trace digest {} != golden {:?} (re-bless if intended, see the module docs)",
+                    scene.display(),
+                    report.trace_sha256,
+                    expected.trim()
+                ));
+            }
+            problems
+        })
+        .collect();
+    let mismatches: Vec<String> = per_scene.into_iter().flatten().collect();
     assert!(mismatches.is_empty(), "{}", mismatches.join("\n"));
 }

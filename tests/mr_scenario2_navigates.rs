@@ -78,11 +78,12 @@ fn it_reaches_the_goal_on_its_own_odometry() {
     let scenario = roboloop::scenario::parse_str(&src, path).expect("valid");
     let m = roboloop::engine::model::compile(scenario, path).expect("compiles");
     let (odometry, _) = roboloop::simulate(&m, std::io::sink()).expect("runs");
-    let truth = roboloop::prepare(path, None).expect("loads");
-    let (truth, _) = roboloop::simulate(&truth, std::io::sink()).expect("runs");
     assert_eq!(odometry.outcome, Outcome::Success, "{}", odometry.reason);
+    // The run on the true pose is the scene's golden (tests/determinism.rs runs it).
+    let truth = std::fs::read_to_string("tests/data/golden/mr_scenario2.sha256").expect("golden");
     assert_ne!(
-        odometry.trace_sha256, truth.trace_sha256,
+        odometry.trace_sha256,
+        truth.trim(),
         "the option changed nothing"
     );
     let error = odometry.metrics["odometry_error_m"];
