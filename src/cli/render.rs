@@ -10,7 +10,9 @@ use super::SceneArgs;
 
 /// Run a scenario and write each camera's first frames as PNGs: colour, labels as a colour
 /// map, depth as a grey ramp (out/<robot>/<k>_{colour,labels,depth}.png), for every robot
-/// with a camera (the arm's when its scan shoots).
+/// with a camera (the arm's when its scan shoots); with a model in the loop also its mask
+/// against the labels' (<k>_mask.png: green both floor, red the model's false floor, blue
+/// its missed floor).
 #[derive(clap::Args, Debug)]
 pub struct Args {
     #[command(flatten)]
