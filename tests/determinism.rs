@@ -105,7 +105,11 @@ fn snapshot_restore_mid_run_continues_identically() {
 /// state, restores it into a fresh world and a fresh sensor rig, and runs on: the trace
 /// from there on equals the uninterrupted run's, row for row.
 fn snapshot_restore_with_cameras(scene: &str, steps: u64) {
-    let m = model(scene, None);
+    snapshot_restore_of(&model(scene, None), scene, steps);
+}
+
+fn snapshot_restore_of(m: &roboloop::Model, scene: &str, steps: u64) {
+    let m = m.clone();
     let mut state = RunState::initial(&m).expect("initial state");
     let mut rig = roboloop::engine::rig::SensorRig::new(&m, &state, GL)
         .expect("rig")
@@ -148,6 +152,23 @@ fn snapshot_restore_with_cameras(scene: &str, steps: u64) {
 fn snapshot_restore_mid_run_with_the_floor_model_in_the_loop() {
     // mr_corridor: Binary-SegNet's masks drive the map, A* and DWA; 240 Hz, 10 s in.
     snapshot_restore_with_cameras("scenes/mr_corridor.ron", 2400);
+}
+
+#[test]
+fn snapshot_restore_mid_run_on_visual_odometry() {
+    // mr_scenario2 on its ORB visual odometry: the key-frame's features travel in the
+    // snapshot; 240 Hz, 6 s in.
+    let scene = "scenes/mr_scenario2.ron";
+    let m = roboloop::run::prepare_with(
+        Path::new(scene),
+        None,
+        &[roboloop::scenario::overrides::Assignment {
+            path: "robots[0].controller.localization".into(),
+            value: "VisualOdometry".into(),
+        }],
+    )
+    .expect("loads");
+    snapshot_restore_of(&m, scene, 1440);
 }
 
 #[test]

@@ -89,3 +89,34 @@ fn it_reaches_the_goal_on_its_own_odometry() {
     let error = odometry.metrics["odometry_error_m"];
     assert!(error > 0.001 && error < 0.2, "odometry error {error} m");
 }
+
+/// `localization: VisualOdometry`: ORB features on the floor, matched against a
+/// key-frame and fused with the wheels, carry the pose the map, A* and DWA work on. The
+/// robot reaches the goal, most frames give a motion, and the estimate ends within
+/// centimetres of the truth.
+#[test]
+fn it_reaches_the_goal_on_visual_odometry() {
+    let path = Path::new("scenes/mr_scenario2.ron");
+    let src = std::fs::read_to_string(path).expect("scene").replace(
+        "planner_rate_hz: 2.0,",
+        "planner_rate_hz: 2.0, localization: VisualOdometry,",
+    );
+    assert!(
+        src.contains("VisualOdometry"),
+        "the scene's controller entry moved"
+    );
+    let scenario = roboloop::scenario::parse_str(&src, path).expect("valid");
+    let m = roboloop::engine::model::compile(scenario, path).expect("compiles");
+    let (report, _) = roboloop::simulate(&m, std::io::sink()).expect("runs");
+    assert_eq!(report.outcome, Outcome::Success, "{}", report.reason);
+    let tracked = report.metrics["visual_odometry_tracked_fraction"];
+    assert!(
+        tracked > 0.8,
+        "features gave a motion in {tracked} of the frames"
+    );
+    let error = report.metrics["visual_odometry_error_m"];
+    assert!(
+        error > 0.0 && error < 0.15,
+        "visual odometry error {error} m"
+    );
+}

@@ -16,6 +16,8 @@
 //!   cells ([`BevProjector`], [`BevGrid`]).
 //! - [`pointcloud`]: a masked depth image back-projected to 3-D points.
 //! - [`icp`]: point-to-point / point-to-plane ICP and hole frames from a registered model.
+//! - [`visual_odometry`]: ORB features on the floor, matched between frames, and the
+//!   planar motion between them.
 //!
 //! Conventions ([`camera`]): OpenCV camera frame (+z forward, +x right, +y down), pixel
 //! (i, j) centred at (i + 0.5, j + 0.5), world Z up in metres, transforms named
@@ -38,6 +40,7 @@ pub mod rena;
 pub mod segnet;
 #[cfg(test)]
 mod test_support;
+pub mod visual_odometry;
 
 pub use birdseye::{BevGrid, BevProjector, BevSpec, CellObservation, ObstacleMode};
 pub use boundary_score::bf_score;

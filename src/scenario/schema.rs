@@ -500,8 +500,10 @@ pub struct NavigationSpec {
     /// and mount).
     pub homography: HomographySource,
     /// Which pose the map, A* and DWA work on: `GroundTruth` (the default: the simulator's
-    /// pose of the chassis) or `Odometry` (the robot's own dead reckoning from its wheel
-    /// encoders, drifting as the wheels slip; the task is still judged on the true pose).
+    /// pose of the chassis), `Odometry` (the robot's own dead reckoning from its wheel
+    /// encoders, drifting as the wheels slip) or `VisualOdometry` (ORB features on the
+    /// floor tracked between camera frames, fused with the wheels'); the task is still
+    /// judged on the true pose.
     pub localization: Localization,
     /// A periodic replan keeps the current path unless the new path's cost (A*'s safety
     /// cost, from the robot to the goal) is lower by more than this fraction of it (as
@@ -527,6 +529,11 @@ pub enum Localization {
     /// Dead reckoning from the wheel encoders (midpoint integration of the wheel
     /// arc lengths), from the start pose.
     Odometry,
+    /// ORB features on the floor (oriented FAST-9 corners, steered BRIEF) tracked from
+    /// camera frame to camera frame, the planar motion fitted to them and fused with the
+    /// wheel odometry's, from the start pose (indoor-segmentation-navigation.txt tracks
+    /// ORB key-points across frames).
+    VisualOdometry,
 }
 
 /// Where a rover's ground homography comes from (see [`NavigationSpec::homography`]).

@@ -29,6 +29,7 @@ use crate::scenario::{ControllerSpec, RobotSpec, Scenario};
 pub mod navigation;
 pub mod optimal;
 mod robot;
+pub mod visual;
 
 use navigation::{NavScratch, NavState};
 
@@ -119,6 +120,8 @@ pub struct RoverState {
     pub nav: Option<NavState>,
     /// The caller's command for the next control instant (controller `External`).
     pub external: Option<crate::robots::Command>,
+    /// The visual odometry (`localization: VisualOdometry`).
+    pub visual: Option<visual::VisualOdometryState>,
 }
 
 /// Running metrics of one wheeled robot.

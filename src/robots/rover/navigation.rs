@@ -20,6 +20,7 @@ use roboloop_control::{
     AStarPlanner, CostGrid, DwaInput, DwaPlanner, DwaState, GridMap, Path, PathSmoother, Pose2,
     SteeringMeter, VelocityCommand,
 };
+use roboloop_perception::visual_odometry::{MotionParams, OrbExtractor, OrbParams};
 use roboloop_perception::{
     BevGrid, BevProjector, BevSpec, CellObservation, Homography, Mask, Morphology, ObstacleMode,
     StructuringElement, analytic_ground_homography,
@@ -79,6 +80,14 @@ impl NavState {
 
 /// The planners' buffers and the cost grid: no simulation state.
 pub struct NavScratch {
+    /// The visual odometry's feature extractor.
+    pub orb: OrbExtractor,
+    /// The visual odometry's motion fit.
+    pub motion: MotionParams,
+    /// The ground homography in use: the robot's floor frame to pixels.
+    pub ground_to_pixel: Homography,
+    /// Its inverse, pixels to the robot's floor frame.
+    pub ground_from_pixel: Homography,
     projector: BevProjector,
     bev: BevGrid,
     /// Per view cell (row-major, like `bev.cells`): its centre in the robot's floor frame,
@@ -164,6 +173,7 @@ impl NavScratch {
         };
         let h = ground_homography(robot)?;
         let projector = projector(spec, robot, nav, &h)?;
+        let ground_from_pixel = h.inverse()?;
         let bev = projector.new_grid();
         let view_cells = (0..spec.cells_y)
             .flat_map(|iy| (0..spec.cells_x).map(move |ix| (ix, iy)))
@@ -202,6 +212,10 @@ impl NavScratch {
             astar: AStarPlanner::new(nav.tuning.astar.clone()),
             smoother: PathSmoother::new(nav.tuning.smoothing.clone()),
             dwa: DwaPlanner::new(nav.tuning.dwa.clone()),
+            orb: OrbExtractor::new(OrbParams::default()),
+            motion: MotionParams::default(),
+            ground_from_pixel,
+            ground_to_pixel: h,
         })
     }
 
@@ -214,6 +228,8 @@ impl NavScratch {
         h: &Homography,
     ) -> Result<(), Error> {
         self.projector = projector(*self.projector.spec(), robot, nav, h)?;
+        self.ground_from_pixel = h.inverse()?;
+        self.ground_to_pixel = *h;
         Ok(())
     }
 

@@ -30,6 +30,9 @@ impl Robot for RoverModel {
         let encoders = body.read_encoders(world);
         let mut odometry = Odometry::new(self.start);
         odometry.update(&self.params.geometry(), encoders);
+        let visual = matches!(&self.controller, Controller::Navigation(n)
+            if n.tuning.localization == crate::scenario::Localization::VisualOdometry)
+        .then(|| visual::VisualOdometryState::new(self.start, odometry.pose));
         Ok(RoverState {
             body,
             index,
@@ -48,6 +51,7 @@ impl Robot for RoverModel {
             camera_rng: crate::rng::stream(seed, &format!("camera/{}", self.name)),
             nav,
             external: None,
+            visual,
         })
     }
 
@@ -151,6 +155,20 @@ impl Robot for RoverModel {
         if let Some(iou) = scratch.out.segment(&self.positive_classes)? {
             state.metrics.mask_iou_sum += iou;
             state.metrics.mask_frames += 1;
+        }
+        if let (Some(vo), Some(nav_scratch)) = (state.visual.as_mut(), scratch.nav.as_ref()) {
+            vo.update(
+                &nav_scratch.orb,
+                &nav_scratch.motion,
+                &scratch.out.frame.color_rgba,
+                &scratch.out.floor,
+                visual::GroundMaps {
+                    to_pixel: &nav_scratch.ground_to_pixel,
+                    from_pixel: &nav_scratch.ground_from_pixel,
+                },
+                state.odometry.pose,
+                self.params.geometry().track_width_m,
+            );
         }
         let pose = self.navigation_pose(state);
         if let (Controller::Navigation(nav), Some(nav_state), Some(nav_scratch)) =
@@ -357,6 +375,18 @@ impl Robot for RoverModel {
             "odometry_error_m".into(),
             gt.distance_to(&state.odometry.pose),
         );
+        if let Some(vo) = &state.visual {
+            m.insert(
+                "visual_odometry_error_m".into(),
+                gt.distance_to(&vo.pose(&state.odometry.pose)),
+            );
+            if vo.frames > 0 {
+                m.insert(
+                    "visual_odometry_tracked_fraction".into(),
+                    vo.estimated_frames as f64 / vo.frames as f64,
+                );
+            }
+        }
         m.insert(
             "distance_to_goal_m".into(),
             (gt.x - self.goal_m[0]).hypot(gt.y - self.goal_m[1]),
@@ -465,15 +495,20 @@ impl Robot for RoverModel {
 }
 
 impl RoverModel {
-    /// The pose the navigation pipeline works on: the odometry's with
-    /// `localization: Odometry`, else the ground truth (`GoToGoal` always uses the truth).
+    /// The pose the navigation pipeline works on: the wheel odometry's with
+    /// `localization: Odometry`, the visual odometry's with `VisualOdometry`, else the
+    /// ground truth (`GoToGoal` always uses the truth).
     fn navigation_pose(&self, state: &RoverState) -> Pose2 {
+        use crate::scenario::Localization;
         match &self.controller {
-            Controller::Navigation(n)
-                if n.tuning.localization == crate::scenario::Localization::Odometry =>
-            {
-                state.odometry.pose
-            }
+            Controller::Navigation(n) => match n.tuning.localization {
+                Localization::GroundTruth => state.ground_truth,
+                Localization::Odometry => state.odometry.pose,
+                Localization::VisualOdometry => state
+                    .visual
+                    .as_ref()
+                    .map_or(state.odometry.pose, |vo| vo.pose(&state.odometry.pose)),
+            },
             _ => state.ground_truth,
         }
     }
