@@ -53,6 +53,9 @@ pub struct VisualOdometryState {
 pub const KEYFRAME_DISTANCE_M: f64 = 0.1;
 /// Turn from the key-frame after which the next frame becomes the key-frame, radians.
 pub const KEYFRAME_YAW_RAD: f64 = 0.15;
+/// A visual motion further from the wheels' than this many standard deviations of their
+/// difference (plus 1 cm, 0.02 rad) is dropped.
+pub const GATE_SIGMAS: f64 = 3.0;
 
 /// `a⁻¹ ∘ b`: pose `b` in the frame of pose `a`.
 fn relative(a: &Pose2, b: &Pose2) -> Pose2 {
@@ -126,8 +129,7 @@ impl VisualOdometryState {
                 .map(|&(_, j)| current[j].ground_m.into())
                 .collect();
             tracked = estimate_planar_motion(&prev, &prev_px, &cur, ground.to_pixel, motion);
-            if let Some(m) = &tracked {
-                self.estimated_frames += 1;
+            if let Some(m) = tracked {
                 let n = m.inliers as f64;
                 // A corner's position is good to about a third of a pixel at best.
                 let sigma_m = m.rms_px.max(0.3) * m.metres_per_px;
@@ -141,11 +143,25 @@ impl VisualOdometryState {
                 let fuse = |w: f64, v: f64, var_w: f64, var_v: f64| {
                     (w / var_w + v / var_v) / (1.0 / var_w + 1.0 / var_v)
                 };
-                step = Pose2::new(
-                    fuse(wheel.x, m.translation_m[0], var_w_xy, var_vo_xy),
-                    fuse(wheel.y, m.translation_m[1], var_w_xy, var_vo_xy),
-                    fuse(wheel.yaw, m.yaw_rad, var_w_yaw, var_vo_yaw),
-                );
+                // A motion the wheels cannot have made (beyond GATE_SIGMAS of both
+                // errors, plus a floor) is a false consensus, e.g. on a repeating tile
+                // pattern: it is dropped.
+                let agrees = |w: f64, v: f64, var: f64, floor: f64| {
+                    (w - v).abs() <= GATE_SIGMAS * var.sqrt() + floor
+                };
+                let consistent = agrees(wheel.x, m.translation_m[0], var_w_xy + var_vo_xy, 0.01)
+                    && agrees(wheel.y, m.translation_m[1], var_w_xy + var_vo_xy, 0.01)
+                    && agrees(wheel.yaw, m.yaw_rad, var_w_yaw + var_vo_yaw, 0.02);
+                if consistent {
+                    self.estimated_frames += 1;
+                    step = Pose2::new(
+                        fuse(wheel.x, m.translation_m[0], var_w_xy, var_vo_xy),
+                        fuse(wheel.y, m.translation_m[1], var_w_xy, var_vo_xy),
+                        fuse(wheel.yaw, m.yaw_rad, var_w_yaw, var_vo_yaw),
+                    );
+                } else {
+                    tracked = None;
+                }
             }
         }
         self.pose = compose(&self.key_pose, &step);
