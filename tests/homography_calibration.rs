@@ -85,17 +85,7 @@ fn the_pipeline_calibrates_its_homography_by_default_and_analytic_is_the_old_pip
     let rig = SensorRig::new(&calibrated, &state, BackendChoice::Gl)
         .expect("renderer")
         .expect("camera");
-    let c = rig.calibration(0).expect("calibrated");
-    assert!(
-        c.reprojection_rms_px < 0.5,
-        "corner rms {}",
-        c.reprojection_rms_px
-    );
-    assert!(
-        c.max_difference_px < 2.0,
-        "{} px from the analytic H",
-        c.max_difference_px
-    );
+    assert_fits(&rig, "the default lens");
     drop(rig);
 
     let analytic = roboloop::run::prepare_with(
@@ -147,16 +137,22 @@ fn a_narrow_lens_calibrates_on_a_smaller_board() {
         let rig = SensorRig::new(&m, &state, BackendChoice::Gl)
             .unwrap_or_else(|e| panic!("fov {fov}: {e}"))
             .expect("camera");
-        let c = rig.calibration(0).expect("calibrated");
-        assert!(
-            c.reprojection_rms_px < 0.5,
-            "fov {fov}: rms {}",
-            c.reprojection_rms_px
-        );
-        assert!(
-            c.max_difference_px < 2.0,
-            "fov {fov}: {} px from the analytic H",
-            c.max_difference_px
-        );
+        assert_fits(&rig, &format!("fov {fov}"));
     }
+}
+
+/// The rig's calibration fits its corners within 0.5 px RMS and agrees with the analytic
+/// H within 2 px over the bird's-eye view's range.
+fn assert_fits(rig: &SensorRig, what: &str) {
+    let c = rig.calibration(0).expect("calibrated");
+    assert!(
+        c.reprojection_rms_px < 0.5,
+        "{what}: corner rms {}",
+        c.reprojection_rms_px
+    );
+    assert!(
+        c.max_difference_px < 2.0,
+        "{what}: {} px from the analytic H",
+        c.max_difference_px
+    );
 }

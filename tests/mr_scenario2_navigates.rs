@@ -66,18 +66,7 @@ fn without_obstacle_boundaries_in_the_map_it_collides() {
 /// estimate it drove on ends centimetres from the truth.
 #[test]
 fn it_reaches_the_goal_on_its_own_odometry() {
-    let path = Path::new("scenes/mr_scenario2.ron");
-    let src = std::fs::read_to_string(path).expect("scene").replace(
-        "planner_rate_hz: 2.0,",
-        "planner_rate_hz: 2.0, localization: Odometry,",
-    );
-    assert!(
-        src.contains("Odometry"),
-        "the scene's controller entry moved"
-    );
-    let scenario = roboloop::scenario::parse_str(&src, path).expect("valid");
-    let m = roboloop::engine::model::compile(scenario, path).expect("compiles");
-    let (odometry, _) = roboloop::simulate(&m, std::io::sink()).expect("runs");
+    let odometry = run_localized("Odometry");
     assert_eq!(odometry.outcome, Outcome::Success, "{}", odometry.reason);
     // The run on the true pose is the scene's golden (tests/determinism.rs runs it).
     let truth = std::fs::read_to_string("tests/data/golden/mr_scenario2.sha256").expect("golden");
@@ -96,18 +85,7 @@ fn it_reaches_the_goal_on_its_own_odometry() {
 /// centimetres of the truth.
 #[test]
 fn it_reaches_the_goal_on_visual_odometry() {
-    let path = Path::new("scenes/mr_scenario2.ron");
-    let src = std::fs::read_to_string(path).expect("scene").replace(
-        "planner_rate_hz: 2.0,",
-        "planner_rate_hz: 2.0, localization: VisualOdometry,",
-    );
-    assert!(
-        src.contains("VisualOdometry"),
-        "the scene's controller entry moved"
-    );
-    let scenario = roboloop::scenario::parse_str(&src, path).expect("valid");
-    let m = roboloop::engine::model::compile(scenario, path).expect("compiles");
-    let (report, _) = roboloop::simulate(&m, std::io::sink()).expect("runs");
+    let report = run_localized("VisualOdometry");
     assert_eq!(report.outcome, Outcome::Success, "{}", report.reason);
     let tracked = report.metrics["visual_odometry_tracked_fraction"];
     assert!(
@@ -119,4 +97,20 @@ fn it_reaches_the_goal_on_visual_odometry() {
         error > 0.0 && error < 0.15,
         "visual odometry error {error} m"
     );
+}
+
+/// `mr_scenario2` on its labels with `controller.localization: <localization>`.
+fn run_localized(localization: &str) -> roboloop::Report {
+    let path = Path::new("scenes/mr_scenario2.ron");
+    let src = std::fs::read_to_string(path).expect("scene").replace(
+        "planner_rate_hz: 2.0,",
+        &format!("planner_rate_hz: 2.0, localization: {localization},"),
+    );
+    assert!(
+        src.contains(localization),
+        "the scene's controller entry moved"
+    );
+    let scenario = roboloop::scenario::parse_str(&src, path).expect("valid");
+    let m = roboloop::engine::model::compile(scenario, path).expect("compiles");
+    roboloop::simulate(&m, std::io::sink()).expect("runs").0
 }
