@@ -173,27 +173,30 @@ impl OrbExtractor {
             imageproc::image::Luma([((77 * r + 150 * g + 29 * b) >> 8) as u8])
         });
         let margin = PATTERN_RADIUS.ceil() as u32 + 1;
-        // Every corner, strongest first; the floor's kept afterwards.
-        let corners = imageproc::corners::oriented_fast(
-            &grey,
-            Some(self.params.fast_threshold),
-            usize::MAX,
-            margin,
-            Some(0),
-        );
+        // Every corner away from the border, strongest first (a stable sort: equal scores
+        // keep their raster order); the floor's kept afterwards, and only the kept ones
+        // are oriented.
+        let mut corners: Vec<_> =
+            imageproc::corners::corners_fast9(&grey, self.params.fast_threshold)
+                .into_iter()
+                .filter(|c| {
+                    (margin..w - margin).contains(&c.x) && (margin..h - margin).contains(&c.y)
+                })
+                .collect();
+        corners.sort_by(|a, b| b.score.total_cmp(&a.score));
         let smooth = imageproc::filter::gaussian_blur_f32(&grey, self.params.smoothing_sigma_px);
+        let smooth = smooth.as_raw();
         let at = |x: f32, y: f32| {
-            let (x, y) = (x.round() as i64, y.round() as i64);
-            let x = x.clamp(0, i64::from(w) - 1) as u32;
-            let y = y.clamp(0, i64::from(h) - 1) as u32;
-            smooth.get_pixel(x, y).0[0]
+            let x = round(x).clamp(0, i64::from(w) - 1) as usize;
+            let y = round(y).clamp(0, i64::from(h) - 1) as usize;
+            smooth[y * w as usize + x]
         };
         let mut out = Vec::new();
         for c in corners {
             if out.len() >= self.params.max_features {
                 break;
             }
-            let (x, y) = (c.corner.x, c.corner.y);
+            let (x, y) = (c.x, c.y);
             if !floor.get(x, y) {
                 continue;
             }
@@ -205,7 +208,7 @@ impl OrbExtractor {
                 continue;
             }
             // The orientation is in a y-up frame; pixel rows grow downwards.
-            let (s, co) = c.orientation.sin_cos();
+            let (s, co) = intensity_centroid(&grey, x, y, ORIENTATION_RADIUS).sin_cos();
             let (fx, fy) = (x as f32, y as f32);
             let rotate = |p: [f32; 2]| (fx + co * p[0] - s * p[1], fy - (s * p[0] + co * p[1]));
             let mut descriptor = [0u64; 4];
@@ -224,6 +227,48 @@ impl OrbExtractor {
         }
         out
     }
+}
+
+/// `x.round()` as an integer, without the C library's `roundf` (a call per test point
+/// otherwise, a tenth of a visual-odometry run): from 0.5 up, `x + 0.5` is exact or
+/// rounds within the same integer, so its truncation is the rounded value.
+fn round(x: f32) -> i64 {
+    if x >= 0.5 {
+        (x + 0.5) as i64
+    } else {
+        x.round() as i64
+    }
+}
+
+/// Half-width of the patch whose intensity centroid orients a corner, pixels (ORB's 31 x
+/// 31 patch).
+const ORIENTATION_RADIUS: u32 = 15;
+
+/// The orientation of the patch around `(x, y)` (clipped to the image): the angle of its
+/// intensity centroid, in a y-up frame (Rublee et al. 2011). The same sums as
+/// `imageproc::corners::oriented_fast`, whose helper is private; here it runs only on
+/// the corners kept, not on every corner of the frame.
+fn intensity_centroid(image: &ByteImage, x: u32, y: u32, radius: u32) -> f32 {
+    let (width, height) = image.dimensions();
+    let (x0, y0) = (x.saturating_sub(radius), y.saturating_sub(radius));
+    let (x1, y1) = ((x + radius + 1).min(width), (y + radius + 1).min(height));
+    let (raw, stride) = (image.as_raw(), width as usize);
+    let r = radius as i32;
+    // Offsets counted from the clipped patch's corner, as imageproc counts them; integer
+    // sums, so the order of the additions does not matter.
+    let (mut mx, mut my) = (0i32, 0i32);
+    for (row, py) in (y0..y1).enumerate() {
+        let start = py as usize * stride;
+        let line = &raw[start + x0 as usize..start + x1 as usize];
+        let (mut sum, mut weighted) = (0i32, 0i32);
+        for (column, &v) in line.iter().enumerate() {
+            sum += i32::from(v);
+            weighted += (column as i32 - r) * i32::from(v);
+        }
+        mx += weighted;
+        my += (r - row as i32) * sum;
+    }
+    -(my as f32).atan2(mx as f32)
 }
 
 fn hamming(a: &[u64; 4], b: &[u64; 4]) -> u32 {
@@ -391,6 +436,55 @@ mod tests {
             .iter()
             .map(|q| Point2::new(c * q.x - s * q.y + t[0], s * q.x + c * q.y + t[1]))
             .collect()
+    }
+
+    #[test]
+    fn round_is_the_standard_rounding() {
+        let mut x = -3.0f32;
+        while x < 300.0 {
+            for v in [x, x.next_up(), x.next_down()] {
+                assert_eq!(round(v), v.round() as i64, "{v}");
+            }
+            x += 0.25;
+        }
+        for v in [0.49999997f32, 0.5, 1.5, 2.5, 8_388_607.5, 1e9] {
+            assert_eq!(round(v), v.round() as i64, "{v}");
+        }
+    }
+
+    /// The corners kept and their orientations are imageproc's `oriented_fast`'s, to the
+    /// bit: the same FAST-9 corners in the same order, the same centroid sums.
+    #[test]
+    fn corners_and_orientations_are_oriented_fasts() {
+        let (w, h) = (96u32, 80u32);
+        let grey = ByteImage::from_fn(w, h, |x, y| {
+            let v = (x * 37 + y * 11) ^ (x * y / 7);
+            imageproc::image::Luma([(v.wrapping_mul(2_654_435_761) >> 24) as u8])
+        });
+        let margin = 14;
+        let reference =
+            imageproc::corners::oriented_fast(&grey, Some(12), usize::MAX, margin, Some(0));
+        let mut ours: Vec<_> = imageproc::corners::corners_fast9(&grey, 12)
+            .into_iter()
+            .filter(|c| (margin..w - margin).contains(&c.x) && (margin..h - margin).contains(&c.y))
+            .collect();
+        ours.sort_by(|a, b| b.score.total_cmp(&a.score));
+        assert!(reference.len() > 50, "{} corners", reference.len());
+        assert_eq!(ours.len(), reference.len());
+        for (c, r) in ours.iter().zip(&reference) {
+            assert_eq!(
+                (c.x, c.y, c.score),
+                (r.corner.x, r.corner.y, r.corner.score)
+            );
+            let o = intensity_centroid(&grey, c.x, c.y, ORIENTATION_RADIUS);
+            assert_eq!(
+                o.to_bits(),
+                r.orientation.to_bits(),
+                "at ({}, {})",
+                c.x,
+                c.y
+            );
+        }
     }
 
     #[test]
