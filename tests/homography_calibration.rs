@@ -91,10 +91,19 @@ fn the_pipeline_calibrates_its_homography_by_default_and_analytic_is_the_old_pip
     let analytic = roboloop::run::prepare_with(
         scene,
         None,
-        &[Assignment {
-            path: "robots[0].controller.homography".into(),
-            value: "Analytic".into(),
-        }],
+        &[
+            Assignment {
+                path: "robots[0].controller.homography".into(),
+                value: "Analytic".into(),
+            },
+            // The encoders of that time: exact angles, a perfectly known robot.
+            Assignment {
+                path: "robots[0].sensors.encoders".into(),
+                value: r#"{"counts_per_revolution": 0, "noise_std_counts": 0.0,
+                    "radius_error_std": 0.0, "track_width_error_std": 0.0}"#
+                    .into(),
+            },
+        ],
     )
     .expect("loads");
     let state = RunState::initial(&analytic).expect("state");
@@ -105,7 +114,8 @@ fn the_pipeline_calibrates_its_homography_by_default_and_analytic_is_the_old_pip
     drop(rig);
     let (report, _) = roboloop::run::simulate_from(&analytic, state, BackendChoice::Gl, Vec::new())
         .expect("runs");
-    // The golden digest of scenes/mr_scenario2.ron before the calibrated default.
+    // The golden digest of scenes/mr_scenario2.ron before the calibrated default (and
+    // before the encoders counted and erred).
     assert_eq!(
         report.trace_sha256,
         "2def114a4aac49ea5917835d1e21c3a93917d8274670a9dec1e8ae078fa4e307"

@@ -1,16 +1,37 @@
 //! The shipped differential-robot scenario drives from S to G without touching an
-//! obstacle, over several seeds of obstacle jitter; odometry stays within 2 % of the path.
+//! obstacle, over several seeds of obstacle jitter. The odometry of a perfectly known
+//! robot (ideal encoders) drifts by the wheels' slip alone, within 2 % of the path; the
+//! default encoders' calibration errors add to it, within 6 %.
 
 use std::path::Path;
 
 use roboloop::Outcome;
+use roboloop::scenario::overrides::Assignment;
 
 #[test]
 fn reaches_the_goal_without_collisions_over_seeds() {
+    let ideal = Assignment {
+        path: "robots[0].sensors.encoders".into(),
+        value: r#"{"counts_per_revolution": 0, "noise_std_counts": 0.0,
+            "radius_error_std": 0.0, "track_width_error_std": 0.0}"#
+            .into(),
+    };
+    let scene = Path::new("scenes/mr_go_to_goal.ron");
     for seed in 0..5 {
-        let m =
-            roboloop::prepare(Path::new("scenes/mr_go_to_goal.ron"), Some(seed)).expect("loads");
+        let m = roboloop::prepare(scene, Some(seed)).expect("loads");
+        let (realistic, _) = roboloop::simulate(&m, std::io::sink()).expect("runs");
+        let m = roboloop::run::prepare_with(scene, Some(seed), std::slice::from_ref(&ideal))
+            .expect("loads");
         let (report, _) = roboloop::simulate(&m, std::io::sink()).expect("runs");
+        assert_ne!(
+            realistic.trace_sha256, report.trace_sha256,
+            "seed {seed}: the encoders changed nothing"
+        );
+        let drift = realistic.metrics["odometry_error_m"] / realistic.metrics["path_length_m"];
+        assert!(
+            drift < 0.06,
+            "seed {seed}: odometry drift {drift} of the path"
+        );
         assert_eq!(
             report.outcome,
             Outcome::Success,
@@ -24,7 +45,7 @@ fn reaches_the_goal_without_collisions_over_seeds() {
         assert!(metric("time_to_goal_secs") < 15.0, "seed {seed}");
         assert!(
             metric("odometry_error_m") < 0.02 * path,
-            "seed {seed}: odometry drift"
+            "seed {seed}: odometry drift of a perfectly known robot"
         );
     }
 }

@@ -102,14 +102,10 @@ fn it_reaches_the_goal_on_visual_odometry() {
 /// `mr_scenario2` on its labels with `controller.localization: <localization>`.
 fn run_localized(localization: &str) -> roboloop::Report {
     let path = Path::new("scenes/mr_scenario2.ron");
-    let src = std::fs::read_to_string(path).expect("scene").replace(
-        "planner_rate_hz: 2.0,",
-        &format!("planner_rate_hz: 2.0, localization: {localization},"),
-    );
-    assert!(
-        src.contains(localization),
-        "the scene's controller entry moved"
-    );
+    let pinned = "localization: GroundTruth,";
+    let src = std::fs::read_to_string(path).expect("scene");
+    assert!(src.contains(pinned), "the scene's localization entry moved");
+    let src = src.replace(pinned, &format!("localization: {localization},"));
     let scenario = roboloop::scenario::parse_str(&src, path).expect("valid");
     let m = roboloop::engine::model::compile(scenario, path).expect("compiles");
     roboloop::simulate(&m, std::io::sink()).expect("runs").0

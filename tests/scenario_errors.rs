@@ -286,3 +286,45 @@ fn map_fusion_and_replanning_parameters_are_checked() {
         );
     }
 }
+
+#[test]
+fn wheel_encoder_errors_are_checked_and_only_wheeled_robots_take_them() {
+    let path = Path::new("scenes/mr_scenario2.ron");
+    let src = std::fs::read_to_string(path).expect("scene").replacen(
+        "sensors: (",
+        "sensors: (encoders: (radius_error_std: 0.5, noise_std_counts: -1.0),",
+        1,
+    );
+    let errs = match roboloop::scenario::parse_str(&src, path) {
+        Err(Error::Scenario(list)) => list.iter().map(ToString::to_string).collect::<Vec<_>>(),
+        other => panic!("expected located errors, got {other:?}"),
+    };
+    let line = line_of(&src, "radius_error_std");
+    for tail in [
+        "robots[0].sensors.encoders.radius_error_std: 0.5 is out of range [0, 0.1]",
+        "robots[0].sensors.encoders.noise_std_counts: -1 is out of range [0, 1000]",
+    ] {
+        assert!(
+            errs.iter().any(
+                |e| e.starts_with(&format!("scenes/mr_scenario2.ron:{line}:")) && e.ends_with(tail)
+            ),
+            "{tail} not in {errs:#?}"
+        );
+    }
+    let path = Path::new("scenes/uav_road.ron");
+    let src = std::fs::read_to_string(path).expect("scene").replacen(
+        "sensors: (",
+        "sensors: (encoders: (counts_per_revolution: 0),",
+        1,
+    );
+    let errs = match roboloop::scenario::parse_str(&src, path) {
+        Err(Error::Scenario(list)) => list.iter().map(ToString::to_string).collect::<Vec<_>>(),
+        other => panic!("expected located errors, got {other:?}"),
+    };
+    assert!(
+        errs.iter()
+            .any(|e| e
+                .ends_with("robots[0].sensors.encoders: only a wheeled robot has wheel encoders")),
+        "{errs:#?}"
+    );
+}

@@ -100,12 +100,23 @@ impl Odometry {
 
     /// Integrates one encoder reading and returns the new pose estimate.
     pub fn update(&mut self, geometry: &DiffDriveGeometry, reading: WheelEncoders) -> Pose2 {
+        let r = geometry.wheel_radius_m;
+        self.update_with(reading, [r, r], geometry.track_width_m)
+    }
+
+    /// Integrates one encoder reading with the wheel radii (left, right) and the track
+    /// width the odometry believes, which a real robot knows only to its calibration.
+    pub fn update_with(
+        &mut self,
+        reading: WheelEncoders,
+        wheel_radii_m: [f64; 2],
+        track_width_m: f64,
+    ) -> Pose2 {
         if let Some(last) = self.last {
-            let r = geometry.wheel_radius_m;
-            let dl = r * (reading.left_rad - last.left_rad);
-            let dr = r * (reading.right_rad - last.right_rad);
+            let dl = wheel_radii_m[0] * (reading.left_rad - last.left_rad);
+            let dr = wheel_radii_m[1] * (reading.right_rad - last.right_rad);
             let ds = 0.5 * (dl + dr);
-            let dyaw = (dr - dl) / geometry.track_width_m;
+            let dyaw = (dr - dl) / track_width_m;
             let mid = self.pose.yaw + 0.5 * dyaw;
             self.pose.x += ds * mid.cos();
             self.pose.y += ds * mid.sin();

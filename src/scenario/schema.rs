@@ -268,12 +268,56 @@ pub struct StartSpec {
     pub along_road_m: Option<f64>,
 }
 
-/// The sensors of a robot. Wheel encoders are always read at the physics rate.
+/// The sensors of a robot.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SensorsSpec {
     /// An optional monocular camera.
     pub camera: Option<CameraSpec>,
+    /// A wheeled robot's wheel encoders, read at the physics rate (the other kinds have
+    /// none).
+    pub encoders: EncoderSpec,
+}
+
+/// Wheel encoders and the calibration the odometry works with. The default is a
+/// quadrature encoder of 4096 counts per wheel revolution on a robot whose wheel radii
+/// are known to 0.2 % and whose effective track width to 1 % (an uncalibrated robot:
+/// UMBmark-style calibration narrows both about tenfold); [`EncoderSpec::IDEAL`] reads
+/// the exact angles of a perfectly known robot.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EncoderSpec {
+    /// Counts per wheel revolution after quadrature decoding; 0 reads the exact angle.
+    pub counts_per_revolution: u32,
+    /// Gaussian jitter on each reading before it is counted, counts (std; it does not
+    /// accumulate: each reading counts the true angle plus a fresh draw).
+    pub noise_std_counts: f64,
+    /// Std of each wheel's radius error: the odometry's radius is the true one times
+    /// `1 + e`, `e` drawn once per run from the seed, per wheel.
+    pub radius_error_std: f64,
+    /// Std of the effective track width's error, drawn once per run like the radii.
+    pub track_width_error_std: f64,
+}
+
+impl EncoderSpec {
+    /// Exact wheel angles and a perfectly calibrated robot.
+    pub const IDEAL: Self = Self {
+        counts_per_revolution: 0,
+        noise_std_counts: 0.0,
+        radius_error_std: 0.0,
+        track_width_error_std: 0.0,
+    };
+}
+
+impl Default for EncoderSpec {
+    fn default() -> Self {
+        Self {
+            counts_per_revolution: 4096,
+            noise_std_counts: 0.0,
+            radius_error_std: 0.002,
+            track_width_error_std: 0.01,
+        }
+    }
 }
 
 /// A pinhole camera fixed to the robot.
@@ -499,11 +543,12 @@ pub struct NavigationSpec {
     /// Levenberg-Marquardt) or `Analytic` (`H = K [r1 r2 t]` from the camera's intrinsics
     /// and mount).
     pub homography: HomographySource,
-    /// Which pose the map, A* and DWA work on: `GroundTruth` (the default: the simulator's
-    /// pose of the chassis), `Odometry` (the robot's own dead reckoning from its wheel
-    /// encoders, drifting as the wheels slip) or `VisualOdometry` (ORB features on the
-    /// floor tracked between camera frames, fused with the wheels'); the task is still
-    /// judged on the true pose.
+    /// Which pose the map, A* and DWA work on: `VisualOdometry` (the default: ORB
+    /// features on the floor tracked between camera frames, fused with the wheels'),
+    /// `Odometry` (the robot's own dead reckoning from its wheel encoders, drifting as
+    /// the wheels slip and as its calibration errs) or `GroundTruth` (the simulator's
+    /// pose of the chassis, which the shipped scenes name); the task is still judged on
+    /// the true pose.
     pub localization: Localization,
     /// A periodic replan keeps the current path unless the new path's cost (A*'s safety
     /// cost, from the robot to the goal) is lower by more than this fraction of it (as
@@ -524,15 +569,15 @@ pub struct NavigationSpec {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Localization {
     /// The simulator's pose of the chassis.
-    #[default]
     GroundTruth,
     /// Dead reckoning from the wheel encoders (midpoint integration of the wheel
     /// arc lengths), from the start pose.
     Odometry,
-    /// ORB features on the floor (oriented FAST-9 corners, steered BRIEF) tracked from
+    /// The default. ORB features on the floor (oriented FAST-9 corners, steered BRIEF) tracked from
     /// camera frame to camera frame, the planar motion fitted to them and fused with the
     /// wheel odometry's, from the start pose (indoor-segmentation-navigation.txt tracks
     /// ORB key-points across frames).
+    #[default]
     VisualOdometry,
 }
 
@@ -562,7 +607,7 @@ impl Default for NavigationSpec {
             far_occupied_probability: 0.62,
             obstacle_overhang_m: 0.0,
             homography: HomographySource::Calibrated,
-            localization: Localization::GroundTruth,
+            localization: Localization::VisualOdometry,
             replan_hysteresis: 0.25,
             inflation: roboloop_control::InflationParams::default(),
             astar: roboloop_control::AStarParams::default(),

@@ -26,6 +26,7 @@ use crate::robots::{
 };
 use crate::scenario::{ControllerSpec, RobotSpec, Scenario};
 
+pub mod encoders;
 pub mod navigation;
 pub mod optimal;
 mod robot;
@@ -60,6 +61,8 @@ pub struct RoverModel {
     pub perception: Perception,
     /// Class ids the mask calls positive.
     pub positive_classes: Vec<u8>,
+    /// The wheel encoders and the odometry's calibration.
+    pub encoders: crate::scenario::EncoderSpec,
 }
 
 /// A compiled controller.
@@ -96,8 +99,10 @@ pub struct RoverState {
     pub body: DiffDriveRobot,
     /// The robot's index among the model's robots (its tag in the world).
     pub index: usize,
-    /// The last encoder reading (sense stage).
+    /// The last encoder reading (sense stage): what the encoders report.
     pub encoders: WheelEncoders,
+    /// The encoders' calibration and jitter stream.
+    pub encoder: encoders::EncoderState,
     /// Dead reckoning from the encoders.
     pub odometry: Odometry,
     /// Ground-truth pose at the last sense stage.
@@ -253,6 +258,7 @@ pub fn compile(
         fail_on_collision: r.task.fail_on_collision,
         perception,
         positive_classes,
+        encoders: r.sensors.encoders.clone(),
     })
 }
 

@@ -27,9 +27,15 @@ impl Robot for RoverModel {
             Controller::GoToGoal(_) | Controller::External => None,
         };
         let mut body = DiffDriveRobot::spawn(world, &self.params, &self.name, index, self.start);
-        let encoders = body.read_encoders(world);
+        let mut encoder =
+            encoders::EncoderState::new(&self.encoders, &self.params.geometry(), &self.name, seed);
+        let encoders = encoder.read(body.read_encoders(world));
         let mut odometry = Odometry::new(self.start);
-        odometry.update(&self.params.geometry(), encoders);
+        odometry.update_with(
+            encoders,
+            encoder.believed_radii_m,
+            encoder.believed_track_width_m,
+        );
         let visual = matches!(&self.controller, Controller::Navigation(n)
             if n.tuning.localization == crate::scenario::Localization::VisualOdometry)
         .then(|| visual::VisualOdometryState::new(self.start, odometry.pose));
@@ -37,6 +43,7 @@ impl Robot for RoverModel {
             body,
             index,
             encoders,
+            encoder,
             odometry,
             ground_truth: self.start,
             controller: GoToGoalState::default(),
@@ -134,10 +141,12 @@ impl Robot for RoverModel {
     }
 
     fn sense(&self, state: &mut RoverState, world: &SimWorld) {
-        state.encoders = state.body.read_encoders(world);
-        state
-            .odometry
-            .update(&self.params.geometry(), state.encoders);
+        state.encoders = state.encoder.read(state.body.read_encoders(world));
+        state.odometry.update_with(
+            state.encoders,
+            state.encoder.believed_radii_m,
+            state.encoder.believed_track_width_m,
+        );
         state.ground_truth = state.body.pose2(world);
     }
 
@@ -167,7 +176,7 @@ impl Robot for RoverModel {
                     from_pixel: &nav_scratch.ground_from_pixel,
                 },
                 state.odometry.pose,
-                self.params.geometry().track_width_m,
+                state.encoder.believed_track_width_m,
             );
         }
         let pose = self.navigation_pose(state);

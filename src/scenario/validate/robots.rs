@@ -56,6 +56,24 @@ pub(super) fn check_robot(c: &mut Checker, p: &str, r: &RobotSpec, base: &Path) 
     if let Some(cam) = &r.sensors.camera {
         check_camera(c, &format!("{p}.sensors.camera"), cam);
     }
+    let e = &r.sensors.encoders;
+    let q = format!("{p}.sensors.encoders");
+    if matches!(r.kind, RobotKind::DiffDrive(_)) {
+        c.closed_range(
+            &format!("{q}.noise_std_counts"),
+            e.noise_std_counts,
+            0.0,
+            1e3,
+        );
+        for (name, v) in [
+            ("radius_error_std", e.radius_error_std),
+            ("track_width_error_std", e.track_width_error_std),
+        ] {
+            c.closed_range(&format!("{q}.{name}"), v, 0.0, 0.1);
+        }
+    } else if *e != EncoderSpec::default() {
+        c.fail(&q, "only a wheeled robot has wheel encoders".into());
+    }
     if let PerceptionSpec::Model {
         path,
         threshold_logit,
