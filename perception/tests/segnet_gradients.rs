@@ -9,8 +9,8 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use roboloop_perception::segnet::layers::conv::{binarize_weights, sign};
 use roboloop_perception::segnet::layers::{
-    AdaptiveAvgPool, BatchNorm2d, Bilinear, Conv2d, DepthwiseConv2d, MaxPool2, Relu6, Tanh,
-    concat_channels, split_channels,
+    AdaptiveAvgPool, BatchNorm2d, Bilinear, Conv2d, DepthwiseConv2d, MaxPool2, MaxUnpool2, Relu,
+    Relu6, Tanh, concat_channels, crop_top_left, pad_bottom_right, split_channels,
 };
 use roboloop_perception::segnet::{Model, ModelConfig, ParamStore, Tensor};
 
@@ -288,6 +288,113 @@ fn activations_pooling_resizing_and_concat() {
     let cat = concat_channels(&[&a, &b]);
     let parts = split_channels(&cat, &[2, 3]);
     assert_eq!((&parts[0], &parts[1]), (&a, &b));
+}
+
+/// `L = sum r_i y_i` with every |r_i| in [1, 2], so that each gradient entry the layers
+/// below produce has magnitude 1 or more and [`check`]'s tolerance is relative there.
+fn large_weights(rng: &mut ChaCha8Rng, n: usize) -> Vec<f32> {
+    (0..n)
+        .map(|_| {
+            let m = rng.random_range(1.0..2.0);
+            if rng.random_bool(0.5) { m } else { -m }
+        })
+        .collect()
+}
+
+/// [`check`] at tolerance `tol` passes, and fails against the same gradient 1 % off
+/// wherever the analytic entry is 1 or more in magnitude (asserted to be at least `min`
+/// entries), so an error of 1 % in these backward passes fails the check.
+fn check_strict(what: &str, x: &Tensor, dx: &Tensor, min: usize, f: impl Fn(&[f32]) -> f64 + Copy) {
+    let tol = 2e-3;
+    let mut xv = x.data.clone();
+    check(what, &mut xv, &dx.data, 1e-3, tol, f);
+    let step = (x.data.len() / 40).max(1);
+    let mut large = 0;
+    for i in (0..x.data.len()).step_by(step) {
+        let a = f64::from(dx.data[i]);
+        if a.abs() < 1.0 {
+            continue;
+        }
+        let mut v = x.data.clone();
+        v[i] += 1e-3;
+        let up = f(&v);
+        v[i] -= 2e-3;
+        let fd = (up - f(&v)) / 2e-3;
+        let err = (fd - 1.01 * a).abs() / fd.abs().max(1.01 * a.abs());
+        assert!(err > tol, "{what}[{i}]: a 1 % error would pass");
+        large += 1;
+    }
+    assert!(large >= min, "{what}: only {large} large entries");
+}
+
+/// Max pooling that keeps its indices and the max-unpooling that uses them (SegNet's
+/// decoder), on even and odd sizes (the odd row and column the pooling drops come back
+/// as zeros with zero gradient); ReLU; and zero-padding / cropping (FCN's), each
+/// within 0.2 % and failing a 1 % error.
+#[test]
+fn relu_unpooling_padding_and_cropping_within_a_fifth_of_a_percent() {
+    let mut rng = ChaCha8Rng::seed_from_u64(8);
+    for (h, w) in [(6, 8), (7, 9)] {
+        let x = random_tensor(&mut rng, 2, 3, h, w);
+        // Pool then unpool: forward and backward through both.
+        let mut pool = MaxPool2::default();
+        let p = pool.forward(&x, false);
+        assert_eq!(p.shape(), (2, 3, h / 2, w / 2));
+        let mut unpool = MaxUnpool2::default();
+        let u = unpool.forward(&p, &pool);
+        assert_eq!(u.shape(), x.shape());
+        let kept = u.data.iter().filter(|v| **v != 0.0).count();
+        assert_eq!(kept, p.data.len(), "one value per window, at its maximum");
+        for (i, &v) in u.data.iter().enumerate() {
+            assert!(
+                v == 0.0 || v == x.data[i],
+                "unpooled value off its place at {i}"
+            );
+        }
+        let r = large_weights(&mut rng, u.data.len());
+        let dp = unpool.backward(&Tensor::from_vec(2, 3, h, w, r.clone()));
+        let dx = pool.backward(&dp);
+        check_strict("maxpool + unpool", &x, &dx, 8, |v| {
+            let (mut pl, mut up) = (MaxPool2::default(), MaxUnpool2::default());
+            let xv = Tensor::from_vec(2, 3, h, w, v.to_vec());
+            let pv = pl.forward(&xv, false);
+            dot(&up.forward(&pv, &pl), &r)
+        });
+        // Unpooling alone, with the pooling's indices held fixed: linear in its input.
+        let pv = p.clone();
+        let du = unpool.backward(&Tensor::from_vec(2, 3, h, w, r.clone()));
+        let pool0 = pool.clone();
+        check_strict("unpool", &pv, &du, 20, |v| {
+            let mut up = MaxUnpool2::default();
+            let t = Tensor::from_vec(pv.n, pv.c, pv.h, pv.w, v.to_vec());
+            dot(&up.forward(&t, &pool0), &r)
+        });
+    }
+    let x = random_tensor(&mut rng, 2, 3, 7, 9);
+    let mut relu = Relu::default();
+    let y = relu.forward(x.clone(), true);
+    let r = large_weights(&mut rng, y.data.len());
+    let dx = relu.backward(Tensor::from_vec(2, 3, 7, 9, r.clone()));
+    check_strict("relu", &x, &dx, 10, |v| {
+        let t = Tensor::from_vec(2, 3, 7, 9, v.to_vec());
+        dot(&Relu::default().forward(t, false), &r)
+    });
+    let padded = pad_bottom_right(&x, 8, 12);
+    assert_eq!(crop_top_left(&padded, 7, 9), x, "crop undoes the padding");
+    let r = large_weights(&mut rng, 2 * 3 * 8 * 12);
+    let dx = crop_top_left(&Tensor::from_vec(2, 3, 8, 12, r.clone()), 7, 9);
+    check_strict("pad", &x, &dx, 20, |v| {
+        let t = Tensor::from_vec(2, 3, 7, 9, v.to_vec());
+        dot(&pad_bottom_right(&t, 8, 12), &r)
+    });
+    let big = random_tensor(&mut rng, 2, 3, 8, 12);
+    let r = large_weights(&mut rng, x.data.len());
+    let dbig = pad_bottom_right(&Tensor::from_vec(2, 3, 7, 9, r.clone()), 8, 12);
+    let mut bv = big.data.clone();
+    check("crop", &mut bv, &dbig.data, 1e-3, 2e-3, |v| {
+        let t = Tensor::from_vec(2, 3, 8, 12, v.to_vec());
+        dot(&crop_top_left(&t, 7, 9), &r)
+    });
 }
 
 /// One whole-model finite-difference comparison: the parameter, the centred difference

@@ -1,5 +1,5 @@
 //! Activations: tanh (Binary-SegNet Eq. 1, in place of ReLU), ReLU6 (IRDC-Net's inverted
-//! residuals) and sign with the straight-through estimator (Eq. 2).
+//! residuals), ReLU (SegNet's and FCN's VGG blocks) and sign with the straight-through estimator (Eq. 2).
 //!
 //! tanh is evaluated by [`tanh_fast`], a rational approximation (Eigen's float tanh:
 //! `x p(x^2) / q(x^2)` clamped to |x| <= 7.905), a few ulp from the true value and about
@@ -83,6 +83,34 @@ impl Relu6 {
     pub fn backward(&mut self, mut dy: Tensor) -> Tensor {
         for (d, &x) in dy.data.iter_mut().zip(&self.x.data) {
             if x <= 0.0 || x >= 6.0 {
+                *d = 0.0;
+            }
+        }
+        dy
+    }
+}
+
+/// max(x, 0), VGG's activation; caches its input.
+#[derive(Clone, Debug, Default)]
+pub struct Relu {
+    x: Tensor,
+}
+
+impl Relu {
+    /// Forward pass.
+    pub fn forward(&mut self, x: Tensor, train: bool) -> Tensor {
+        let mut y = x.clone();
+        y.data.iter_mut().for_each(|v| *v = v.max(0.0));
+        if train {
+            self.x = x;
+        }
+        y
+    }
+
+    /// Backward pass: the gradient passes where x > 0.
+    pub fn backward(&mut self, mut dy: Tensor) -> Tensor {
+        for (d, &x) in dy.data.iter_mut().zip(&self.x.data) {
+            if x <= 0.0 {
                 *d = 0.0;
             }
         }

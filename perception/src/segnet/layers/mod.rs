@@ -9,8 +9,11 @@ pub mod depthwise;
 pub mod norm;
 pub mod resample;
 
-pub use act::{Relu6, SignSte, Tanh, tanh_fast};
+pub use act::{Relu, Relu6, SignSte, Tanh, tanh_fast};
 pub use conv::{Conv2d, ConvGeom};
 pub use depthwise::DepthwiseConv2d;
 pub use norm::BatchNorm2d;
-pub use resample::{AdaptiveAvgPool, Bilinear, MaxPool2, concat_channels, split_channels};
+pub use resample::{
+    AdaptiveAvgPool, Bilinear, MaxPool2, MaxUnpool2, concat_channels, crop_top_left,
+    pad_bottom_right, split_channels,
+};

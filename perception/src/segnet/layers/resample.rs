@@ -1,15 +1,20 @@
 //! Pooling, bilinear resizing and channel concatenation, each with its backward pass.
 //!
 //! - [`MaxPool2`]: 2x2 max pooling, stride 2 (ResNet's stem pooling; floor for odd sizes).
+//!   It keeps the flat index of every window's maximum, which [`MaxUnpool2`] (SegNet's
+//!   decoder upsampling) puts values back at.
 //! - [`AdaptiveAvgPool`]: average pooling to `b x b` bins, PyTorch's bin edges
 //!   (`floor(i h / b)` to `ceil((i + 1) h / b)`): the PSP pyramid (bins 1, 2, 3, 6).
 //! - [`Bilinear`]: bilinear resizing with `align_corners = false`; one [`Bilinear`] value
 //!   holds the interpolation tables so the engine resizes without allocating.
 //! - [`concat_channels`] / [`split_channels`]: the PSP concat and its gradient.
+//! - [`pad_bottom_right`] / [`crop_top_left`]: zero padding up to a size and cropping back
+//!   (FCN's input padding and output crop); each is the other's backward pass.
 
 use super::super::tensor::Tensor;
 
-/// 2x2 / stride-2 max pooling; caches the argmax of each window.
+/// 2x2 / stride-2 max pooling; keeps the argmax of each window (in training and in
+/// evaluation: [`MaxUnpool2`] needs it in both).
 #[derive(Clone, Debug, Default)]
 pub struct MaxPool2 {
     argmax: Vec<usize>,
@@ -34,8 +39,9 @@ pub fn maxpool2_image(x: &[f32], c: usize, h: usize, w: usize, out: &mut [f32]) 
 }
 
 impl MaxPool2 {
-    /// Forward pass.
-    pub fn forward(&mut self, x: &Tensor, train: bool) -> Tensor {
+    /// Forward pass; the indices are kept in training and evaluation alike (`_train` is
+    /// there for symmetry with the other layers).
+    pub fn forward(&mut self, x: &Tensor, _train: bool) -> Tensor {
         let (ho, wo) = (x.h / 2, x.w / 2);
         let mut out = Tensor::zeros(x.n, x.c, ho, wo);
         let mut argmax = vec![0; out.data.len()];
@@ -58,11 +64,20 @@ impl MaxPool2 {
                 }
             }
         }
-        if train {
-            self.argmax = argmax;
-            self.in_shape = x.shape();
-        }
+        self.argmax = argmax;
+        self.in_shape = x.shape();
         out
+    }
+
+    /// The flat input index (`((b c + ch) h + y) w + x` of the input) of each output's
+    /// maximum, from the last forward pass; ties keep the first (row-major) element.
+    pub fn indices(&self) -> &[usize] {
+        &self.argmax
+    }
+
+    /// `(n, c, h, w)` of the last forward pass's input.
+    pub fn in_shape(&self) -> (usize, usize, usize, usize) {
+        self.in_shape
     }
 
     /// Backward pass: each output gradient goes to its window's maximum.
@@ -74,6 +89,69 @@ impl MaxPool2 {
         }
         dx
     }
+}
+
+/// Max-unpooling (SegNet's decoder upsampling): every value of a `[n, c, h / 2, w / 2]`
+/// map goes back to where its [`MaxPool2`] window's maximum was, in a `[n, c, h, w]` map
+/// that is zero elsewhere. For odd `h` or `w` the last row or column (which the pooling
+/// dropped) stays zero. Caches the indices for the backward pass.
+#[derive(Clone, Debug, Default)]
+pub struct MaxUnpool2 {
+    argmax: Vec<usize>,
+    in_shape: (usize, usize, usize, usize),
+}
+
+impl MaxUnpool2 {
+    /// Forward pass: `x` has the shape of `pool`'s last output; the result that of its
+    /// last input.
+    pub fn forward(&mut self, x: &Tensor, pool: &MaxPool2) -> Tensor {
+        let (n, c, h, w) = pool.in_shape();
+        let idx = pool.indices();
+        assert_eq!(
+            x.data.len(),
+            idx.len(),
+            "unpool input is not the pooling's output"
+        );
+        let mut out = Tensor::zeros(n, c, h, w);
+        for (&i, &v) in idx.iter().zip(&x.data) {
+            out.data[i] = v;
+        }
+        self.argmax.clear();
+        self.argmax.extend_from_slice(idx);
+        self.in_shape = x.shape();
+        out
+    }
+
+    /// Backward pass: each input's gradient is the output gradient where it was put.
+    pub fn backward(&mut self, dy: &Tensor) -> Tensor {
+        let (n, c, h, w) = self.in_shape;
+        let data = self.argmax.iter().map(|&i| dy.data[i]).collect();
+        Tensor::from_vec(n, c, h, w, data)
+    }
+}
+
+/// Zero-pads `x` at the bottom and right to `h x w` (each at least `x`'s).
+pub fn pad_bottom_right(x: &Tensor, h: usize, w: usize) -> Tensor {
+    assert!(h >= x.h && w >= x.w, "pad to a smaller size");
+    let mut out = Tensor::zeros(x.n, x.c, h, w);
+    for (src, dst) in x.data.chunks(x.plane()).zip(out.data.chunks_mut(h * w)) {
+        for (s, d) in src.chunks(x.w).zip(dst.chunks_mut(w)) {
+            d[..x.w].copy_from_slice(s);
+        }
+    }
+    out
+}
+
+/// The top-left `h x w` of every plane of `x` (each at most `x`'s).
+pub fn crop_top_left(x: &Tensor, h: usize, w: usize) -> Tensor {
+    assert!(h <= x.h && w <= x.w, "crop to a larger size");
+    let mut out = Tensor::zeros(x.n, x.c, h, w);
+    for (src, dst) in x.data.chunks(x.plane()).zip(out.data.chunks_mut(h * w)) {
+        for (s, d) in src.chunks(x.w).zip(dst.chunks_mut(w)) {
+            d.copy_from_slice(&s[..w]);
+        }
+    }
+    out
 }
 
 /// PyTorch's adaptive-pooling bin `[start, end)` for bin `i` of `bins` over `len` cells.
