@@ -416,6 +416,11 @@ fn relative(a: f64, b: f64) -> f64 {
 
 /// Three entries (first, middle, last) of every trainable tensor of `config`'s model.
 fn whole_model_entries(config: ModelConfig) -> Vec<Entry> {
+    whole_model_entries_at(config, EPS)
+}
+
+/// [`whole_model_entries`] with steps `eps` and `eps / 2`.
+fn whole_model_entries_at(config: ModelConfig, eps: f32) -> Vec<Entry> {
     let mut rng = ChaCha8Rng::seed_from_u64(7);
     let mut model = Model::new(config, 7).expect("valid config");
     let x = random_tensor(&mut rng, 2, 3, 24, 32);
@@ -445,7 +450,7 @@ fn whole_model_entries(config: ModelConfig) -> Vec<Entry> {
                 let down = loss(&m);
                 (up - down) / (2.0 * f64::from(eps))
             };
-            let (coarse, fine) = (fd(EPS), fd(EPS / 2.0));
+            let (coarse, fine) = (fd(eps), fd(eps / 2.0));
             out.push(Entry {
                 name: format!("{}[{j}]", p.name),
                 fd: (4.0 * fine - coarse) / 3.0,
@@ -514,4 +519,61 @@ fn whole_irdc_agrees_with_finite_differences_where_no_kink_is_straddled() {
         smooth.len(),
         entries.len()
     );
+}
+
+/// The median of `v` (not empty).
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// SegNet and the three FCNs end to end (width 2, 24 x 32; the FCNs pad it to 32 x 32).
+/// ReLU and max pooling make these piecewise linear, and at the whole-model check's
+/// usual 1e-2 step most sampled entries straddle a kink (86 % for SegNet), so the step
+/// here is 1e-3 (f32 rounding then costs a few 0.1 %), and the check is statistical, as
+/// for the ReLU6 network: at least half the entries unflagged, at least 80 % of those
+/// within 1 %, and the median relative error of the unflagged entries of magnitude 1 or
+/// more below 0.3 %, which the same gradients 1 % off do not meet. Each of their layers
+/// is checked entry by entry above (within 0.2-0.5 %).
+#[test]
+fn whole_segnet_and_fcns_agree_with_finite_differences_where_no_kink_is_straddled() {
+    for config in [
+        ModelConfig::segnet(2),
+        ModelConfig::fcn32s(2),
+        ModelConfig::fcn16s(2),
+        ModelConfig::fcn8s(2),
+    ] {
+        let name = config.arch.name();
+        let entries = whole_model_entries_at(config, 1e-3);
+        let smooth: Vec<&Entry> = entries.iter().filter(|e| !e.kink).collect();
+        let good = smooth
+            .iter()
+            .filter(|e| relative(e.fd, e.analytic) < 1e-2)
+            .count();
+        assert!(
+            smooth.len() * 2 >= entries.len() && good * 100 >= smooth.len() * 80,
+            "{name}: {good} of {} unflagged entries agree ({} sampled)",
+            smooth.len(),
+            entries.len()
+        );
+        let large: Vec<&&Entry> = smooth.iter().filter(|e| e.analytic.abs() >= 1.0).collect();
+        assert!(
+            large.len() >= 20,
+            "{name}: only {} large entries",
+            large.len()
+        );
+        let med = median(large.iter().map(|e| relative(e.fd, e.analytic)).collect());
+        let off = median(
+            large
+                .iter()
+                .map(|e| relative(e.fd, 1.01 * e.analytic))
+                .collect(),
+        );
+        assert!(
+            med < 3e-3 && off >= 3e-3,
+            "{name}: median error {:.3} %, {:.3} % for gradients 1 % off",
+            100.0 * med,
+            100.0 * off
+        );
+    }
 }

@@ -11,6 +11,15 @@ pub enum Arch {
     RealSegnet,
     /// IRDC-Net-like MobileNetV2 + FCN baseline.
     Irdc,
+    /// SegNet: VGG encoder, decoder upsampling by max-unpooling with the encoder's
+    /// pooling indices.
+    Segnet,
+    /// FCN-32s: VGG encoder, stride-32 scores upsampled 32x.
+    Fcn32s,
+    /// FCN-16s: FCN-32s plus pool4's scores (stride 16).
+    Fcn16s,
+    /// FCN-8s: FCN-16s plus pool3's scores (stride 8).
+    Fcn8s,
 }
 
 impl Arch {
@@ -20,14 +29,27 @@ impl Arch {
             Arch::BinarySegnet => "binary_segnet",
             Arch::RealSegnet => "real_segnet",
             Arch::Irdc => "irdc",
+            Arch::Segnet => "segnet",
+            Arch::Fcn32s => "fcn32s",
+            Arch::Fcn16s => "fcn16s",
+            Arch::Fcn8s => "fcn8s",
         }
     }
 
+    /// Every architecture, in declaration order.
+    pub const ALL: [Arch; 7] = [
+        Arch::BinarySegnet,
+        Arch::RealSegnet,
+        Arch::Irdc,
+        Arch::Segnet,
+        Arch::Fcn32s,
+        Arch::Fcn16s,
+        Arch::Fcn8s,
+    ];
+
     /// Parses [`Arch::name`].
     pub fn from_name(name: &str) -> Option<Self> {
-        [Arch::BinarySegnet, Arch::RealSegnet, Arch::Irdc]
-            .into_iter()
-            .find(|a| a.name() == name)
+        Self::ALL.into_iter().find(|a| a.name() == name)
     }
 }
 
@@ -67,6 +89,56 @@ impl ModelConfig {
             arch: Arch::Irdc,
             width,
             binary_encoder: false,
+        }
+    }
+
+    /// SegNet with max-unpooling.
+    pub fn segnet(width: usize) -> Self {
+        Self {
+            arch: Arch::Segnet,
+            width,
+            binary_encoder: false,
+        }
+    }
+
+    /// FCN-32s.
+    pub fn fcn32s(width: usize) -> Self {
+        Self {
+            arch: Arch::Fcn32s,
+            width,
+            binary_encoder: false,
+        }
+    }
+
+    /// FCN-16s.
+    pub fn fcn16s(width: usize) -> Self {
+        Self {
+            arch: Arch::Fcn16s,
+            width,
+            binary_encoder: false,
+        }
+    }
+
+    /// FCN-8s.
+    pub fn fcn8s(width: usize) -> Self {
+        Self {
+            arch: Arch::Fcn8s,
+            width,
+            binary_encoder: false,
+        }
+    }
+
+    /// `arch` at `width` with its default options (a binary encoder for
+    /// [`Arch::BinarySegnet`], as [`ModelConfig::binary_segnet`]).
+    pub fn for_arch(arch: Arch, width: usize) -> Self {
+        match arch {
+            Arch::BinarySegnet => Self::binary_segnet(width),
+            Arch::RealSegnet => Self::real_segnet(width),
+            Arch::Irdc => Self::irdc(width),
+            Arch::Segnet => Self::segnet(width),
+            Arch::Fcn32s => Self::fcn32s(width),
+            Arch::Fcn16s => Self::fcn16s(width),
+            Arch::Fcn8s => Self::fcn8s(width),
         }
     }
 

@@ -1,18 +1,25 @@
-//! The three architectures behind one [`Model`] type.
+//! The architectures behind one [`Model`] type.
 //!
 //! - [`Arch::BinarySegnet`]: Binary-SegNet ([`segnet`]), binary PSP decoder, optionally a
 //!   binary encoder.
 //! - [`Arch::RealSegnet`]: the same topology with real-valued convolutions (the twin that
 //!   measures what binarisation buys).
 //! - [`Arch::Irdc`]: the IRDC-Net-like baseline ([`irdc`]).
+//! - [`Arch::Segnet`]: SegNet with max-unpooling ([`unpool_segnet`]).
+//! - [`Arch::Fcn32s`], [`Arch::Fcn16s`], [`Arch::Fcn8s`]: the FCNs ([`fcn`]).
+//!
+//! The last four share the VGG blocks of [`vgg`].
 //!
 //! Input: RGB u8 frames, normalised by [`normalize_rgb`]. Output: `[n, 2, h, w]` logits at
 //! input resolution (class 1 = the positive class of a [`Mask`](crate::Mask)).
 
 pub mod config;
+pub mod fcn;
 pub mod irdc;
 pub mod model;
 pub mod segnet;
+pub mod unpool_segnet;
+pub mod vgg;
 
 pub use config::{Arch, ModelConfig};
 pub use model::{Model, normalize_rgb, normalize_value};

@@ -8,13 +8,15 @@ use super::super::error::{Result, SegnetError};
 use super::super::param::ParamStore;
 use super::super::tensor::Tensor;
 use super::config::{Arch, ModelConfig};
-use super::{irdc, segnet};
+use super::{fcn, irdc, segnet, unpool_segnet};
 use crate::mask::Mask;
 
 #[derive(Clone, Debug)]
 enum Net {
     Seg(segnet::SegNet),
     Irdc(irdc::IrdcNet),
+    Unpool(unpool_segnet::UnpoolSegNet),
+    Fcn(Box<fcn::Fcn>),
 }
 
 /// A network with its parameters.
@@ -64,6 +66,29 @@ impl Model {
                 false,
             )),
             Arch::Irdc => Net::Irdc(irdc::IrdcNet::new(&mut ps, &mut rng, config.width)),
+            Arch::Segnet => Net::Unpool(unpool_segnet::UnpoolSegNet::new(
+                &mut ps,
+                &mut rng,
+                config.width,
+            )),
+            Arch::Fcn32s => Net::Fcn(Box::new(fcn::Fcn::new(
+                &mut ps,
+                &mut rng,
+                config.width,
+                fcn::Variant::Fcn32s,
+            ))),
+            Arch::Fcn16s => Net::Fcn(Box::new(fcn::Fcn::new(
+                &mut ps,
+                &mut rng,
+                config.width,
+                fcn::Variant::Fcn16s,
+            ))),
+            Arch::Fcn8s => Net::Fcn(Box::new(fcn::Fcn::new(
+                &mut ps,
+                &mut rng,
+                config.width,
+                fcn::Variant::Fcn8s,
+            ))),
         };
         Ok(Self {
             config,
@@ -78,6 +103,8 @@ impl Model {
         match &mut self.net {
             Net::Seg(n) => n.forward(&mut self.params, x, train),
             Net::Irdc(n) => n.forward(&mut self.params, x, train),
+            Net::Unpool(n) => n.forward(&mut self.params, x, train),
+            Net::Fcn(n) => n.forward(&mut self.params, x, train),
         }
     }
 
@@ -86,14 +113,17 @@ impl Model {
         match &mut self.net {
             Net::Seg(n) => n.backward(&mut self.params, dlogits),
             Net::Irdc(n) => n.backward(&mut self.params, dlogits),
+            Net::Unpool(n) => n.backward(&mut self.params, dlogits),
+            Net::Fcn(n) => n.backward(&mut self.params, dlogits),
         }
     }
 
-    /// The Binary-SegNet structure, for the inference engine (`None` for IRDC).
+    /// The Binary-SegNet structure, for the inference engine (`None` for the others,
+    /// which run through [`Model::forward`]).
     pub fn segnet(&self) -> Option<&segnet::SegNet> {
         match &self.net {
             Net::Seg(n) => Some(n),
-            Net::Irdc(_) => None,
+            Net::Irdc(_) | Net::Unpool(_) | Net::Fcn(_) => None,
         }
     }
 
