@@ -23,8 +23,8 @@
 //! Every upsampling is fixed bilinear interpolation (`align_corners = false`). FCN's
 //! in-network 2x upsamplings are transposed convolutions initialised to bilinear and then
 //! learnt, and its final 8x/16x/32x ones are fixed bilinear; with two classes a learnt
-//! 2x2-class 4x4 kernel adds 32 parameters and little else (FCN reports that learning
-//! them barely helped), and fixed upsampling keeps the models' inference a plain forward
+//! 2x upsampling is a 2x2-class 4x4 kernel, 64 weights, the IRDC baseline here already
+//! upsamples bilinearly, and fixed upsampling keeps the models' inference a plain forward
 //! pass. The skip scores start from the same Kaiming initialisation as every other layer
 //! rather than FCN's zeros, which FCN uses when it grows FCN-16s out of a trained FCN-32s;
 //! here each variant is trained from scratch.
