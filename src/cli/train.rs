@@ -13,7 +13,8 @@ pub struct Args {
     /// Dataset folder (from `roboloop dataset`); repeat to train on several.
     #[arg(long, required = true)]
     data: Vec<PathBuf>,
-    /// binary_segnet, real_segnet or irdc.
+    /// binary_segnet, real_segnet, irdc, segnet (max-unpooling decoder), fcn32s, fcn16s
+    /// or fcn8s.
     #[arg(long, default_value = "binary_segnet")]
     arch: String,
     /// Base width in channels.
@@ -81,7 +82,14 @@ pub fn execute(args: Args) -> anyhow::Result<ExitCode> {
             format!("--lr-schedule: unknown schedule '{lr_schedule}' (constant, cosine)")
         })?;
     let arch = roboloop_perception::segnet::Arch::from_name(&arch).with_context(|| {
-        format!("--arch: unknown architecture '{arch}' (binary_segnet, real_segnet, irdc)")
+        let names: Vec<_> = roboloop_perception::segnet::Arch::ALL
+            .iter()
+            .map(|a| a.name())
+            .collect();
+        format!(
+            "--arch: unknown architecture '{arch}' ({})",
+            names.join(", ")
+        )
     })?;
     let mut data = data.into_iter();
     let first = data.next().context("--data: no dataset folder given")?;

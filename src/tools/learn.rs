@@ -91,11 +91,7 @@ pub fn run_train(options: &TrainOptions) -> Result<TrainedModel, Error> {
             options.data.display()
         )));
     }
-    let model = match options.arch {
-        Arch::BinarySegnet => ModelConfig::binary_segnet(options.width),
-        Arch::RealSegnet => ModelConfig::real_segnet(options.width),
-        Arch::Irdc => ModelConfig::irdc(options.width),
-    };
+    let model = ModelConfig::for_arch(options.arch, options.width);
     let mut config = TrainConfig::new(model, options.epochs, options.seed);
     config.threads = options.threads;
     config.batch_size = options.batch_size;
