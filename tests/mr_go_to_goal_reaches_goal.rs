@@ -1,7 +1,7 @@
 //! The shipped differential-robot scenario drives from S to G without touching an
 //! obstacle, over several seeds of obstacle jitter. The odometry of a perfectly known
 //! robot (ideal encoders) drifts by the wheels' slip alone, within 2 % of the path; the
-//! default encoders' calibration errors add to it, within 6 %.
+//! default (calibrated) encoders' residual errors add a little to it, within 3 %.
 
 use std::path::Path;
 

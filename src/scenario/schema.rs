@@ -280,10 +280,11 @@ pub struct SensorsSpec {
 }
 
 /// Wheel encoders and the calibration the odometry works with. The default is a
-/// quadrature encoder of 4096 counts per wheel revolution on a robot whose wheel radii
-/// are known to 0.2 % and whose effective track width to 1 % (an uncalibrated robot:
-/// UMBmark-style calibration narrows both about tenfold); [`EncoderSpec::IDEAL`] reads
-/// the exact angles of a perfectly known robot.
+/// quadrature encoder of 4096 counts per wheel revolution on a calibrated robot, whose
+/// wheel radii are known to 0.02 % and whose effective track width to 0.1 % (what a
+/// UMBmark-style calibration leaves; an uncalibrated robot errs about ten times more:
+/// 0.2 % and 1 %); [`EncoderSpec::IDEAL`] reads the exact angles of a perfectly known
+/// robot.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct EncoderSpec {
@@ -314,8 +315,8 @@ impl Default for EncoderSpec {
         Self {
             counts_per_revolution: 4096,
             noise_std_counts: 0.0,
-            radius_error_std: 0.002,
-            track_width_error_std: 0.01,
+            radius_error_std: 0.0002,
+            track_width_error_std: 0.001,
         }
     }
 }
