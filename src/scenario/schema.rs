@@ -544,12 +544,12 @@ pub struct NavigationSpec {
     /// Levenberg-Marquardt) or `Analytic` (`H = K [r1 r2 t]` from the camera's intrinsics
     /// and mount).
     pub homography: HomographySource,
-    /// Which pose the map, A* and DWA work on: `VisualOdometry` (the default: ORB
-    /// features on the floor tracked between camera frames, fused with the wheels'),
-    /// `Odometry` (the robot's own dead reckoning from its wheel encoders, drifting as
-    /// the wheels slip and as its calibration errs) or `GroundTruth` (the simulator's
-    /// pose of the chassis, which the shipped scenes name); the task is still judged on
-    /// the true pose.
+    /// Which pose the map, A* and DWA work on: `Odometry` (the default: the robot's own
+    /// dead reckoning from its wheel encoders, drifting as the wheels slip and as its
+    /// calibration errs), `VisualOdometry` (ORB features on the floor tracked between
+    /// camera frames, fused with the wheels') or `GroundTruth` (the simulator's pose of
+    /// the chassis, which the shipped scenes name); the task is still judged on the true
+    /// pose.
     pub localization: Localization,
     /// A periodic replan keeps the current path unless the new path's cost (A*'s safety
     /// cost, from the robot to the goal) is lower by more than this fraction of it (as
@@ -571,14 +571,14 @@ pub struct NavigationSpec {
 pub enum Localization {
     /// The simulator's pose of the chassis.
     GroundTruth,
-    /// Dead reckoning from the wheel encoders (midpoint integration of the wheel
-    /// arc lengths), from the start pose.
+    /// The default. Dead reckoning from the wheel encoders (midpoint integration of the
+    /// wheel arc lengths), from the start pose.
+    #[default]
     Odometry,
-    /// The default. ORB features on the floor (oriented FAST-9 corners, steered BRIEF) tracked from
+    /// ORB features on the floor (oriented FAST-9 corners, steered BRIEF) tracked from
     /// camera frame to camera frame, the planar motion fitted to them and fused with the
     /// wheel odometry's, from the start pose (indoor-segmentation-navigation.txt tracks
     /// ORB key-points across frames).
-    #[default]
     VisualOdometry,
 }
 
@@ -608,7 +608,7 @@ impl Default for NavigationSpec {
             far_occupied_probability: 0.62,
             obstacle_overhang_m: 0.0,
             homography: HomographySource::Calibrated,
-            localization: Localization::VisualOdometry,
+            localization: Localization::Odometry,
             replan_hysteresis: 0.25,
             inflation: roboloop_control::InflationParams::default(),
             astar: roboloop_control::AStarParams::default(),
