@@ -110,3 +110,22 @@ fn run_localized(localization: &str) -> roboloop::Report {
     let m = roboloop::engine::model::compile(scenario, path).expect("compiles");
     roboloop::simulate(&m, std::io::sink()).expect("runs").0
 }
+
+/// A scene that names no localization navigates on its wheel odometry, read by the
+/// default (counting, calibrated) encoders.
+#[test]
+fn a_scene_that_does_not_say_navigates_on_its_wheel_odometry() {
+    use roboloop::scenario::{ControllerSpec, EncoderSpec, Localization};
+    let path = Path::new("scenes/mr_scenario2.ron");
+    let src = std::fs::read_to_string(path).expect("scene");
+    assert!(src.contains("localization: GroundTruth,"));
+    let src = src.replace("localization: GroundTruth,", "");
+    let scenario = roboloop::scenario::parse_str(&src, path).expect("valid");
+    let robot = &scenario.robots[0];
+    match &robot.controller {
+        ControllerSpec::Navigation(n) => assert_eq!(n.localization, Localization::Odometry),
+        other => panic!("the rover navigates, not {other:?}"),
+    }
+    assert_eq!(robot.sensors.encoders, EncoderSpec::default());
+    assert_eq!(robot.sensors.encoders.counts_per_revolution, 4096);
+}
