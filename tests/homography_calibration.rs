@@ -100,7 +100,8 @@ fn the_pipeline_calibrates_its_homography_by_default_and_analytic_is_the_old_pip
             Assignment {
                 path: "robots[0].sensors.encoders".into(),
                 value: r#"{"counts_per_revolution": 0, "noise_std_counts": 0.0,
-                    "radius_error_std": 0.0, "track_width_error_std": 0.0}"#
+                    "radius_error_std": 0.0, "track_width_error_std": 0.0,
+                    "calibrated_on": "Nominal"}"#
                     .into(),
             },
         ],

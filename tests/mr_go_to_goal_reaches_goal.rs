@@ -1,7 +1,7 @@
 //! The shipped differential-robot scenario drives from S to G without touching an
 //! obstacle, over several seeds of obstacle jitter. The odometry of a perfectly known
-//! robot (ideal encoders) drifts by the wheels' slip alone, within 2 % of the path; the
-//! default (calibrated) encoders' residual errors add a little to it, within 3 %.
+//! robot (ideal encoders, nominal geometry) drifts by the wheels' slip alone, within 2 %
+//! of the path; on the default encoders (counting, calibrated) within 3 %.
 
 use std::path::Path;
 
@@ -13,7 +13,8 @@ fn reaches_the_goal_without_collisions_over_seeds() {
     let ideal = Assignment {
         path: "robots[0].sensors.encoders".into(),
         value: r#"{"counts_per_revolution": 0, "noise_std_counts": 0.0,
-            "radius_error_std": 0.0, "track_width_error_std": 0.0}"#
+            "radius_error_std": 0.0, "track_width_error_std": 0.0,
+            "calibrated_on": "Nominal"}"#
             .into(),
     };
     let scene = Path::new("scenes/mr_go_to_goal.ron");

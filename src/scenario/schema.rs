@@ -281,10 +281,11 @@ pub struct SensorsSpec {
 
 /// Wheel encoders and the calibration the odometry works with. The default is a
 /// quadrature encoder of 4096 counts per wheel revolution on a calibrated robot, whose
-/// wheel radii are known to 0.02 % and whose effective track width to 0.1 % (what a
-/// UMBmark-style calibration leaves; an uncalibrated robot errs about ten times more:
-/// 0.2 % and 1 %); [`EncoderSpec::IDEAL`] reads the exact angles of a perfectly known
-/// robot.
+/// effective wheel radii (measured on the simulated robot) are known to 0.02 % and whose
+/// effective track width to 0.1 % (what a UMBmark-style calibration leaves; an
+/// uncalibrated robot errs about ten times more: 0.2 % and 1 %, from its nominal
+/// geometry); [`EncoderSpec::IDEAL`] reads the exact angles of a robot that knows its
+/// nominal geometry exactly.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct EncoderSpec {
@@ -298,6 +299,22 @@ pub struct EncoderSpec {
     pub radius_error_std: f64,
     /// Std of the effective track width's error, drawn once per run like the radii.
     pub track_width_error_std: f64,
+    /// What the errors are relative to: `Measured` (the default: the effective radii and
+    /// track, fitted when the run is compiled to a straight run and a spot turn of the
+    /// robot alone on a floor of the scene's physics, as UMBmark calibrates a real robot;
+    /// rapier's wheels roll about 0.75 % short of their nominal radius) or `Nominal`
+    /// (the robot's nominal radius and track).
+    pub calibrated_on: CalibrationReference,
+}
+
+/// See [`EncoderSpec::calibrated_on`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum CalibrationReference {
+    /// The nominal wheel radius and track width.
+    Nominal,
+    /// The effective ones, measured on the simulated robot.
+    #[default]
+    Measured,
 }
 
 impl EncoderSpec {
@@ -307,6 +324,7 @@ impl EncoderSpec {
         noise_std_counts: 0.0,
         radius_error_std: 0.0,
         track_width_error_std: 0.0,
+        calibrated_on: CalibrationReference::Nominal,
     };
 }
 
@@ -317,6 +335,7 @@ impl Default for EncoderSpec {
             noise_std_counts: 0.0,
             radius_error_std: 0.0002,
             track_width_error_std: 0.001,
+            calibrated_on: CalibrationReference::Measured,
         }
     }
 }

@@ -7,9 +7,10 @@
 //! robot goes on its own.
 
 use rand_chacha::ChaCha8Rng;
-use roboloop_control::{DiffDriveGeometry, WheelEncoders};
+use roboloop_control::WheelEncoders;
 use serde::{Deserialize, Serialize};
 
+use super::calibration::EffectiveGeometry;
 use crate::rng::{standard_normal, stream};
 use crate::scenario::EncoderSpec;
 
@@ -29,10 +30,10 @@ pub struct EncoderState {
 }
 
 impl EncoderState {
-    /// The encoders of robot `name` with the true `geometry`, for run seed `seed`: the
-    /// calibration errors come from their own stream, so they stay the same whatever
-    /// else draws.
-    pub fn new(spec: &EncoderSpec, geometry: &DiffDriveGeometry, name: &str, seed: u64) -> Self {
+    /// The encoders of robot `name` whose odometry is calibrated on `geometry`, for run
+    /// seed `seed`: the calibration errors come from their own stream, so they stay the
+    /// same whatever else draws.
+    pub fn new(spec: &EncoderSpec, geometry: &EffectiveGeometry, name: &str, seed: u64) -> Self {
         let mut calibration = stream(seed, &format!("encoder_calibration/{name}"));
         let mut error = |std: f64| {
             if std > 0.0 {
@@ -52,8 +53,8 @@ impl EncoderState {
             },
             noise_std_counts: spec.noise_std_counts,
             believed_radii_m: [
-                geometry.wheel_radius_m * left,
-                geometry.wheel_radius_m * right,
+                geometry.wheel_radii_m[0] * left,
+                geometry.wheel_radii_m[1] * right,
             ],
             believed_track_width_m: geometry.track_width_m * track,
             rng: stream(seed, &format!("encoders/{name}")),
@@ -85,11 +86,10 @@ impl EncoderState {
 mod tests {
     use super::*;
 
-    fn geometry() -> DiffDriveGeometry {
-        DiffDriveGeometry {
-            wheel_radius_m: 0.05,
+    fn geometry() -> EffectiveGeometry {
+        EffectiveGeometry {
+            wheel_radii_m: [0.05; 2],
             track_width_m: 0.26,
-            max_wheel_speed_radps: 20.0,
         }
     }
 

@@ -26,6 +26,7 @@ use crate::robots::{
 };
 use crate::scenario::{ControllerSpec, RobotSpec, Scenario};
 
+pub mod calibration;
 pub mod encoders;
 pub mod navigation;
 pub mod optimal;
@@ -63,6 +64,8 @@ pub struct RoverModel {
     pub positive_classes: Vec<u8>,
     /// The wheel encoders and the odometry's calibration.
     pub encoders: crate::scenario::EncoderSpec,
+    /// The geometry the calibration errors apply to (nominal, or measured).
+    pub odometry_geometry: calibration::EffectiveGeometry,
 }
 
 /// A compiled controller.
@@ -241,6 +244,19 @@ pub fn compile(
         }
     };
     let time_limit = r.task.time_limit_secs.unwrap_or(scenario.duration_secs);
+    let odometry_geometry = match r.sensors.encoders.calibrated_on {
+        crate::scenario::CalibrationReference::Nominal => calibration::nominal(&params.geometry()),
+        crate::scenario::CalibrationReference::Measured => {
+            let friction = scenario.world.ground.as_ref().map_or(1.0, |g| g.friction);
+            calibration::measure(&scenario.physics, friction, params).ok_or_else(|| {
+                Error::Unsupported(format!(
+                    "robot '{}': sensors.encoders.calibrated_on: Measured: the robot did not \
+                     drive straight and turn on the spot far enough to fit its geometry",
+                    r.name
+                ))
+            })?
+        }
+    };
     Ok(RoverModel {
         name: r.name.clone(),
         params: params.clone(),
@@ -259,6 +275,7 @@ pub fn compile(
         perception,
         positive_classes,
         encoders: r.sensors.encoders.clone(),
+        odometry_geometry,
     })
 }
 

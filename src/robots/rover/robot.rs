@@ -28,7 +28,7 @@ impl Robot for RoverModel {
         };
         let mut body = DiffDriveRobot::spawn(world, &self.params, &self.name, index, self.start);
         let mut encoder =
-            encoders::EncoderState::new(&self.encoders, &self.params.geometry(), &self.name, seed);
+            encoders::EncoderState::new(&self.encoders, &self.odometry_geometry, &self.name, seed);
         let encoders = encoder.read(body.read_encoders(world));
         let mut odometry = Odometry::new(self.start);
         odometry.update_with(
