@@ -25,6 +25,15 @@ fn errors(src: &str) -> Vec<String> {
     }
 }
 
+/// The located messages for the text `src` of the scenario file `path`, which must be
+/// refused.
+fn located_errors(src: &str, path: &Path) -> Vec<String> {
+    match roboloop::scenario::parse_str(src, path) {
+        Err(Error::Scenario(list)) => list.iter().map(ToString::to_string).collect(),
+        other => panic!("expected located errors, got {other:?}"),
+    }
+}
+
 fn line_of(src: &str, needle: &str) -> usize {
     src.lines()
         .position(|l| l.contains(needle))
@@ -268,10 +277,7 @@ fn map_fusion_and_replanning_parameters_are_checked() {
          replan_hysteresis: -0.1,",
         1,
     );
-    let errs = match roboloop::scenario::parse_str(&src, path) {
-        Err(Error::Scenario(list)) => list.iter().map(ToString::to_string).collect::<Vec<_>>(),
-        other => panic!("expected located errors, got {other:?}"),
-    };
+    let errs = located_errors(&src, path);
     let line = line_of(&src, "confident_range_m");
     for tail in [
         "robots[0].controller.confident_range_m: -1 must not be negative",
@@ -295,10 +301,7 @@ fn wheel_encoder_errors_are_checked_and_only_wheeled_robots_take_them() {
         "sensors: (encoders: (radius_error_std: 0.5, noise_std_counts: -1.0),",
         1,
     );
-    let errs = match roboloop::scenario::parse_str(&src, path) {
-        Err(Error::Scenario(list)) => list.iter().map(ToString::to_string).collect::<Vec<_>>(),
-        other => panic!("expected located errors, got {other:?}"),
-    };
+    let errs = located_errors(&src, path);
     let line = line_of(&src, "radius_error_std");
     for tail in [
         "robots[0].sensors.encoders.radius_error_std: 0.5 is out of range [0, 0.1]",
@@ -317,10 +320,7 @@ fn wheel_encoder_errors_are_checked_and_only_wheeled_robots_take_them() {
         "sensors: (encoders: (counts_per_revolution: 0),",
         1,
     );
-    let errs = match roboloop::scenario::parse_str(&src, path) {
-        Err(Error::Scenario(list)) => list.iter().map(ToString::to_string).collect::<Vec<_>>(),
-        other => panic!("expected located errors, got {other:?}"),
-    };
+    let errs = located_errors(&src, path);
     assert!(
         errs.iter()
             .any(|e| e
