@@ -110,6 +110,9 @@ fn engine_matches_the_reference_bit_for_bit_on_every_path() {
         }
     }
     assert!(ran.contains(&KernelPath::Scalar));
+    // NEON is part of the aarch64 baseline: its path must have run there.
+    #[cfg(target_arch = "aarch64")]
+    assert!(ran.contains(&KernelPath::Neon));
 }
 
 #[test]

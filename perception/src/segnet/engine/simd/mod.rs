@@ -8,6 +8,8 @@
 //!   VPOPCNTDQ), 32 output channels per pass.
 //! - [`KernelPath::Avx2`]: nibble-lookup popcount (`vpshufb` on a 16-entry table, summed
 //!   with `vpsadbw`).
+//! - [`KernelPath::Neon`] (aarch64): `veor` + `vcnt` byte popcounts, widened every 31
+//!   words (`neon.rs`).
 //! - [`KernelPath::Scalar`]: `u64::count_ones`, portable.
 //!
 //! All three compute the same integers; `tests/segnet_engine.rs` checks each path that
@@ -15,7 +17,7 @@
 //! ([`pack_signs_row`]) and turning popcounts into output bits ([`threshold_bits`]), use
 //! AVX-512F whenever the CPU has it, whatever the path; their versions give identical bits
 //! (unit tests below), so the path choice changes speed only.
-// Unsafe code is confined to this module (`x86.rs`). Invariants: (1) a `#[target_feature]` function is
+// Unsafe code is confined to this module (`x86.rs`, `neon.rs`). Invariants: (1) a `#[target_feature]` function is
 // only called after `KernelPath::is_available` saw the feature at run time
 // (`is_x86_feature_detected!`), which `Engine::new` enforces and `xor_popcount` re-checks
 // with a debug assertion; (2) every unaligned load/store stays inside slices whose lengths
@@ -43,11 +45,18 @@ pub enum KernelPath {
     Avx2,
     /// AVX-512 VPOPCNTDQ.
     Avx512,
+    /// aarch64 NEON byte popcounts.
+    Neon,
 }
 
 impl KernelPath {
     /// All paths, fastest first.
-    pub const ALL: [KernelPath; 3] = [KernelPath::Avx512, KernelPath::Avx2, KernelPath::Scalar];
+    pub const ALL: [KernelPath; 4] = [
+        KernelPath::Avx512,
+        KernelPath::Avx2,
+        KernelPath::Neon,
+        KernelPath::Scalar,
+    ];
 
     /// Whether this CPU can run the path (detected at run time).
     pub fn is_available(self) -> bool {
@@ -55,6 +64,7 @@ impl KernelPath {
             KernelPath::Scalar => true,
             KernelPath::Avx2 => x86::has_avx2(),
             KernelPath::Avx512 => x86::has_avx512_popcnt(),
+            KernelPath::Neon => neon::has_neon(),
         }
     }
 
@@ -66,12 +76,13 @@ impl KernelPath {
             .unwrap_or(KernelPath::Scalar)
     }
 
-    /// A short name (`avx512`, `avx2`, `scalar`).
+    /// A short name (`avx512`, `avx2`, `neon`, `scalar`).
     pub fn name(self) -> &'static str {
         match self {
             KernelPath::Scalar => "scalar",
             KernelPath::Avx2 => "avx2",
             KernelPath::Avx512 => "avx512",
+            KernelPath::Neon => "neon",
         }
     }
 }
@@ -142,6 +153,7 @@ pub fn xor_popcount_fields(
         KernelPath::Scalar => scalar_fields(src, f, weights, cout_pad, pops),
         KernelPath::Avx2 => x86::avx2(src, f, weights, cout_pad, pops),
         KernelPath::Avx512 => x86::avx512(src, f, weights, cout_pad, pops),
+        KernelPath::Neon => neon::neon(src, f, weights, cout_pad, pops),
     }
 }
 
@@ -492,6 +504,20 @@ mod x86;
 #[cfg(not(target_arch = "x86_64"))]
 #[path = "fallback.rs"]
 mod x86;
+
+#[cfg(target_arch = "aarch64")]
+mod neon;
+
+// The NEON path's names elsewhere: never available.
+#[cfg(not(target_arch = "aarch64"))]
+mod neon {
+    pub fn has_neon() -> bool {
+        false
+    }
+    pub fn neon(src: &[u64], f: super::Fields, w: &[u64], cout_pad: usize, pops: &mut [u32]) {
+        super::scalar_fields(src, f, w, cout_pad, pops)
+    }
+}
 
 #[cfg(test)]
 mod tests;

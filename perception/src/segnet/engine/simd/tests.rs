@@ -106,3 +106,18 @@ fn every_available_path_matches_scalar() {
         }
     }
 }
+
+#[test]
+fn every_path_counts_the_largest_sums_exactly() {
+    // Every bit differs: 64 per word, the byte counts at their limit of 8 per word, over
+    // more words than one flush holds.
+    for (kw, cout_pad) in [(31, 8), (32, 8), (63, 16), (100, 24)] {
+        let patch = vec![0u64; kw];
+        let weights = vec![u64::MAX; kw * cout_pad];
+        for path in KernelPath::ALL.into_iter().filter(|p| p.is_available()) {
+            let mut got = vec![0; cout_pad];
+            xor_popcount(path, &patch, &weights, cout_pad, &mut got);
+            assert!(got.iter().all(|&p| p == 64 * kw as u32), "{path:?} kw {kw}");
+        }
+    }
+}
