@@ -9,8 +9,9 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use roboloop_perception::segnet::layers::conv::{binarize_weights, sign};
 use roboloop_perception::segnet::layers::{
-    AdaptiveAvgPool, BatchNorm2d, Bilinear, Conv2d, DepthwiseConv2d, MaxPool2, MaxUnpool2, Relu,
-    Relu6, Tanh, concat_channels, crop_top_left, pad_bottom_right, split_channels,
+    AdaptiveAvgPool, BatchNorm2d, Bilinear, Conv2d, ConvTranspose2d, DepthwiseConv2d, MaxPool2,
+    MaxUnpool2, Relu, Relu6, Tanh, concat_channels, crop_top_left, pad_bottom_right,
+    split_channels,
 };
 use roboloop_perception::segnet::{Model, ModelConfig, ParamStore, Tensor};
 
@@ -421,16 +422,21 @@ fn whole_model_entries(config: ModelConfig) -> Vec<Entry> {
 
 /// [`whole_model_entries`] with steps `eps` and `eps / 2`.
 fn whole_model_entries_at(config: ModelConfig, eps: f32) -> Vec<Entry> {
+    whole_model_entries_sized(config, eps, 24, 32)
+}
+
+/// [`whole_model_entries_at`] on a batch of two `h x w` images.
+fn whole_model_entries_sized(config: ModelConfig, eps: f32, h: usize, w: usize) -> Vec<Entry> {
     let mut rng = ChaCha8Rng::seed_from_u64(7);
     let mut model = Model::new(config, 7).expect("valid config");
-    let x = random_tensor(&mut rng, 2, 3, 24, 32);
+    let x = random_tensor(&mut rng, 2, 3, h, w);
     let y = model.forward(&x, true);
-    assert_eq!(y.shape(), (2, 2, 24, 32));
+    assert_eq!(y.shape(), (2, 2, h, w));
     let r: Vec<f32> = (0..y.data.len())
         .map(|_| rng.random_range(-1.0..1.0))
         .collect();
     model.params.zero_grad();
-    model.backward(&Tensor::from_vec(2, 2, 24, 32, r.clone()));
+    model.backward(&Tensor::from_vec(2, 2, h, w, r.clone()));
     let loss = |m: &Model| dot(&m.clone().forward(&x, true), &r);
     let mut out = Vec::new();
     for idx in 0..model.params.params.len() {
@@ -576,4 +582,272 @@ fn whole_segnet_and_fcns_agree_with_finite_differences_where_no_kink_is_straddle
             100.0 * off
         );
     }
+}
+
+/// One parameterised layer's forward pass, for [`check_layer`].
+type Forward<'a> = &'a dyn Fn(&ParamStore, &Tensor) -> Tensor;
+
+/// Checks a layer's input gradient `dx` and the gradients it left in `ps` for `params`
+/// against finite differences of `L = sum r_i y_i`, within 0.2 %.
+fn check_layer(
+    what: &str,
+    ps: &ParamStore,
+    params: &[roboloop_perception::segnet::ParamId],
+    x: &Tensor,
+    dx: &Tensor,
+    r: &[f32],
+    fwd: Forward,
+) {
+    let mut xv = x.data.clone();
+    check(&format!("{what} dx"), &mut xv, &dx.data, 1e-2, 2e-3, |v| {
+        dot(
+            &fwd(ps, &Tensor::from_vec(x.n, x.c, x.h, x.w, v.to_vec())),
+            r,
+        )
+    });
+    for &id in params {
+        let mut v0 = ps.data(id).to_vec();
+        let g = ps.params[id.0].grad.clone();
+        let name = ps.params[id.0].name.clone();
+        check(&format!("{what} {name}"), &mut v0, &g, 1e-2, 2e-3, |v| {
+            let mut p = ps.clone();
+            p.get_mut(id).data = v.to_vec();
+            dot(&fwd(&p, x), r)
+        });
+    }
+}
+
+/// A direct (loop) dilated convolution, the reference for [`Conv2d::with_dilation`].
+#[allow(clippy::too_many_arguments)] // reason: the convolution's geometry
+fn naive_conv(
+    x: &Tensor,
+    w: &[f32],
+    cout: usize,
+    k: usize,
+    stride: usize,
+    pad: usize,
+    d: usize,
+    groups_depthwise: bool,
+) -> Tensor {
+    let span = d * (k - 1) + 1;
+    let ho = (x.h + 2 * pad - span) / stride + 1;
+    let wo = (x.w + 2 * pad - span) / stride + 1;
+    let mut y = Tensor::zeros(x.n, cout, ho, wo);
+    for b in 0..x.n {
+        for co in 0..cout {
+            let cis: Vec<usize> = if groups_depthwise {
+                vec![co]
+            } else {
+                (0..x.c).collect()
+            };
+            for oy in 0..ho {
+                for ox in 0..wo {
+                    let mut s = 0.0f32;
+                    for (j, &ci) in cis.iter().enumerate() {
+                        let wj = if groups_depthwise { 0 } else { j };
+                        for ky in 0..k {
+                            for kx in 0..k {
+                                let iy = (oy * stride + ky * d) as isize - pad as isize;
+                                let ix = (ox * stride + kx * d) as isize - pad as isize;
+                                if iy < 0 || ix < 0 || iy >= x.h as isize || ix >= x.w as isize {
+                                    continue;
+                                }
+                                let wv = w[((co * cis.len().max(1) + wj) * k + ky) * k + kx];
+                                let wv = if groups_depthwise {
+                                    w[(co * k + ky) * k + kx]
+                                } else {
+                                    wv
+                                };
+                                s += wv * x.item(b)[(ci * x.h + iy as usize) * x.w + ix as usize];
+                            }
+                        }
+                    }
+                    y.data[((b * cout + co) * ho + oy) * wo + ox] = s;
+                }
+            }
+        }
+    }
+    y
+}
+
+fn random_r(rng: &mut ChaCha8Rng, y: &Tensor) -> Vec<f32> {
+    (0..y.data.len())
+        .map(|_| rng.random_range(-1.0..1.0))
+        .collect()
+}
+
+fn close(a: &Tensor, b: &Tensor, what: &str) {
+    assert_eq!(a.shape(), b.shape(), "{what} shape");
+    for (i, (p, q)) in a.data.iter().zip(&b.data).enumerate() {
+        assert!((p - q).abs() < 1e-4, "{what}[{i}]: {p} vs {q}");
+    }
+}
+
+/// Dilated (atrous) dense and depthwise 3x3 convolutions, DeepLab's: the forward pass
+/// matches a direct loop (taps `d` apart, padding `d`, same size at stride 1), and the
+/// backward passes agree with finite differences within 0.2 %, at dilations 2 and 3 and
+/// strides 1 and 2, on a 9 x 8 map (so the rate-3 taps fall both inside and outside).
+#[test]
+fn dilated_dense_and_depthwise_convolutions() {
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    for (d, stride, bias) in [(2, 1, false), (3, 1, true), (2, 2, false)] {
+        let mut ps = ParamStore::default();
+        let mut conv =
+            Conv2d::new(&mut ps, &mut rng, "a", 3, 4, 3, stride, false, bias).with_dilation(d);
+        assert_eq!((conv.dilation, conv.pad), (d, d));
+        let x = random_tensor(&mut rng, 2, 3, 9, 8);
+        let y = conv.forward(&ps, &x, true);
+        if stride == 1 {
+            assert_eq!((y.h, y.w), (9, 8), "atrous 3x3 keeps the size");
+        }
+        let mut want = naive_conv(&x, ps.data(conv.weight), 4, 3, stride, d, d, false);
+        if let Some(b) = conv.bias {
+            ps.get_mut(b).data = vec![0.1, -0.2, 0.3, 0.0];
+            want = naive_conv(&x, ps.data(conv.weight), 4, 3, stride, d, d, false);
+            let bv = ps.data(b).to_vec();
+            for (i, v) in want.data.iter_mut().enumerate() {
+                *v += bv[(i / (want.h * want.w)) % 4];
+            }
+        }
+        let y = conv.forward(&ps, &x, true);
+        close(&y, &want, "atrous conv forward");
+        let r = random_r(&mut rng, &y);
+        ps.zero_grad();
+        let dx = conv.backward(&mut ps, &Tensor::from_vec(y.n, y.c, y.h, y.w, r.clone()));
+        let mut ids = vec![conv.weight];
+        ids.extend(conv.bias);
+        let c0 = conv.clone();
+        check_layer("atrous conv", &ps, &ids, &x, &dx, &r, &|p, v| {
+            c0.clone().forward(p, v, false)
+        });
+
+        let mut ps = ParamStore::default();
+        let mut dw = DepthwiseConv2d::new(&mut ps, &mut rng, "d", 3, stride).with_dilation(d);
+        let y = dw.forward(&ps, &x, true);
+        close(
+            &y,
+            &naive_conv(&x, ps.data(dw.weight), 3, 3, stride, d, d, true),
+            "atrous depthwise forward",
+        );
+        let r = random_r(&mut rng, &y);
+        ps.zero_grad();
+        let dx = dw.backward(&mut ps, &Tensor::from_vec(y.n, y.c, y.h, y.w, r.clone()));
+        let d0 = dw.clone();
+        check_layer(
+            "atrous depthwise",
+            &ps,
+            &[dw.weight],
+            &x,
+            &dx,
+            &r,
+            &|p, v| d0.clone().forward(p, v, false),
+        );
+    }
+    // Dilation 1 is the plain layer, bit for bit.
+    let mut ps = ParamStore::default();
+    let x = random_tensor(&mut rng, 1, 3, 7, 6);
+    let mut plain = Conv2d::new(&mut ps, &mut rng, "p", 3, 2, 3, 1, false, false);
+    let mut one = plain.clone().with_dilation(1);
+    assert_eq!(plain.forward(&ps, &x, false), one.forward(&ps, &x, false));
+}
+
+/// The transposed convolution: its forward pass is the adjoint of the [`Conv2d`] with the
+/// same weights (`<T x, y> = <x, C y>`), its output size is `(h - 1) s - 2 p + k`, its
+/// backward agrees with finite differences within 0.2 % (random weights, with a bias,
+/// kernels 4 / stride 2 / padding 1 and 3 / 2 / 1), and the bilinear initialisation
+/// reproduces [`Bilinear`] 2x and 4x away from the border.
+#[test]
+fn transposed_convolution_and_its_bilinear_initialisation() {
+    let mut rng = ChaCha8Rng::seed_from_u64(10);
+    for (k, s, p, bias) in [(4, 2, 1, true), (3, 2, 1, false), (32, 16, 8, false)] {
+        let mut ps = ParamStore::default();
+        let mut t = ConvTranspose2d::new(&mut ps, &mut rng, "t", 3, 2, k, s, p, bias);
+        if let Some(b) = t.bias {
+            ps.get_mut(b).data = vec![0.2, -0.1];
+        }
+        let x = random_tensor(&mut rng, 2, 3, 3, 4);
+        let y = t.forward(&ps, &x, true);
+        assert_eq!(
+            (y.n, y.c, y.h, y.w),
+            (2, 2, 2 * s - 2 * p + k, 3 * s - 2 * p + k)
+        );
+        // Adjoint: the conv from 2 to 3 channels with the same [3, 2, k, k] weights.
+        let mut cps = ParamStore::default();
+        let mut conv = Conv2d::new(&mut cps, &mut rng, "c", 2, 3, k, s, false, false);
+        conv.pad = p;
+        cps.get_mut(conv.weight).data = ps.data(t.weight).to_vec();
+        let z = random_tensor(&mut rng, 2, 2, y.h, y.w);
+        let cz = conv.forward(&cps, &z, false);
+        assert_eq!(cz.shape(), x.shape());
+        let mut ty = y.clone();
+        if let Some(b) = t.bias {
+            let bv = ps.data(b).to_vec();
+            for (i, v) in ty.data.iter_mut().enumerate() {
+                *v -= bv[(i / (y.h * y.w)) % 2];
+            }
+        }
+        let (lhs, rhs) = (dot(&ty, &z.data), dot(&x, &cz.data));
+        assert!(
+            (lhs - rhs).abs() < 1e-3 * lhs.abs().max(1.0),
+            "adjoint: {lhs} vs {rhs}"
+        );
+        let r = random_r(&mut rng, &y);
+        ps.zero_grad();
+        let dx = t.backward(&mut ps, &Tensor::from_vec(y.n, y.c, y.h, y.w, r.clone()));
+        let mut ids = vec![t.weight];
+        ids.extend(t.bias);
+        let t0 = t.clone();
+        check_layer("transposed conv", &ps, &ids, &x, &dx, &r, &|p, v| {
+            t0.clone().forward(p, v, false)
+        });
+    }
+    let x = random_tensor(&mut rng, 1, 2, 5, 6);
+    for f in [2, 4, 16] {
+        let mut ps = ParamStore::default();
+        let mut up = ConvTranspose2d::bilinear(&mut ps, "u", 2, f);
+        let y = up.forward(&ps, &x, false);
+        assert_eq!((y.h, y.w), (5 * f, 6 * f));
+        let b = Bilinear::new(5, 6, 5 * f, 6 * f).forward(&x);
+        let m = f / 2;
+        for c in 0..2 {
+            for oy in m..5 * f - m {
+                for ox in m..6 * f - m {
+                    let i = (c * 5 * f + oy) * 6 * f + ox;
+                    assert!(
+                        (y.data[i] - b.data[i]).abs() < 1e-5,
+                        "{f}x at ({oy}, {ox}): {} vs {}",
+                        y.data[i],
+                        b.data[i]
+                    );
+                }
+            }
+        }
+    }
+}
+
+/// Global average pooling broadcast back (DeepLab's image-pooling branch): pool to 1 x 1,
+/// resize 1 x 1 to the map (a broadcast), both directions within 0.2 %.
+#[test]
+fn global_pooling_and_broadcast() {
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let x = random_tensor(&mut rng, 2, 3, 5, 7);
+    let mut pool = AdaptiveAvgPool::new(1);
+    let g = pool.forward(&x);
+    assert_eq!(g.shape(), (2, 3, 1, 1));
+    let up = Bilinear::new(1, 1, 5, 7);
+    let b = up.forward(&g);
+    for (i, v) in b.data.iter().enumerate() {
+        assert_eq!(*v, g.data[i / 35], "broadcast");
+    }
+    let r = large_weights(&mut rng, b.data.len());
+    let dx = pool.backward(&up.backward(&Tensor::from_vec(2, 3, 5, 7, r.clone())));
+    check_strict("pool + broadcast", &x, &dx, 0, |v| {
+        let t = Tensor::from_vec(2, 3, 5, 7, v.to_vec());
+        dot(&up.forward(&AdaptiveAvgPool::new(1).forward(&t)), &r)
+    });
+    let gs = random_tensor(&mut rng, 2, 3, 1, 1);
+    let dg = up.backward(&Tensor::from_vec(2, 3, 5, 7, r.clone()));
+    check_strict("broadcast", &gs, &dg, 4, |v| {
+        dot(&up.forward(&Tensor::from_vec(2, 3, 1, 1, v.to_vec())), &r)
+    });
 }

@@ -8,6 +8,11 @@
 //! gradient is that of `alpha(W) * sign(W)` with sign's derivative taken as 1 where
 //! |W| <= 1 and 0 elsewhere.
 //!
+//! A dilated (atrous) convolution ([`Conv2d::with_dilation`], DeepLab's ASPP) spaces its
+//! taps `d` apart: `y[o] = sum_k W[k] x[o stride + k d - pad]` with padding `d (k / 2)`, so
+//! a stride-1 3x3 keeps the spatial size; it builds its im2col matrix with
+//! [`im2col_dilated`] (bounds checked per tap), and `d = 1` keeps the plain path.
+//!
 //! Batch items run in parallel on the current rayon pool; per-item weight gradients are
 //! summed in item order, so results do not depend on the thread count.
 
@@ -142,6 +147,79 @@ pub fn col2im(cols: &[f32], g: &ConvGeom, dx: &mut [f32]) {
     }
 }
 
+/// Output length of a convolution along one axis: `(len + 2 pad - d (k - 1) - 1) / stride
+/// + 1` (0 when the dilated kernel does not fit the padded input).
+pub fn dilated_len(len: usize, k: usize, stride: usize, pad: usize, d: usize) -> usize {
+    let span = d * (k - 1) + 1;
+    if len + 2 * pad < span {
+        0
+    } else {
+        (len + 2 * pad - span) / stride + 1
+    }
+}
+
+/// [`im2col`] with the kernel taps `d` apart (`g.k`, `g.stride`, `g.pad` as usual): row
+/// `(ci k + ky) k + kx`, column `oy wo + ox` holds `x[ci, oy s + ky d - pad, ox s + kx d -
+/// pad]`, or 0 outside the image.
+pub fn im2col_dilated(x: &[f32], g: &ConvGeom, d: usize, cols: &mut [f32]) {
+    let ho = dilated_len(g.h, g.k, g.stride, g.pad, d);
+    let wo = dilated_len(g.w, g.k, g.stride, g.pad, d);
+    for ci in 0..g.c {
+        let plane = &x[ci * g.h * g.w..(ci + 1) * g.h * g.w];
+        for ky in 0..g.k {
+            for kx in 0..g.k {
+                let row = (ci * g.k + ky) * g.k + kx;
+                let dst = &mut cols[row * ho * wo..(row + 1) * ho * wo];
+                for oy in 0..ho {
+                    let iy = (oy * g.stride + ky * d) as isize - g.pad as isize;
+                    let out_row = &mut dst[oy * wo..(oy + 1) * wo];
+                    if iy < 0 || iy >= g.h as isize {
+                        out_row.fill(0.0);
+                        continue;
+                    }
+                    let src = &plane[iy as usize * g.w..(iy as usize + 1) * g.w];
+                    for (ox, o) in out_row.iter_mut().enumerate() {
+                        let ix = (ox * g.stride + kx * d) as isize - g.pad as isize;
+                        *o = if ix >= 0 && ix < g.w as isize {
+                            src[ix as usize]
+                        } else {
+                            0.0
+                        };
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// The transpose of [`im2col_dilated`]: adds `cols` back onto the image gradient `dx`.
+pub fn col2im_dilated(cols: &[f32], g: &ConvGeom, d: usize, dx: &mut [f32]) {
+    let ho = dilated_len(g.h, g.k, g.stride, g.pad, d);
+    let wo = dilated_len(g.w, g.k, g.stride, g.pad, d);
+    for ci in 0..g.c {
+        let plane = &mut dx[ci * g.h * g.w..(ci + 1) * g.h * g.w];
+        for ky in 0..g.k {
+            for kx in 0..g.k {
+                let row = (ci * g.k + ky) * g.k + kx;
+                let src = &cols[row * ho * wo..(row + 1) * ho * wo];
+                for oy in 0..ho {
+                    let iy = (oy * g.stride + ky * d) as isize - g.pad as isize;
+                    if iy < 0 || iy >= g.h as isize {
+                        continue;
+                    }
+                    let dst = &mut plane[iy as usize * g.w..(iy as usize + 1) * g.w];
+                    for (ox, &v) in src[oy * wo..(oy + 1) * wo].iter().enumerate() {
+                        let ix = (ox * g.stride + kx * d) as isize - g.pad as isize;
+                        if ix >= 0 && ix < g.w as isize {
+                            dst[ix as usize] += v;
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
 /// XNOR-Net weight binarisation of `[cout, per]` weights: returns `alpha_c * sign(W)` and
 /// the per-channel `alpha_c = mean |W_c|`.
 pub fn binarize_weights(w: &[f32], cout: usize) -> (Vec<f32>, Vec<f32>) {
@@ -186,8 +264,11 @@ pub struct Conv2d {
     pub k: usize,
     /// Stride (1 or 2).
     pub stride: usize,
-    /// Zero padding (`k / 2`).
+    /// Zero padding (`dilation * (k / 2)`).
     pub pad: usize,
+    /// Spacing of the kernel taps (1: a plain convolution; see
+    /// [`Conv2d::with_dilation`]).
+    pub dilation: usize,
     /// Binary weights and activations (sign + STE).
     pub binary: bool,
     /// Weight `[cout, cin, k, k]`.
@@ -229,6 +310,7 @@ impl Conv2d {
             k,
             stride,
             pad: k / 2,
+            dilation: 1,
             binary,
             weight,
             bias,
@@ -237,6 +319,23 @@ impl Conv2d {
             wb: Vec::new(),
             alpha: Vec::new(),
         }
+    }
+
+    /// The same layer with its taps `d` apart (atrous convolution) and padding `d (k / 2)`,
+    /// so that at stride 1 the output keeps the input's size. Real-valued only: a binary
+    /// layer keeps `d = 1` (`d` is ignored there, as is `d = 0`).
+    pub fn with_dilation(mut self, d: usize) -> Self {
+        if !self.binary && d >= 1 {
+            self.dilation = d;
+            self.pad = d * (self.k / 2);
+        }
+        self
+    }
+
+    /// Output `(ho, wo)` for an input of `h x w`.
+    pub fn out_size(&self, h: usize, w: usize) -> (usize, usize) {
+        let l = |len| dilated_len(len, self.k, self.stride, self.pad, self.dilation);
+        (l(h), l(w))
     }
 
     /// The geometry for an input of `h x w`.
@@ -255,7 +354,8 @@ impl Conv2d {
     pub fn forward(&mut self, ps: &ParamStore, x: &Tensor, train: bool) -> Tensor {
         assert_eq!(x.c, self.cin, "conv input channels");
         let g = self.geom(x.h, x.w);
-        let (ho, wo) = (g.ho(), g.wo());
+        let (ho, wo) = self.out_size(x.h, x.w);
+        let dil = self.dilation;
         let w = ps.data(self.weight);
         let (wb, alpha) = if self.binary {
             binarize_weights(w, self.cout)
@@ -272,7 +372,11 @@ impl Conv2d {
                     matmul(o, cout, ho * wo, g.c, &wb, false, xi, false, false);
                 } else {
                     let mut cols = vec![0.0; g.rows() * ho * wo];
-                    im2col(xi, &g, binary, &mut cols);
+                    if dil > 1 {
+                        im2col_dilated(xi, &g, dil, &mut cols);
+                    } else {
+                        im2col(xi, &g, binary, &mut cols);
+                    }
                     matmul(o, cout, ho * wo, g.rows(), &wb, false, &cols, false, false);
                 }
             });
@@ -296,7 +400,8 @@ impl Conv2d {
     pub fn backward(&mut self, ps: &mut ParamStore, dy: &Tensor) -> Tensor {
         let x = &self.input;
         let g = self.geom(x.h, x.w);
-        let (ho, wo) = (g.ho(), g.wo());
+        let (ho, wo) = self.out_size(x.h, x.w);
+        let dil = self.dilation;
         assert_eq!((dy.c, dy.h, dy.w), (self.cout, ho, wo), "conv grad shape");
         let (cout, binary, wb, need_dx) = (self.cout, self.binary, &self.wb, self.input_grad);
         let rows = g.rows();
@@ -315,11 +420,19 @@ impl Conv2d {
                     }
                 } else {
                     let mut cols = vec![0.0; rows * ho * wo];
-                    im2col(xi, &g, binary, &mut cols);
+                    if dil > 1 {
+                        im2col_dilated(xi, &g, dil, &mut cols);
+                    } else {
+                        im2col(xi, &g, binary, &mut cols);
+                    }
                     matmul(&mut dw, cout, rows, ho * wo, dyi, false, &cols, true, false);
                     if need_dx {
                         matmul(&mut cols, rows, ho * wo, cout, wb, true, dyi, false, false);
-                        col2im(&cols, &g, dxi);
+                        if dil > 1 {
+                            col2im_dilated(&cols, &g, dil, dxi);
+                        } else {
+                            col2im(&cols, &g, dxi);
+                        }
                     }
                 }
                 if binary {

@@ -2,7 +2,10 @@
 //! residual blocks (IRDC-Net, Section 3.1). Real-valued only; direct loops (the layer has
 //! 9 multiply-adds per output value, too few for GEMM to pay).
 //!
-//! Input `[n, c, h, w]`, output `[n, c, ho, wo]`, padding 1, stride 1 or 2.
+//! Input `[n, c, h, w]`, output `[n, c, ho, wo]`, stride 1 or 2, `ho = (h - 1) / stride + 1`.
+//! With dilation `d` ([`DepthwiseConv2d::with_dilation`]: DeepLab's atrous MobileNetV2
+//! stages, which trade a stride for a dilation) the taps are `d` apart and the padding is
+//! `d`, so the output size does not change; `d = 1` is the plain layer, same bits.
 
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -18,6 +21,8 @@ pub struct DepthwiseConv2d {
     pub c: usize,
     /// Stride (1 or 2).
     pub stride: usize,
+    /// Spacing of the taps, and the padding (1: a plain 3x3).
+    pub dilation: usize,
     /// Weight `[c, 1, 3, 3]`.
     pub weight: ParamId,
     input: Tensor,
@@ -40,11 +45,20 @@ impl DepthwiseConv2d {
         Self {
             c,
             stride,
+            dilation: 1,
             weight,
             input: Tensor::default(),
         }
     }
 
+    /// The same layer with its taps `d` apart and padding `d` (`d = 0` is taken as 1).
+    pub fn with_dilation(mut self, d: usize) -> Self {
+        self.dilation = d.max(1);
+        self
+    }
+
+    /// The geometry for an input of `h x w` (its `ho()`/`wo()` are the output size at any
+    /// dilation: the padding grows with the taps' spacing).
     fn geom(&self, h: usize, w: usize) -> ConvGeom {
         ConvGeom {
             c: self.c,
@@ -63,6 +77,7 @@ impl DepthwiseConv2d {
         let wt = ps.data(self.weight);
         let mut out = Tensor::zeros(x.n, x.c, ho, wo);
         let plane_in = x.plane();
+        let d = self.dilation;
         out.data
             .par_chunks_mut(ho * wo)
             .zip(x.data.par_chunks(plane_in))
@@ -73,12 +88,12 @@ impl DepthwiseConv2d {
                     for ox in 0..wo {
                         let mut s = 0.0;
                         for ky in 0..3 {
-                            let iy = (oy * g.stride + ky) as isize - 1;
+                            let iy = (oy * g.stride + ky * d) as isize - d as isize;
                             if iy < 0 || iy >= g.h as isize {
                                 continue;
                             }
                             for kx in 0..3 {
-                                let ix = (ox * g.stride + kx) as isize - 1;
+                                let ix = (ox * g.stride + kx * d) as isize - d as isize;
                                 if ix >= 0 && ix < g.w as isize {
                                     s += k[ky * 3 + kx] * xi[iy as usize * g.w + ix as usize];
                                 }
@@ -101,6 +116,7 @@ impl DepthwiseConv2d {
         let (ho, wo) = (g.ho(), g.wo());
         let wt = ps.data(self.weight).to_vec();
         let mut dx = x.zeros_like();
+        let dil = self.dilation;
         let partial: Vec<[f32; 9]> = dx
             .data
             .par_chunks_mut(x.plane())
@@ -112,18 +128,18 @@ impl DepthwiseConv2d {
                 let mut dk = [0.0f32; 9];
                 for oy in 0..ho {
                     for ox in 0..wo {
-                        let d = dyi[oy * wo + ox];
+                        let dv = dyi[oy * wo + ox];
                         for ky in 0..3 {
-                            let iy = (oy * g.stride + ky) as isize - 1;
+                            let iy = (oy * g.stride + ky * dil) as isize - dil as isize;
                             if iy < 0 || iy >= g.h as isize {
                                 continue;
                             }
                             for kx in 0..3 {
-                                let ix = (ox * g.stride + kx) as isize - 1;
+                                let ix = (ox * g.stride + kx * dil) as isize - dil as isize;
                                 if ix >= 0 && ix < g.w as isize {
                                     let j = iy as usize * g.w + ix as usize;
-                                    dk[ky * 3 + kx] += d * xi[j];
-                                    dxi[j] += d * k[ky * 3 + kx];
+                                    dk[ky * 3 + kx] += dv * xi[j];
+                                    dxi[j] += dv * k[ky * 3 + kx];
                                 }
                             }
                         }

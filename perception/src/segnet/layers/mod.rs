@@ -8,6 +8,7 @@ pub mod conv;
 pub mod depthwise;
 pub mod norm;
 pub mod resample;
+pub mod transposed;
 
 pub use act::{Relu, Relu6, SignSte, Tanh, tanh_fast};
 pub use conv::{Conv2d, ConvGeom};
@@ -17,3 +18,4 @@ pub use resample::{
     AdaptiveAvgPool, Bilinear, MaxPool2, MaxUnpool2, concat_channels, crop_top_left,
     pad_bottom_right, split_channels,
 };
+pub use transposed::ConvTranspose2d;
