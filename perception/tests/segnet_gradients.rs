@@ -851,3 +851,55 @@ fn global_pooling_and_broadcast() {
         dot(&up.forward(&Tensor::from_vec(2, 3, 1, 1, v.to_vec())), &r)
     });
 }
+
+/// IRDC-Net as published and DeepLabv3+-lite end to end (width 2; DeepLabv3+ on 24 x 32,
+/// IRDC-Net on 64 x 64, since at 24 x 32, padded to 32 x 32, its stride-32 batch norms see
+/// one value per image and carry no gradient). These are 17-block MobileNetV2s, about 55
+/// batch norms deep, with ReLU6 and ReLU kinks; with random weights their early layers'
+/// gradients reach 10^3, and step 1e-3 both straddles kinks and meets f32 rounding, so
+/// fewer entries come out clean than for the shallower networks (measured: DeepLabv3+
+/// 214 of 521 unflagged, 190 of those within 1 %; IRDC-Net 225 of 465, 179). The check is
+/// on what stays sharp: at least a third unflagged, three quarters of those within 1 %,
+/// and the median of `finite difference / analytic` over the unflagged entries of
+/// magnitude 1 or more within 0.25 % of 1 (measured 0.99999 and 1.00007), which the
+/// same gradients 1 % off (median 0.99) do not meet. Every layer they are built from is
+/// checked entry by entry above, within 0.2-0.5 %.
+#[test]
+fn whole_irdc_net_and_deeplabv3plus_agree_with_finite_differences() {
+    for (config, h, w) in [
+        (ModelConfig::deeplabv3plus(2), 24, 32),
+        (ModelConfig::irdc_net(2), 64, 64),
+    ] {
+        let name = config.arch.name();
+        let entries = whole_model_entries_sized(config, 1e-3, h, w);
+        let smooth: Vec<&Entry> = entries.iter().filter(|e| !e.kink).collect();
+        let good = smooth
+            .iter()
+            .filter(|e| relative(e.fd, e.analytic) < 1e-2)
+            .count();
+        let large: Vec<&&Entry> = smooth.iter().filter(|e| e.analytic.abs() >= 1.0).collect();
+        let ratio = median(large.iter().map(|e| e.fd / e.analytic).collect());
+        let off = median(large.iter().map(|e| e.fd / (1.01 * e.analytic)).collect());
+        eprintln!(
+            "{name}: {} sampled, {} unflagged, {good} within 1 %, {} large, median ratio {ratio:.5} ({off:.5} at 1 % off)",
+            entries.len(),
+            smooth.len(),
+            large.len(),
+        );
+        assert!(
+            smooth.len() * 3 >= entries.len() && good * 4 >= smooth.len() * 3,
+            "{name}: {good} of {} unflagged entries agree ({} sampled)",
+            smooth.len(),
+            entries.len()
+        );
+        assert!(
+            large.len() >= 20,
+            "{name}: only {} large entries",
+            large.len()
+        );
+        assert!(
+            (ratio - 1.0).abs() < 2.5e-3 && (off - 1.0).abs() >= 2.5e-3,
+            "{name}: median ratio {ratio:.5}, {off:.5} for gradients 1 % off"
+        );
+    }
+}

@@ -1,9 +1,9 @@
 //! Binary segmentation networks: training in f32 and XNOR-popcount inference.
 //!
 //! What it does: builds Binary-SegNet (binary-segnet-mobile-robot.txt), its real-valued
-//! twin, an IRDC-Net-like baseline (irdc-net-mobile-robot.txt), and SegNet and
-//! FCN-32s/16s/8s (the networks of indoor-segmentation-navigation.txt's Model-1 and
-//! Model-2); trains them with Adam
+//! twin, an IRDC-Net-like baseline and IRDC-Net as published (irdc-net-mobile-robot.txt),
+//! SegNet and FCN-32s/16s/8s (the networks of indoor-segmentation-navigation.txt's Model-1
+//! and Model-2), and DeepLabv3+-lite (peg-in-hole-segmentation.txt); trains them with Adam
 //! and balanced cross-entropy on in-memory (RGB, [`Mask`](crate::Mask)) pairs; saves and
 //! loads them as safetensors; and runs Binary-SegNet through a bit-packed engine whose
 //! binary convolutions are XNOR + popcount with runtime CPU dispatch.
@@ -12,9 +12,9 @@
 //!
 //! Layout, stage by stage:
 //! - [`tensor`], [`matmul`], [`param`]: NCHW storage, GEMM, the named parameter store.
-//! - [`layers`]: conv (real and binary, im2col + GEMM), depthwise conv, batch norm, tanh,
-//!   ReLU6, ReLU, sign/STE, pooling and max-unpooling, bilinear resizing, padding and
-//!   cropping, concat; each with a backward pass.
+//! - [`layers`]: conv (real and binary, im2col + GEMM; dilated), depthwise conv (dilated),
+//!   transposed conv, batch norm, tanh, ReLU6, ReLU, sign/STE, pooling and max-unpooling,
+//!   bilinear resizing, padding and cropping, concat; each with a backward pass.
 //! - [`models`]: the architectures behind [`Model`].
 //! - [`loss`]: balanced cross-entropy (IRDC-Net Eq. 1).
 //! - [`data`]: the in-memory [`Dataset`] and the seeds' augmentations ([`Augment`]).

@@ -20,6 +20,12 @@ pub enum Arch {
     Fcn16s,
     /// FCN-8s: FCN-16s plus pool3's scores (stride 8).
     Fcn8s,
+    /// IRDC-Net as published: MobileNetV2's 17 inverted residual blocks and 1280
+    /// features, FCN-16s-style decoder with learnt (transposed-convolution) upsampling.
+    IrdcNet,
+    /// DeepLabv3+-lite: MobileNetV2 at output stride 16 (atrous last stages), ASPP, the
+    /// v3+ decoder with stride-4 low-level features.
+    DeeplabV3Plus,
 }
 
 impl Arch {
@@ -33,11 +39,13 @@ impl Arch {
             Arch::Fcn32s => "fcn32s",
             Arch::Fcn16s => "fcn16s",
             Arch::Fcn8s => "fcn8s",
+            Arch::IrdcNet => "irdc_net",
+            Arch::DeeplabV3Plus => "deeplabv3plus",
         }
     }
 
     /// Every architecture, in declaration order.
-    pub const ALL: [Arch; 7] = [
+    pub const ALL: [Arch; 9] = [
         Arch::BinarySegnet,
         Arch::RealSegnet,
         Arch::Irdc,
@@ -45,6 +53,8 @@ impl Arch {
         Arch::Fcn32s,
         Arch::Fcn16s,
         Arch::Fcn8s,
+        Arch::IrdcNet,
+        Arch::DeeplabV3Plus,
     ];
 
     /// Parses [`Arch::name`].
@@ -128,6 +138,24 @@ impl ModelConfig {
         }
     }
 
+    /// IRDC-Net as published.
+    pub fn irdc_net(width: usize) -> Self {
+        Self {
+            arch: Arch::IrdcNet,
+            width,
+            binary_encoder: false,
+        }
+    }
+
+    /// DeepLabv3+-lite.
+    pub fn deeplabv3plus(width: usize) -> Self {
+        Self {
+            arch: Arch::DeeplabV3Plus,
+            width,
+            binary_encoder: false,
+        }
+    }
+
     /// `arch` at `width` with its default options (a binary encoder for
     /// [`Arch::BinarySegnet`], as [`ModelConfig::binary_segnet`]).
     pub fn for_arch(arch: Arch, width: usize) -> Self {
@@ -139,6 +167,8 @@ impl ModelConfig {
             Arch::Fcn32s => Self::fcn32s(width),
             Arch::Fcn16s => Self::fcn16s(width),
             Arch::Fcn8s => Self::fcn8s(width),
+            Arch::IrdcNet => Self::irdc_net(width),
+            Arch::DeeplabV3Plus => Self::deeplabv3plus(width),
         }
     }
 

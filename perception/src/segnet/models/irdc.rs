@@ -19,7 +19,8 @@ use super::super::layers::{BatchNorm2d, Bilinear, Conv2d, DepthwiseConv2d, Relu6
 use super::super::param::ParamStore;
 use super::super::tensor::Tensor;
 
-/// One MobileNetV2 inverted-residual block.
+/// One MobileNetV2 inverted-residual block (also the blocks of
+/// [`MobileNetV2`](super::mobilenet::MobileNetV2)).
 #[derive(Clone, Debug)]
 pub struct InvertedResidual {
     expand: Option<(Conv2d, BatchNorm2d, Relu6)>,
@@ -32,7 +33,9 @@ pub struct InvertedResidual {
 }
 
 impl InvertedResidual {
-    fn new(
+    /// Block `name` from `cin` to `cout` channels, expansion `t`, depthwise stride
+    /// `stride`.
+    pub(crate) fn new(
         ps: &mut ParamStore,
         rng: &mut ChaCha8Rng,
         name: &str,
@@ -80,7 +83,14 @@ impl InvertedResidual {
         }
     }
 
-    fn forward(&mut self, ps: &mut ParamStore, x: &Tensor, train: bool) -> Tensor {
+    /// The same block with its depthwise convolution dilated by `d` (atrous).
+    pub(crate) fn with_dilation(mut self, d: usize) -> Self {
+        self.dw = self.dw.with_dilation(d);
+        self
+    }
+
+    /// Forward pass.
+    pub(crate) fn forward(&mut self, ps: &mut ParamStore, x: &Tensor, train: bool) -> Tensor {
         let mut h = match &mut self.expand {
             Some((conv, bn, act)) => {
                 let h = conv.forward(ps, x, train);
@@ -100,7 +110,8 @@ impl InvertedResidual {
         y
     }
 
-    fn backward(&mut self, ps: &mut ParamStore, dy: &Tensor) -> Tensor {
+    /// Backward pass; returns the input's gradient.
+    pub(crate) fn backward(&mut self, ps: &mut ParamStore, dy: &Tensor) -> Tensor {
         let d = self.project_bn.backward(ps, dy);
         let d = self.project.backward(ps, &d);
         let d = self.dw_act.backward(d);

@@ -8,7 +8,7 @@ use super::super::error::{Result, SegnetError};
 use super::super::param::ParamStore;
 use super::super::tensor::Tensor;
 use super::config::{Arch, ModelConfig};
-use super::{fcn, irdc, segnet, unpool_segnet};
+use super::{deeplab, fcn, irdc, irdc_net, segnet, unpool_segnet};
 use crate::mask::Mask;
 
 #[derive(Clone, Debug)]
@@ -17,6 +17,8 @@ enum Net {
     Irdc(irdc::IrdcNet),
     Unpool(unpool_segnet::UnpoolSegNet),
     Fcn(Box<fcn::Fcn>),
+    Paper(Box<irdc_net::IrdcNetPaper>),
+    Deeplab(Box<deeplab::DeepLabV3Plus>),
 }
 
 /// A network with its parameters.
@@ -89,6 +91,16 @@ impl Model {
                 config.width,
                 fcn::Variant::Fcn8s,
             ))),
+            Arch::IrdcNet => Net::Paper(Box::new(irdc_net::IrdcNetPaper::new(
+                &mut ps,
+                &mut rng,
+                config.width,
+            ))),
+            Arch::DeeplabV3Plus => Net::Deeplab(Box::new(deeplab::DeepLabV3Plus::new(
+                &mut ps,
+                &mut rng,
+                config.width,
+            ))),
         };
         Ok(Self {
             config,
@@ -105,6 +117,8 @@ impl Model {
             Net::Irdc(n) => n.forward(&mut self.params, x, train),
             Net::Unpool(n) => n.forward(&mut self.params, x, train),
             Net::Fcn(n) => n.forward(&mut self.params, x, train),
+            Net::Paper(n) => n.forward(&mut self.params, x, train),
+            Net::Deeplab(n) => n.forward(&mut self.params, x, train),
         }
     }
 
@@ -115,6 +129,8 @@ impl Model {
             Net::Irdc(n) => n.backward(&mut self.params, dlogits),
             Net::Unpool(n) => n.backward(&mut self.params, dlogits),
             Net::Fcn(n) => n.backward(&mut self.params, dlogits),
+            Net::Paper(n) => n.backward(&mut self.params, dlogits),
+            Net::Deeplab(n) => n.backward(&mut self.params, dlogits),
         }
     }
 
@@ -123,7 +139,7 @@ impl Model {
     pub fn segnet(&self) -> Option<&segnet::SegNet> {
         match &self.net {
             Net::Seg(n) => Some(n),
-            Net::Irdc(_) | Net::Unpool(_) | Net::Fcn(_) => None,
+            Net::Irdc(_) | Net::Unpool(_) | Net::Fcn(_) | Net::Paper(_) | Net::Deeplab(_) => None,
         }
     }
 
@@ -135,6 +151,11 @@ impl Model {
     /// Segments one RGB frame (eval mode, allocating): class 1 where logit 1 > logit 0.
     pub fn predict(&mut self, rgb: &[u8], width: u32, height: u32, mask: &mut Mask) -> Result<()> {
         let (w, h) = (width as usize, height as usize);
+        if w == 0 || h == 0 {
+            return Err(SegnetError::Dataset(format!(
+                "rgb frame {width}x{height} is empty"
+            )));
+        }
         if rgb.len() != w * h * 3 {
             return Err(SegnetError::Dataset(format!(
                 "rgb frame {width}x{height} needs {} bytes, got {}",
