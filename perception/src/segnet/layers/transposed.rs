@@ -11,8 +11,8 @@
 //! [`ConvTranspose2d::bilinear`] builds FCN's upsampling by an integer factor `f`: kernel
 //! `2 f`, stride `f`, padding `f / 2` (so `ho = f h` for even `f`), the weights the
 //! bilinear filter on the diagonal (channel to itself) and zero across channels. Away from
-//! the border it reproduces bilinear resizing with `align_corners = false` ([`Bilinear`]
-//! (super::Bilinear)) exactly in exact arithmetic; at the outermost `f / 2` rows and
+//! the border it reproduces bilinear resizing with `align_corners = false`
+//! ([`Bilinear`](super::Bilinear)) in exact arithmetic; at the outermost `f / 2` rows and
 //! columns it blends with the zero beyond the image where [`Bilinear`](super::Bilinear)
 //! clamps. Batch items run in parallel and per-item weight gradients are summed in item
 //! order, as in [`Conv2d`](super::Conv2d).

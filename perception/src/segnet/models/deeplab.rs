@@ -19,11 +19,12 @@
 //!
 //! The rates. DeepLabv3 uses 6, 12 and 18 at output stride 16 on a 513 x 513 crop, a
 //! 33 x 33 map, where the three 3x3 kernels span 13, 25 and 37 cells: 0.4, 0.75 and 1.1 of
-//! the map. Here the map is 8 x 10 (at 160 x 120); rates 6/12/18 would put every tap but
-//! the centre in the padding (the kernels degenerate to 1x1, which is the case DeepLabv3's
+//! the map. Here the map is 8 x 10 (at 160 x 120); at rates 12 and 18 every tap but the
+//! centre would fall in the padding (the kernels degenerate to 1x1, the case DeepLabv3's
 //! image pooling is there for), while 2, 4 and 6 span 5, 9 and 13 cells, 0.5, 0.9 and
 //! 1.3 of the 10-cell width: the same progression (1 : 2 : 3, from a local window to about
-//! the whole map), the rates scaled by the map size (33 / 10 gives 1.8, 3.6 and 5.5).
+//! the whole map), the rates scaled by the map size (6, 12, 18 times 10 / 33 are 1.8, 3.6
+//! and 5.5).
 //!
 //! How it differs from DeepLabv3+ (and the peg-in-hole paper's instance of it):
 //! - **Backbone.** A MobileNetV2 (DeepLab's own mobile backbone) at x0.5 instead of the
@@ -32,6 +33,8 @@
 //! - **Width.** ASPP and decoder have `4w` = 64 channels at w = 16 instead of 256, the
 //!   low-level projection 12 instead of 48; the ASPP and decoder 3x3 convolutions are
 //!   dense atrous convolutions (DeepLabv3's), not v3+'s depthwise-separable ones.
+//! - **Decoder.** Two 3x3 convolutions after the concatenation, as DeepLabv3+ has (the
+//!   peg-in-hole paper's description names one).
 //! - **Rates** 2/4/6 instead of 6/12/18 (above). No dropout (v3+ has 0.1 after the
 //!   projection); balanced cross-entropy, the trainer's loss for every model, not DeepLab's
 //!   plain cross-entropy.
