@@ -421,17 +421,41 @@ fn whole_model_entries(config: ModelConfig) -> Vec<Entry> {
 
 /// [`whole_model_entries`] with steps `eps` and `eps / 2`.
 fn whole_model_entries_at(config: ModelConfig, eps: f32) -> Vec<Entry> {
+    whole_model_entries_sized(config, eps, 24, 32)
+}
+
+/// [`whole_model_entries_at`] on `h x w` images.
+fn whole_model_entries_sized(config: ModelConfig, eps: f32, h: usize, w: usize) -> Vec<Entry> {
     let mut rng = ChaCha8Rng::seed_from_u64(7);
     let mut model = Model::new(config, 7).expect("valid config");
-    let x = random_tensor(&mut rng, 2, 3, 24, 32);
+    let x = random_tensor(&mut rng, 2, 3, h, w);
     let y = model.forward(&x, true);
-    assert_eq!(y.shape(), (2, 2, 24, 32));
+    assert_eq!(y.shape(), (2, 2, h, w));
     let r: Vec<f32> = (0..y.data.len())
         .map(|_| rng.random_range(-1.0..1.0))
         .collect();
+    // A model with an edge head (EDRSNet) gets `sum r2_i e_i` of its edge logits too.
+    let r2: Option<Vec<f32>> = model.edge_logits().map(|e| {
+        (0..e.data.len())
+            .map(|_| rng.random_range(-1.0..1.0))
+            .collect()
+    });
     model.params.zero_grad();
-    model.backward(&Tensor::from_vec(2, 2, 24, 32, r.clone()));
-    let loss = |m: &Model| dot(&m.clone().forward(&x, true), &r);
+    let dy = Tensor::from_vec(2, 2, h, w, r.clone());
+    match &r2 {
+        Some(r2) => model
+            .backward_with_edge(&dy, &Tensor::from_vec(2, 2, h, w, r2.clone()))
+            .expect("edge head"),
+        None => model.backward(&dy),
+    }
+    let loss = |m: &Model| {
+        let mut m = m.clone();
+        let y = dot(&m.forward(&x, true), &r);
+        match (&r2, m.edge_logits()) {
+            (Some(r2), Some(e)) => y + dot(e, r2),
+            _ => y,
+        }
+    };
     let mut out = Vec::new();
     for idx in 0..model.params.params.len() {
         let p = &model.params.params[idx];
@@ -574,6 +598,62 @@ fn whole_segnet_and_fcns_agree_with_finite_differences_where_no_kink_is_straddle
             "{name}: median error {:.3} %, {:.3} % for gradients 1 % off",
             100.0 * med,
             100.0 * off
+        );
+    }
+}
+
+/// EDRSNet end to end (width 2, at 96 x 128, a road frame's size: at 24 x 32 its context
+/// branch would end at 1 x 1, where batch norm over a batch of 2 makes everything before
+/// the LDAPPM's last convolution all but constant), with the edge head's logits in the
+/// loss too (`L = sum r_i y_i + sum r2_i e_i`), so the
+/// training-only branch's backward is checked with the rest. ReLU makes it piecewise
+/// linear, so the check is the SegNet/FCN one: step 1e-3, at least half the entries
+/// unflagged, 80 % of those within 1 %, the median error of the large ones under 0.3 %,
+/// which gradients 1 % off do not meet; and the edge head's own weights are among the
+/// large entries that pass. (Tried: the LDAPPM's output gradient, or the edge head's
+/// input gradient, scaled by 1.01 fails it.)
+#[test]
+fn whole_edrsnet_with_its_edge_head_agrees_with_finite_differences() {
+    let entries = whole_model_entries_sized(ModelConfig::edrsnet(2), 1e-3, 96, 128);
+    let smooth: Vec<&Entry> = entries.iter().filter(|e| !e.kink).collect();
+    let good = smooth
+        .iter()
+        .filter(|e| relative(e.fd, e.analytic) < 1e-2)
+        .count();
+    assert!(
+        smooth.len() * 2 >= entries.len() && good * 100 >= smooth.len() * 80,
+        "{good} of {} unflagged entries agree ({} sampled)",
+        smooth.len(),
+        entries.len()
+    );
+    let large: Vec<&&Entry> = smooth.iter().filter(|e| e.analytic.abs() >= 1.0).collect();
+    assert!(large.len() >= 20, "only {} large entries", large.len());
+    let med = median(large.iter().map(|e| relative(e.fd, e.analytic)).collect());
+    let off = median(
+        large
+            .iter()
+            .map(|e| relative(e.fd, 1.01 * e.analytic))
+            .collect(),
+    );
+    assert!(
+        med < 3e-3 && off >= 3e-3,
+        "median error {:.3} %, {:.3} % for gradients 1 % off",
+        100.0 * med,
+        100.0 * off
+    );
+    let edge_head: Vec<&&Entry> = large
+        .iter()
+        .copied()
+        .filter(|e| e.name.starts_with("edge_head."))
+        .collect();
+    assert!(!edge_head.is_empty(), "no large edge-head entry");
+    for e in edge_head {
+        assert!(
+            relative(e.fd, e.analytic) < 3e-3,
+            "{}: finite difference {:.6}, analytic {:.6}",
+            e.name,
+            e.fd,
+            e.analytic
         );
     }
 }

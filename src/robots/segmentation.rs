@@ -82,9 +82,12 @@ pub fn load_shared(path: &Path) -> Result<Arc<LoadedModel>, Error> {
         let net = SegModel::from_safetensors(&bytes, None).map_err(err)?;
         let (config, parameters) = (net.config, net.parameter_count());
         let network = match net.config.arch {
-            Arch::Irdc | Arch::Segnet | Arch::Fcn32s | Arch::Fcn16s | Arch::Fcn8s => {
-                Network::Graph(Box::new(net))
-            }
+            Arch::Irdc
+            | Arch::Segnet
+            | Arch::Fcn32s
+            | Arch::Fcn16s
+            | Arch::Fcn8s
+            | Arch::Edrsnet => Network::Graph(Box::new(net)),
             Arch::BinarySegnet | Arch::RealSegnet => {
                 Network::Folded(Box::new(FoldedNet::from_model(&net).map_err(err)?))
             }

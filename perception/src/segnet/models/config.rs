@@ -20,6 +20,9 @@ pub enum Arch {
     Fcn16s,
     /// FCN-8s: FCN-16s plus pool3's scores (stride 8).
     Fcn8s,
+    /// EDRSNet: a dual-branch (context and edge) real-time road segmentation network
+    /// with an auxiliary edge head in training.
+    Edrsnet,
 }
 
 impl Arch {
@@ -33,11 +36,12 @@ impl Arch {
             Arch::Fcn32s => "fcn32s",
             Arch::Fcn16s => "fcn16s",
             Arch::Fcn8s => "fcn8s",
+            Arch::Edrsnet => "edrsnet",
         }
     }
 
     /// Every architecture, in declaration order.
-    pub const ALL: [Arch; 7] = [
+    pub const ALL: [Arch; 8] = [
         Arch::BinarySegnet,
         Arch::RealSegnet,
         Arch::Irdc,
@@ -45,6 +49,7 @@ impl Arch {
         Arch::Fcn32s,
         Arch::Fcn16s,
         Arch::Fcn8s,
+        Arch::Edrsnet,
     ];
 
     /// Parses [`Arch::name`].
@@ -128,6 +133,15 @@ impl ModelConfig {
         }
     }
 
+    /// EDRSNet.
+    pub fn edrsnet(width: usize) -> Self {
+        Self {
+            arch: Arch::Edrsnet,
+            width,
+            binary_encoder: false,
+        }
+    }
+
     /// `arch` at `width` with its default options (a binary encoder for
     /// [`Arch::BinarySegnet`], as [`ModelConfig::binary_segnet`]).
     pub fn for_arch(arch: Arch, width: usize) -> Self {
@@ -139,6 +153,7 @@ impl ModelConfig {
             Arch::Fcn32s => Self::fcn32s(width),
             Arch::Fcn16s => Self::fcn16s(width),
             Arch::Fcn8s => Self::fcn8s(width),
+            Arch::Edrsnet => Self::edrsnet(width),
         }
     }
 

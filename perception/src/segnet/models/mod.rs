@@ -7,13 +7,16 @@
 //! - [`Arch::Irdc`]: the IRDC-Net-like baseline ([`irdc`]).
 //! - [`Arch::Segnet`]: SegNet with max-unpooling ([`unpool_segnet`]).
 //! - [`Arch::Fcn32s`], [`Arch::Fcn16s`], [`Arch::Fcn8s`]: the FCNs ([`fcn`]).
+//! - [`Arch::Edrsnet`]: EDRSNet, context and edge branches and a training-only edge head
+//!   ([`edrsnet`]).
 //!
-//! The last four share the VGG blocks of [`vgg`].
+//! SegNet and the FCNs share the VGG blocks of [`vgg`].
 //!
 //! Input: RGB u8 frames, normalised by [`normalize_rgb`]. Output: `[n, 2, h, w]` logits at
 //! input resolution (class 1 = the positive class of a [`Mask`](crate::Mask)).
 
 pub mod config;
+pub mod edrsnet;
 pub mod fcn;
 pub mod irdc;
 pub mod model;

@@ -8,7 +8,7 @@ use super::super::error::{Result, SegnetError};
 use super::super::param::ParamStore;
 use super::super::tensor::Tensor;
 use super::config::{Arch, ModelConfig};
-use super::{fcn, irdc, segnet, unpool_segnet};
+use super::{edrsnet, fcn, irdc, segnet, unpool_segnet};
 use crate::mask::Mask;
 
 #[derive(Clone, Debug)]
@@ -17,6 +17,7 @@ enum Net {
     Irdc(irdc::IrdcNet),
     Unpool(unpool_segnet::UnpoolSegNet),
     Fcn(Box<fcn::Fcn>),
+    Edrsnet(Box<edrsnet::Edrsnet>),
 }
 
 /// A network with its parameters.
@@ -89,6 +90,11 @@ impl Model {
                 config.width,
                 fcn::Variant::Fcn8s,
             ))),
+            Arch::Edrsnet => Net::Edrsnet(Box::new(edrsnet::Edrsnet::new(
+                &mut ps,
+                &mut rng,
+                config.width,
+            ))),
         };
         Ok(Self {
             config,
@@ -105,6 +111,7 @@ impl Model {
             Net::Irdc(n) => n.forward(&mut self.params, x, train),
             Net::Unpool(n) => n.forward(&mut self.params, x, train),
             Net::Fcn(n) => n.forward(&mut self.params, x, train),
+            Net::Edrsnet(n) => n.forward(&mut self.params, x, train),
         }
     }
 
@@ -115,7 +122,44 @@ impl Model {
             Net::Irdc(n) => n.backward(&mut self.params, dlogits),
             Net::Unpool(n) => n.backward(&mut self.params, dlogits),
             Net::Fcn(n) => n.backward(&mut self.params, dlogits),
+            Net::Edrsnet(n) => n.backward(&mut self.params, dlogits, None),
         }
+    }
+
+    /// The auxiliary edge head's `[n, 2, h, w]` logits (not-edge, edge) from the last
+    /// training forward pass: `Some` only for [`Arch::Edrsnet`] after
+    /// `forward(x, true)`.
+    pub fn edge_logits(&self) -> Option<&Tensor> {
+        match &self.net {
+            Net::Edrsnet(n) => n.edge_logits(),
+            Net::Seg(_) | Net::Irdc(_) | Net::Unpool(_) | Net::Fcn(_) => None,
+        }
+    }
+
+    /// [`Model::backward`] with the gradient of the edge logits too ([`Model::edge_logits`]).
+    /// Fails for a model without an edge head, when the last pass was not a training pass,
+    /// or when `dedge` does not have the edge logits' shape.
+    pub fn backward_with_edge(&mut self, dlogits: &Tensor, dedge: &Tensor) -> Result<()> {
+        let Net::Edrsnet(n) = &mut self.net else {
+            return Err(SegnetError::Config(format!(
+                "{} has no edge head",
+                self.config.arch.name()
+            )));
+        };
+        let Some(edge) = n.edge_logits() else {
+            return Err(SegnetError::Config(
+                "edge gradient without a training forward pass".into(),
+            ));
+        };
+        if edge.shape() != dedge.shape() {
+            return Err(SegnetError::Config(format!(
+                "edge gradient shape {:?}, edge logits {:?}",
+                dedge.shape(),
+                edge.shape()
+            )));
+        }
+        n.backward(&mut self.params, dlogits, Some(dedge));
+        Ok(())
     }
 
     /// The Binary-SegNet structure, for the inference engine (`None` for the others,
@@ -123,7 +167,16 @@ impl Model {
     pub fn segnet(&self) -> Option<&segnet::SegNet> {
         match &self.net {
             Net::Seg(n) => Some(n),
-            Net::Irdc(_) | Net::Unpool(_) | Net::Fcn(_) => None,
+            Net::Irdc(_) | Net::Unpool(_) | Net::Fcn(_) | Net::Edrsnet(_) => None,
+        }
+    }
+
+    /// The EDRSNet structure (`None` for the others), e.g. for
+    /// [`Edrsnet::last_forward_macs`](edrsnet::Edrsnet::last_forward_macs).
+    pub fn edrsnet(&self) -> Option<&edrsnet::Edrsnet> {
+        match &self.net {
+            Net::Edrsnet(n) => Some(n),
+            Net::Seg(_) | Net::Irdc(_) | Net::Unpool(_) | Net::Fcn(_) => None,
         }
     }
 
