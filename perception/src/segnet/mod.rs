@@ -3,8 +3,8 @@
 //! What it does: builds Binary-SegNet (binary-segnet-mobile-robot.txt), its real-valued
 //! twin, an IRDC-Net-like baseline (irdc-net-mobile-robot.txt), and SegNet and
 //! FCN-32s/16s/8s (the networks of indoor-segmentation-navigation.txt's Model-1 and
-//! Model-2); trains them with Adam
-//! and balanced cross-entropy on in-memory (RGB, [`Mask`](crate::Mask)) pairs; saves and
+//! Model-2) and EDRSNet (edrsnet-uav-road-following.txt); trains them with Adam
+//! and balanced cross-entropy (EDRSNet: its edge-aware Dice + focal loss) on in-memory (RGB, [`Mask`](crate::Mask)) pairs; saves and
 //! loads them as safetensors; and runs Binary-SegNet through a bit-packed engine whose
 //! binary convolutions are XNOR + popcount with runtime CPU dispatch.
 //! What it does not do: read datasets from disk, draw progress bars, or render frames (the
@@ -16,7 +16,8 @@
 //!   ReLU6, ReLU, sign/STE, pooling and max-unpooling, bilinear resizing, padding and
 //!   cropping, concat; each with a backward pass.
 //! - [`models`]: the architectures behind [`Model`].
-//! - [`loss`]: balanced cross-entropy (IRDC-Net Eq. 1).
+//! - [`loss`]: balanced cross-entropy (IRDC-Net Eq. 1); EDRSNet's edge-aware loss and
+//!   edge target; [`LossKind`], which of them a run minimises.
 //! - [`data`]: the in-memory [`Dataset`] and the seeds' augmentations ([`Augment`]).
 //! - [`adam`], [`mod@train`]: the optimiser and the training loop ([`train()`]), with
 //!   checkpoints and its determinism guarantee.
@@ -44,6 +45,7 @@ pub use engine::reference::reference_logit_diff;
 pub use engine::{Engine, KernelPath};
 pub use error::{Result, SegnetError};
 pub use io::FORMAT_VERSION;
+pub use loss::LossKind;
 pub use models::{Arch, Model, ModelConfig};
 pub use param::{Param, ParamId, ParamStore};
 pub use tensor::Tensor;

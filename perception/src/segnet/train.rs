@@ -1,5 +1,5 @@
-//! Training: Adam (lr 1e-3) on balanced cross-entropy, validation IoU per epoch,
-//! checkpoints and resume.
+//! Training: Adam (lr 1e-3) on balanced cross-entropy (EDRSNet: on its edge-aware loss,
+//! [`LossKind`]), validation IoU per epoch, checkpoints and resume.
 //!
 //! Input: a [`TrainConfig`] and a [`Dataset`]. Output: a [`TrainedModel`]; along the way the
 //! callback sees every step's loss and, after each epoch, its [`EpochStats`] and a
@@ -23,8 +23,8 @@ use rand_chacha::ChaCha8Rng;
 use super::adam::Adam;
 use super::data::{Augment, Dataset};
 use super::error::{Result, SegnetError};
-use super::loss::weighted_balanced_cross_entropy;
-use super::models::{Model, ModelConfig, normalize_rgb};
+use super::loss::{LossKind, edge_aware_loss, weighted_balanced_cross_entropy};
+use super::models::{Arch, Model, ModelConfig, normalize_rgb};
 use super::tensor::Tensor;
 use crate::mask::Mask;
 use crate::metrics::Confusion;
@@ -56,6 +56,9 @@ pub struct TrainConfig {
     /// Extra weight on the negative class in the balanced cross-entropy (1: the seeds'
     /// loss); see [`weighted_balanced_cross_entropy`]. Finite and positive.
     pub negative_weight: f32,
+    /// Which loss (`None`: the architecture's own, [`LossKind::for_arch`]: the edge-aware
+    /// loss for EDRSNet, balanced cross-entropy for every other model).
+    pub loss: Option<LossKind>,
     /// Stop each epoch after this many steps (`None`: the whole training split).
     pub max_steps_per_epoch: Option<usize>,
     /// Continue from this checkpoint instead of fresh weights.
@@ -67,6 +70,12 @@ pub struct TrainConfig {
 }
 
 impl TrainConfig {
+    /// The loss this run minimises: `loss`, or the architecture's default.
+    pub fn loss_kind(&self) -> LossKind {
+        self.loss
+            .unwrap_or_else(|| LossKind::for_arch(self.model.arch))
+    }
+
     /// The seeds' settings for `model`: Adam 1e-3, batch 8, 9:1 split, augmentation on.
     pub fn new(model: ModelConfig, epochs: usize, seed: u64) -> Self {
         Self {
@@ -80,6 +89,7 @@ impl TrainConfig {
             validation: None,
             augment: Augment::default(),
             negative_weight: 1.0,
+            loss: None,
             schedule: LrSchedule::Constant,
             max_steps_per_epoch: None,
             resume: None,
@@ -228,6 +238,20 @@ pub fn train(
             config.negative_weight
         )));
     }
+    if config.loss_kind() == LossKind::EdgeAware {
+        if config.model.arch != Arch::Edrsnet {
+            return Err(SegnetError::Config(format!(
+                "the edge-aware loss needs an edge head (arch edrsnet), not {}",
+                config.model.arch.name()
+            )));
+        }
+        if config.negative_weight != 1.0 {
+            return Err(SegnetError::Config(format!(
+                "negative-class weight {} applies to balanced cross-entropy only",
+                config.negative_weight
+            )));
+        }
+    }
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(config.threads)
         .build()
@@ -300,6 +324,7 @@ fn run(
     }
     let mut rgb = Vec::new();
     let mut lab = Vec::new();
+    let loss_kind = config.loss_kind();
     for epoch in start..config.epochs {
         let mut order = train_idx.clone();
         order.shuffle(&mut stream_rng(config.seed, ORDER_STREAM + epoch as u64));
@@ -322,13 +347,28 @@ fn run(
                 labels.extend_from_slice(&lab);
             }
             let logits = model.forward(&x, true);
-            let (loss, grad) =
-                weighted_balanced_cross_entropy(&logits, &labels, config.negative_weight);
+            let (loss, grad, dedge) = match loss_kind {
+                LossKind::BalancedCrossEntropy => {
+                    let (loss, grad) =
+                        weighted_balanced_cross_entropy(&logits, &labels, config.negative_weight);
+                    (loss, grad, None)
+                }
+                LossKind::EdgeAware => {
+                    let edge = model.edge_logits().ok_or_else(|| {
+                        SegnetError::Config("the model computed no edge logits".into())
+                    })?;
+                    let l = edge_aware_loss(&logits, edge, &labels)?;
+                    (l.loss, l.dlogits, Some(l.dedge))
+                }
+            };
             if !loss.is_finite() {
                 return Err(SegnetError::Diverged { epoch, step, loss });
             }
             model.params.zero_grad();
-            model.backward(&grad);
+            match &dedge {
+                Some(dedge) => model.backward_with_edge(&grad, dedge)?,
+                None => model.backward(&grad),
+            }
             adam.lr = config.schedule.rate(
                 config.learning_rate,
                 epoch * steps + step,
