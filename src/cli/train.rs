@@ -13,8 +13,9 @@ pub struct Args {
     /// Dataset folder (from `roboloop dataset`); repeat to train on several.
     #[arg(long, required = true)]
     data: Vec<PathBuf>,
-    /// binary_segnet, real_segnet, irdc, segnet (max-unpooling decoder), fcn32s, fcn16s
-    /// or fcn8s.
+    /// binary_segnet, real_segnet, irdc (IRDC-Net-like baseline), irdc_net (IRDC-Net as
+    /// published), segnet (max-unpooling decoder), fcn32s, fcn16s, fcn8s, deeplabv3plus
+    /// or edrsnet (trained with its edge-aware loss).
     #[arg(long, default_value = "binary_segnet")]
     arch: String,
     /// Base width in channels.

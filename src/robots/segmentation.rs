@@ -88,7 +88,8 @@ pub fn load_shared(path: &Path) -> Result<Arc<LoadedModel>, Error> {
             | Arch::Fcn16s
             | Arch::Fcn8s
             | Arch::IrdcNet
-            | Arch::DeeplabV3Plus => Network::Graph(Box::new(net)),
+            | Arch::DeeplabV3Plus
+            | Arch::Edrsnet => Network::Graph(Box::new(net)),
             Arch::BinarySegnet | Arch::RealSegnet => {
                 Network::Folded(Box::new(FoldedNet::from_model(&net).map_err(err)?))
             }

@@ -26,6 +26,9 @@ pub enum Arch {
     /// DeepLabv3+-lite: MobileNetV2 at output stride 16 (atrous last stages), ASPP, the
     /// v3+ decoder with stride-4 low-level features.
     DeeplabV3Plus,
+    /// EDRSNet: a dual-branch (context and edge) real-time road segmentation network
+    /// with an auxiliary edge head in training.
+    Edrsnet,
 }
 
 impl Arch {
@@ -41,11 +44,12 @@ impl Arch {
             Arch::Fcn8s => "fcn8s",
             Arch::IrdcNet => "irdc_net",
             Arch::DeeplabV3Plus => "deeplabv3plus",
+            Arch::Edrsnet => "edrsnet",
         }
     }
 
     /// Every architecture, in declaration order.
-    pub const ALL: [Arch; 9] = [
+    pub const ALL: [Arch; 10] = [
         Arch::BinarySegnet,
         Arch::RealSegnet,
         Arch::Irdc,
@@ -55,6 +59,7 @@ impl Arch {
         Arch::Fcn8s,
         Arch::IrdcNet,
         Arch::DeeplabV3Plus,
+        Arch::Edrsnet,
     ];
 
     /// Parses [`Arch::name`].
@@ -156,6 +161,15 @@ impl ModelConfig {
         }
     }
 
+    /// EDRSNet.
+    pub fn edrsnet(width: usize) -> Self {
+        Self {
+            arch: Arch::Edrsnet,
+            width,
+            binary_encoder: false,
+        }
+    }
+
     /// `arch` at `width` with its default options (a binary encoder for
     /// [`Arch::BinarySegnet`], as [`ModelConfig::binary_segnet`]).
     pub fn for_arch(arch: Arch, width: usize) -> Self {
@@ -169,6 +183,7 @@ impl ModelConfig {
             Arch::Fcn8s => Self::fcn8s(width),
             Arch::IrdcNet => Self::irdc_net(width),
             Arch::DeeplabV3Plus => Self::deeplabv3plus(width),
+            Arch::Edrsnet => Self::edrsnet(width),
         }
     }
 

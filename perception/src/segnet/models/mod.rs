@@ -9,6 +9,8 @@
 //! - [`Arch::Fcn32s`], [`Arch::Fcn16s`], [`Arch::Fcn8s`]: the FCNs ([`fcn`]).
 //! - [`Arch::IrdcNet`]: IRDC-Net as published ([`irdc_net`]).
 //! - [`Arch::DeeplabV3Plus`]: DeepLabv3+-lite ([`deeplab`]).
+//! - [`Arch::Edrsnet`]: EDRSNet, context and edge branches and a training-only edge head
+//!   ([`edrsnet`]).
 //!
 //! SegNet and the FCNs share the VGG blocks of [`vgg`]; IRDC-Net and DeepLabv3+ share the
 //! MobileNetV2 encoder of [`mobilenet`] (built from [`irdc`]'s inverted residual block).
@@ -18,6 +20,7 @@
 
 pub mod config;
 pub mod deeplab;
+pub mod edrsnet;
 pub mod fcn;
 pub mod irdc;
 pub mod irdc_net;

@@ -8,7 +8,7 @@ use super::super::error::{Result, SegnetError};
 use super::super::param::ParamStore;
 use super::super::tensor::Tensor;
 use super::config::{Arch, ModelConfig};
-use super::{deeplab, fcn, irdc, irdc_net, segnet, unpool_segnet};
+use super::{deeplab, edrsnet, fcn, irdc, irdc_net, segnet, unpool_segnet};
 use crate::mask::Mask;
 
 #[derive(Clone, Debug)]
@@ -19,6 +19,7 @@ enum Net {
     Fcn(Box<fcn::Fcn>),
     Paper(Box<irdc_net::IrdcNetPaper>),
     Deeplab(Box<deeplab::DeepLabV3Plus>),
+    Edrsnet(Box<edrsnet::Edrsnet>),
 }
 
 /// A network with its parameters.
@@ -101,6 +102,11 @@ impl Model {
                 &mut rng,
                 config.width,
             ))),
+            Arch::Edrsnet => Net::Edrsnet(Box::new(edrsnet::Edrsnet::new(
+                &mut ps,
+                &mut rng,
+                config.width,
+            ))),
         };
         Ok(Self {
             config,
@@ -119,6 +125,7 @@ impl Model {
             Net::Fcn(n) => n.forward(&mut self.params, x, train),
             Net::Paper(n) => n.forward(&mut self.params, x, train),
             Net::Deeplab(n) => n.forward(&mut self.params, x, train),
+            Net::Edrsnet(n) => n.forward(&mut self.params, x, train),
         }
     }
 
@@ -131,7 +138,49 @@ impl Model {
             Net::Fcn(n) => n.backward(&mut self.params, dlogits),
             Net::Paper(n) => n.backward(&mut self.params, dlogits),
             Net::Deeplab(n) => n.backward(&mut self.params, dlogits),
+            Net::Edrsnet(n) => n.backward(&mut self.params, dlogits, None),
         }
+    }
+
+    /// The auxiliary edge head's `[n, 2, h, w]` logits (not-edge, edge) from the last
+    /// training forward pass: `Some` only for [`Arch::Edrsnet`] after
+    /// `forward(x, true)`.
+    pub fn edge_logits(&self) -> Option<&Tensor> {
+        match &self.net {
+            Net::Edrsnet(n) => n.edge_logits(),
+            Net::Seg(_)
+            | Net::Irdc(_)
+            | Net::Unpool(_)
+            | Net::Fcn(_)
+            | Net::Paper(_)
+            | Net::Deeplab(_) => None,
+        }
+    }
+
+    /// [`Model::backward`] with the gradient of the edge logits too ([`Model::edge_logits`]).
+    /// Fails for a model without an edge head, when the last pass was not a training pass,
+    /// or when `dedge` does not have the edge logits' shape.
+    pub fn backward_with_edge(&mut self, dlogits: &Tensor, dedge: &Tensor) -> Result<()> {
+        let Net::Edrsnet(n) = &mut self.net else {
+            return Err(SegnetError::Config(format!(
+                "{} has no edge head",
+                self.config.arch.name()
+            )));
+        };
+        let Some(edge) = n.edge_logits() else {
+            return Err(SegnetError::Config(
+                "edge gradient without a training forward pass".into(),
+            ));
+        };
+        if edge.shape() != dedge.shape() {
+            return Err(SegnetError::Config(format!(
+                "edge gradient shape {:?}, edge logits {:?}",
+                dedge.shape(),
+                edge.shape()
+            )));
+        }
+        n.backward(&mut self.params, dlogits, Some(dedge));
+        Ok(())
     }
 
     /// The Binary-SegNet structure, for the inference engine (`None` for the others,
@@ -139,7 +188,26 @@ impl Model {
     pub fn segnet(&self) -> Option<&segnet::SegNet> {
         match &self.net {
             Net::Seg(n) => Some(n),
-            Net::Irdc(_) | Net::Unpool(_) | Net::Fcn(_) | Net::Paper(_) | Net::Deeplab(_) => None,
+            Net::Irdc(_)
+            | Net::Unpool(_)
+            | Net::Fcn(_)
+            | Net::Paper(_)
+            | Net::Deeplab(_)
+            | Net::Edrsnet(_) => None,
+        }
+    }
+
+    /// The EDRSNet structure (`None` for the others), e.g. for
+    /// [`Edrsnet::last_forward_macs`](edrsnet::Edrsnet::last_forward_macs).
+    pub fn edrsnet(&self) -> Option<&edrsnet::Edrsnet> {
+        match &self.net {
+            Net::Edrsnet(n) => Some(n),
+            Net::Seg(_)
+            | Net::Irdc(_)
+            | Net::Unpool(_)
+            | Net::Fcn(_)
+            | Net::Paper(_)
+            | Net::Deeplab(_) => None,
         }
     }
 
