@@ -120,6 +120,45 @@ fn a_trained_model_runs_in_the_loop_deterministically() {
     assert_ne!(labels_run.trace_sha256, a.trace_sha256);
 }
 
+/// Every architecture `train --arch` takes trains end to end on rendered pairs, is saved,
+/// loads as the loop loads it (`load_shared`, `Segmenter`) and is scored by `eval`: the
+/// tiny version of each command of the results page's side-by-side tables.
+#[test]
+fn every_architecture_trains_saves_loads_and_segments_end_to_end() {
+    let dir = temp_dir("every-arch");
+    small_dataset("scenes/mr_scenario2.ron", 8, 300, &dir);
+    for arch in Arch::ALL {
+        let out = dir.join(format!("{}.safetensors", arch.name()));
+        let options = TrainOptions {
+            data: dir.clone(),
+            more_data: Vec::new(),
+            arch,
+            width: 4,
+            epochs: 1,
+            seed: 2,
+            threads: 2,
+            batch_size: 2,
+            max_steps_per_epoch: Some(2),
+            negative_weight: 1.0,
+            schedule: roboloop_perception::segnet::LrSchedule::Cosine,
+            out: out.clone(),
+            resume: false,
+            init: None,
+            learning_rate: 1e-3,
+        };
+        let trained = run_train(&options).unwrap_or_else(|e| panic!("{}: {e}", arch.name()));
+        assert_eq!(trained.history.len(), 1, "{}", arch.name());
+        let rows = run_eval(std::slice::from_ref(&out), &dir, None)
+            .unwrap_or_else(|e| panic!("{}: {e}", arch.name()));
+        let r = &rows[0];
+        assert_eq!(r.arch, arch.name());
+        assert_eq!(r.frames, 8);
+        assert!((0.0..=1.0).contains(&r.accuracy), "{r:?}");
+        assert!(r.parameters > 0 && r.file_bytes > 0, "{r:?}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn a_missing_or_corrupt_model_file_is_a_clear_error() {
     let scene = Path::new("scenes/mr_scenario2.ron");
