@@ -5,6 +5,9 @@
 //! trainer picking that loss by default. Its gradients are checked in
 //! `segnet_gradients.rs`, its loss's in `loss.rs`.
 
+mod common;
+use common::random_images;
+
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use roboloop_perception::Mask;
@@ -16,13 +19,6 @@ use roboloop_perception::segnet::{
     Adam, Arch, Augment, Control, Dataset, Model, ModelConfig, Tensor, TrainConfig,
     synthetic_floor_scene, train,
 };
-
-fn random_images(rng: &mut ChaCha8Rng, n: usize, h: usize, w: usize) -> Tensor {
-    let data = (0..n * 3 * h * w)
-        .map(|_| rng.random_range(-2.0..2.0))
-        .collect();
-    Tensor::from_vec(n, 3, h, w, data)
-}
 
 #[test]
 fn name_config_and_arch_list() {

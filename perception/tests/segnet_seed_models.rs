@@ -4,15 +4,17 @@
 //! overfitting tiny synthetic scenes, and one epoch through the trainer. Their gradients
 //! are checked in `segnet_gradients.rs`.
 
-use rand::{Rng, SeedableRng};
+mod common;
+use common::random_images;
+
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use roboloop_perception::Mask;
 use roboloop_perception::segnet::layers::{crop_top_left, pad_bottom_right};
 use roboloop_perception::segnet::loss::balanced_cross_entropy;
 use roboloop_perception::segnet::models::normalize_rgb;
 use roboloop_perception::segnet::{
-    Adam, Arch, Augment, Control, Dataset, Model, ModelConfig, Tensor, TrainConfig,
-    synthetic_floor_scene, train,
+    Adam, Arch, Dataset, Model, ModelConfig, Tensor, synthetic_floor_scene,
 };
 
 /// The four new architectures at `width`.
@@ -23,13 +25,6 @@ fn seed_configs(width: usize) -> [ModelConfig; 4] {
         ModelConfig::fcn16s(width),
         ModelConfig::fcn8s(width),
     ]
-}
-
-fn random_images(rng: &mut ChaCha8Rng, n: usize, h: usize, w: usize) -> Tensor {
-    let data = (0..n * 3 * h * w)
-        .map(|_| rng.random_range(-2.0..2.0))
-        .collect();
-    Tensor::from_vec(n, 3, h, w, data)
 }
 
 #[test]
@@ -183,24 +178,10 @@ fn the_trainer_trains_them() {
         .map(|_| synthetic_floor_scene(32, 24, &mut rng))
         .collect();
     let data = Dataset::new(32, 24, samples).expect("consistent sizes");
-    for config in [ModelConfig::segnet(2), ModelConfig::fcn8s(2)] {
-        let mut tc = TrainConfig::new(config, 1, 6);
-        tc.batch_size = 3;
-        tc.augment = Augment::none();
-        let run = || {
-            train(&tc, &data, |_| Control::Continue)
-                .expect("training runs")
-                .model
-        };
-        let (a, b) = (run(), run());
-        assert_eq!(a.config, config);
-        assert_eq!(
-            a.params,
-            b.params,
-            "{}: same seed, same weights",
-            config.arch.name()
-        );
-    }
+    common::assert_training_is_deterministic(
+        &[ModelConfig::segnet(2), ModelConfig::fcn8s(2)],
+        &data,
+    );
 }
 
 /// Parameters at the default width 16 and the time of one 160x120 frame (eval forward
@@ -211,22 +192,5 @@ fn the_trainer_trains_them() {
 #[test]
 #[ignore]
 fn print_parameters_and_frame_time_at_width_16() {
-    let mut rng = ChaCha8Rng::seed_from_u64(6);
-    let x = random_images(&mut rng, 1, 120, 160);
-    for config in seed_configs(16) {
-        let mut model = Model::new(config, 6).expect("valid");
-        model.forward(&x, false);
-        let runs = 5;
-        let t = std::time::Instant::now();
-        for _ in 0..runs {
-            std::hint::black_box(model.forward(&x, false));
-        }
-        let ms = t.elapsed().as_secs_f64() * 1e3 / f64::from(runs);
-        println!(
-            "{}: {} parameters, {ms:.1} ms/frame at 160x120 (threads: {})",
-            config.arch.name(),
-            model.parameter_count(),
-            rayon::current_num_threads()
-        );
-    }
+    common::print_frame_times(&seed_configs(16), 6, 5);
 }
