@@ -44,12 +44,11 @@
 
 use rand_chacha::ChaCha8Rng;
 
-use super::super::layers::{
-    AdaptiveAvgPool, BatchNorm2d, Bilinear, Conv2d, Relu, concat_channels, split_channels,
-};
+use super::super::layers::{AdaptiveAvgPool, Bilinear, Conv2d, concat_channels, split_channels};
 use super::super::param::ParamStore;
 use super::super::tensor::Tensor;
 use super::mobilenet::MobileNetV2;
+use super::vgg::ConvBnRelu;
 
 /// The backbone's output stride.
 pub const OUTPUT_STRIDE: usize = 16;
@@ -59,70 +58,20 @@ pub const LOW_LEVEL_STAGE: usize = 1;
 /// The ASPP's atrous rates (see the module docs).
 pub const ASPP_RATES: [usize; 3] = [2, 4, 6];
 
-/// A convolution (any kernel, dilation), BN and ReLU, same spatial size.
-#[derive(Clone, Debug)]
-struct Cbr {
-    conv: Conv2d,
-    bn: BatchNorm2d,
-    act: Relu,
-}
-
-impl Cbr {
-    #[allow(clippy::too_many_arguments)] // reason: the block's hyper-parameters, named at call sites
-    fn new(
-        ps: &mut ParamStore,
-        rng: &mut ChaCha8Rng,
-        name: &str,
-        cin: usize,
-        cout: usize,
-        k: usize,
-        dilation: usize,
-    ) -> Self {
-        let conv = Conv2d::new(
-            ps,
-            rng,
-            &format!("{name}.conv"),
-            cin,
-            cout,
-            k,
-            1,
-            false,
-            false,
-        );
-        Self {
-            conv: conv.with_dilation(dilation),
-            bn: BatchNorm2d::new(ps, &format!("{name}.bn"), cout),
-            act: Relu::default(),
-        }
-    }
-
-    fn forward(&mut self, ps: &mut ParamStore, x: &Tensor, train: bool) -> Tensor {
-        let h = self.conv.forward(ps, x, train);
-        let h = self.bn.forward(ps, &h, train);
-        self.act.forward(h, train)
-    }
-
-    fn backward(&mut self, ps: &mut ParamStore, dy: &Tensor) -> Tensor {
-        let d = self.act.backward(dy.clone());
-        let d = self.bn.backward(ps, &d);
-        self.conv.backward(ps, &d)
-    }
-}
-
 /// DeepLabv3+-lite (see the module docs).
 #[derive(Clone, Debug)]
 pub struct DeepLabV3Plus {
     enc: MobileNetV2,
     /// 1x1 branch, then the three atrous branches.
-    branches: Vec<Cbr>,
+    branches: Vec<ConvBnRelu>,
     pool: AdaptiveAvgPool,
-    pool_proj: Cbr,
+    pool_proj: ConvBnRelu,
     pool_up: Bilinear,
-    project: Cbr,
-    low: Cbr,
+    project: ConvBnRelu,
+    low: ConvBnRelu,
     up_aspp: Bilinear,
-    dec1: Cbr,
-    dec2: Cbr,
+    dec1: ConvBnRelu,
+    dec2: ConvBnRelu,
     classifier: Conv2d,
     up_out: Bilinear,
     aspp_c: usize,
@@ -134,18 +83,18 @@ impl DeepLabV3Plus {
     pub fn new(ps: &mut ParamStore, rng: &mut ChaCha8Rng, width: usize) -> Self {
         let enc = MobileNetV2::new(ps, rng, width, OUTPUT_STRIDE, &[LOW_LEVEL_STAGE]);
         let (cin, a) = (enc.out_channels(), Self::aspp_channels(width));
-        let mut branches = vec![Cbr::new(ps, rng, "aspp.b0", cin, a, 1, 1)];
+        let mut branches = vec![ConvBnRelu::new(ps, rng, "aspp.b0", cin, a, 1)];
         for (i, &r) in ASPP_RATES.iter().enumerate() {
             let name = format!("aspp.b{}", i + 1);
-            branches.push(Cbr::new(ps, rng, &name, cin, a, 3, r));
+            branches.push(ConvBnRelu::new(ps, rng, &name, cin, a, 3).with_dilation(r));
         }
-        let pool_proj = Cbr::new(ps, rng, "aspp.pool", cin, a, 1, 1);
-        let project = Cbr::new(ps, rng, "aspp.project", 5 * a, a, 1, 1);
+        let pool_proj = ConvBnRelu::new(ps, rng, "aspp.pool", cin, a, 1);
+        let project = ConvBnRelu::new(ps, rng, "aspp.project", 5 * a, a, 1);
         let low_c = Self::low_level_channels(width);
         let low_in = enc.stage_channels[LOW_LEVEL_STAGE];
-        let low = Cbr::new(ps, rng, "dec.low", low_in, low_c, 1, 1);
-        let dec1 = Cbr::new(ps, rng, "dec.conv1", a + low_c, a, 3, 1);
-        let dec2 = Cbr::new(ps, rng, "dec.conv2", a, a, 3, 1);
+        let low = ConvBnRelu::new(ps, rng, "dec.low", low_in, low_c, 1);
+        let dec1 = ConvBnRelu::new(ps, rng, "dec.conv1", a + low_c, a, 3);
+        let dec2 = ConvBnRelu::new(ps, rng, "dec.conv2", a, a, 3);
         let classifier = Conv2d::new(ps, rng, "dec.classifier", a, 2, 1, 1, false, true);
         Self {
             enc,

@@ -49,6 +49,13 @@ impl ConvBnRelu {
         }
     }
 
+    /// The same block with its convolution dilated `d` (atrous; see
+    /// [`Conv2d::with_dilation`]).
+    pub fn with_dilation(mut self, d: usize) -> Self {
+        self.conv = self.conv.with_dilation(d);
+        self
+    }
+
     /// Forward pass: `[n, cin, h, w]` to `[n, cout, h, w]`.
     pub fn forward(&mut self, ps: &mut ParamStore, x: &Tensor, train: bool) -> Tensor {
         let h = self.conv.forward(ps, x, train);
