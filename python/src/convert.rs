@@ -32,12 +32,7 @@ pub(crate) fn frame<'py>(
     let f = &out.frame;
     let (w, h) = (f.width as usize, f.height as usize);
     let d = PyDict::new(py);
-    let rgb: Vec<u8> = f
-        .color_rgba
-        .chunks_exact(4)
-        .flat_map(|p| [p[0], p[1], p[2]])
-        .collect();
-    d.set_item("color", array(py, rgb, &[h, w, 3])?)?;
+    d.set_item("color", array(py, f.color_rgb(), &[h, w, 3])?)?;
     d.set_item("depth", array(py, f.depth_m.clone(), &[h, w])?)?;
     d.set_item("labels", array(py, f.class_id.clone(), &[h, w])?)?;
     let mask = if out.floor.data.len() == w * h {

@@ -427,11 +427,7 @@ impl<S: FoxgloveSink> FoxgloveRecorder<S> {
         if f.width == 0 {
             return Ok(());
         }
-        let rgb: Vec<u8> = f
-            .color_rgba
-            .chunks_exact(4)
-            .flat_map(|p| [p[0], p[1], p[2]])
-            .collect();
+        let rgb = f.color_rgb();
         let frame_id = format!("{name}/camera");
         let (width, height) = (f.width, f.height);
         self.image(

@@ -119,9 +119,7 @@ pub(crate) fn fill_rows(envs: &mut [Env], robot: usize, d: &Dims, r: Rows<'_>) {
         if px == 0 || (f.width as usize, f.height as usize) != (w, h) || f.depth_m.len() != px {
             return;
         }
-        for (dst, src) in color.chunks_exact_mut(3).zip(f.color_rgba.chunks_exact(4)) {
-            dst.copy_from_slice(&src[..3]);
-        }
+        f.color_rgb_into(color);
         depth.copy_from_slice(&f.depth_m);
         labels.copy_from_slice(&f.class_id);
         if out.floor.data.len() == px {

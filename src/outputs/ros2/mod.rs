@@ -144,11 +144,7 @@ impl Ros2Recorder {
         };
         let ch = &self.robots[i];
         let (image, depth, mask, info) = (ch.image, ch.depth, ch.mask, ch.info);
-        let rgb: Vec<u8> = f
-            .color_rgba
-            .chunks_exact(4)
-            .flat_map(|p| [p[0], p[1], p[2]])
-            .collect();
+        let rgb = f.color_rgb();
         let image_msg = |encoding: &'static str, step: u32, data: Vec<u8>| (encoding, step, data);
         let mut images = Vec::new();
         if let Some(c) = image {
