@@ -8,6 +8,7 @@
 //! next frame overwrites), moved into NumPy without a second one.
 
 mod batch;
+mod bell;
 mod convert;
 mod env;
 mod sim;
@@ -22,6 +23,9 @@ use sim::Sim;
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Sim>()?;
     m.add_class::<Batch>()?;
+    m.add_function(wrap_pyfunction!(bell::bell_store, m)?)?;
+    m.add_function(wrap_pyfunction!(bell::bell_load, m)?)?;
+    m.add_function(wrap_pyfunction!(bell::bell_wait, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

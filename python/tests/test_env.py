@@ -10,6 +10,7 @@ import json
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import gymnasium as gym
@@ -251,6 +252,53 @@ def test_threads_and_processes_give_the_same_worlds_across_autoresets():
     assert s1 == s2 and s1[-1][0] not in (3, 11)
     assert np.array_equal(p1, p2) and np.array_equal(r1, r2) and np.array_equal(e1, e2)
     assert np.array_equal(c1, c2)
+
+
+def test_the_processes_env_gives_the_same_worlds_when_every_wait_sleeps():
+    """With no spinning every handshake sleeps on the pipe and wakes through it (the path
+    a slow policy between steps takes): the same worlds as the threads environment."""
+    sets = {**ROVER, "robots[0].task.time_limit_secs": 0.5}
+    runs = {}
+    for vectorization, extra in (("threads", {}), ("processes", {"spin_seconds": 0.0})):
+        venv = roboloop.make_vec(SCENES / "mr_go_to_goal.ron", 2, set=sets, vectorization=vectorization, **extra)
+        obs, _ = venv.reset(seed=[5, 8])
+        poses, rewards = [obs["pose"]], []
+        for k, a in enumerate(ACTIONS[:20]):
+            if k % 5 == 0:
+                time.sleep(0.005)  # the worker goes to sleep on its pipe
+            obs, r, _, _, _ = venv.step(np.stack([-a, a]))
+            poses.append(obs["pose"])
+            rewards.append(r)
+        runs[vectorization] = (np.array(poses), np.array(rewards), obs["depth"])
+        venv.close()
+    for a, b in zip(runs["threads"], runs["processes"]):
+        assert np.array_equal(a, b)
+    # A worker that dies is named, not waited for.
+    venv = roboloop.make_vec(SCENES / "mr_go_to_goal.ron", 2, set=ROVER, vectorization="processes")
+    venv.reset(seed=1)
+    venv._procs[0].kill()
+    venv._procs[0].join()
+    with pytest.raises(RuntimeError, match="vector worker 1 exited"):
+        venv.step(np.zeros((2, 2), dtype=np.float32))
+    venv.close()
+
+
+def test_the_bell_slots_refuse_bad_arguments_and_time_out():
+    slots = np.zeros(4, dtype=np.int64)
+    roboloop._native.bell_store(slots, 2, 7)
+    assert roboloop._native.bell_load(slots, 2) == 7 and slots.tolist() == [0, 0, 7, 0]
+    assert roboloop._native.bell_wait(slots, 2, -7, 1.0) == 7  # reached (magnitude)
+    t = time.perf_counter()
+    assert roboloop._native.bell_wait(slots, 1, 3, 0.01) == 0  # never reached: gives up
+    assert time.perf_counter() - t >= 0.01
+    with pytest.raises(IndexError, match="slot 4 of an array of 4"):
+        roboloop._native.bell_load(slots, 4)
+    with pytest.raises(ValueError, match="bell wait of -1"):
+        roboloop._native.bell_wait(slots, 0, 1, -1.0)
+    with pytest.raises(ValueError, match="contiguous"):
+        roboloop._native.bell_store(np.zeros(8, dtype=np.int64)[::2], 0, 1)
+    with pytest.raises(ValueError, match="spin_seconds"):
+        roboloop.make_vec(SCENES / "mr_go_to_goal.ron", 2, set=ROVER, vectorization="processes", spin_seconds=-1)
 
 
 def test_bad_actions_and_misuse_get_clear_python_exceptions():

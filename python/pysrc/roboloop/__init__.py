@@ -57,8 +57,10 @@ def make_vec(
     process, Rust threads, the GIL released), "processes" (worker
     processes, up to one per core; each has its own software rasterizer) or "auto"
     (processes when the scenario renders on llvmpipe, else threads). Keywords as for
-    `make`, but for ``perception`` and ``render_mode``. Worker processes are spawned: a
-    script that makes them needs the ``if __name__ == "__main__":`` guard."""
+    `make`, but for ``perception`` and ``render_mode``; with processes, also ``workers``
+    (at most this many processes) and ``spin_seconds`` (how long a process waiting for a
+    step spins before it sleeps; 0 never spins). Worker processes are spawned: a script
+    that makes them needs the ``if __name__ == "__main__":`` guard."""
     return vector.make(scenario, num_envs, seed=seed, vectorization=vectorization, **kwargs)
 
 

@@ -24,7 +24,6 @@ from __future__ import annotations
 import json
 import multiprocessing as mp
 import os
-import time
 import traceback
 from typing import Any, Mapping
 
@@ -130,7 +129,10 @@ class RoboloopVectorEnv(gym.vector.VectorEnv):
         actions = np.asarray(actions)
         if actions.shape != self.action_space.shape:
             raise ValueError(f"the actions have shape {actions.shape}; the action space is {self.action_space.shape}")
-        rows = check_actions(actions, self.single_action_space)
+        return self._step_rows(check_actions(actions, self.single_action_space))
+
+    def _step_rows(self, rows: np.ndarray):
+        """`step` on actions already checked and clipped (`check_actions`)."""
         # Next-step autoreset: a run that ended on the previous step starts again now.
         restart = self._ended.copy()
         for i in np.flatnonzero(restart):
@@ -185,19 +187,60 @@ class RoboloopVectorEnv(gym.vector.VectorEnv):
         return {k: stacked[k] for k in self.single_observation_space.spaces}
 
 
-def _spin(conn, seconds: float = 0.002) -> None:
-    """Polls `conn` for up to `seconds` before the caller blocks on it: on a virtual
-    machine a blocked process can take a tenth of a millisecond to wake, a tenth of a
-    world's step. Each process has a core of its own (one process per core at most)."""
-    end = time.perf_counter() + seconds
-    while not conn.poll() and time.perf_counter() < end:
-        pass
+#: How long a process spins on a bell slot before it sleeps on its pipe, by default:
+#: longer than a small world's step (about 1.3 ms for the rover world on a 2-core AMD EPYC
+#: virtual machine), so that in a steady loop nobody sleeps. Each process has a core of
+#: its own (one process per core at most).
+SPIN_SECONDS = 0.002
+
+#: A worker's four bell slots: the parent's step number, the worker's answer (the step
+#: number, negative when the step failed and the error is on the pipe), and whether each
+#: side sleeps on its pipe (then the other sends it a wake-up there).
+REQUEST, DONE, WORKER_ASLEEP, PARENT_ASLEEP = range(4)
+SLOTS = 4
 
 
-def _worker(conn, lo: int, hi: int, total: int, args: dict, buffers: dict, layout: dict) -> None:
+def _ring(slots: np.ndarray, base: int, index: int, value: int, conn, asleep: int) -> None:
+    """Writes a bell slot, then wakes the other side if it sleeps on the pipe."""
+    _native.bell_store(slots, base + index, value)
+    if _native.bell_load(slots, base + asleep):
+        try:
+            conn.send(("wake", None))
+        except OSError:  # the other side has gone: its wait, or the caller's, says so
+            pass
+
+
+def _wait(slots: np.ndarray, base: int, index: int, target: int, conn, asleep: int, spin: float):
+    """Waits for bell slot ``index`` to reach ``target`` (or ``-target``): spins for
+    ``spin`` seconds, then announces that it sleeps and blocks on the pipe. Returns the
+    slot's value, or the first message from the pipe that is not a wake-up."""
+    value = _native.bell_wait(slots, base + index, target, spin)
+    if abs(value) == target:
+        return value
+    _native.bell_store(slots, base + asleep, 1)
+    try:
+        while True:
+            # The other side writes the slot, then reads the announcement; this side
+            # announces, then reads the slot (both sequentially consistent): one of the
+            # two sees the other, so a wake-up is never missed.
+            value = _native.bell_load(slots, base + index)
+            if abs(value) == target:
+                return value
+            message = conn.recv()
+            if message[0] != "wake":
+                return message
+    finally:
+        _native.bell_store(slots, base + asleep, 0)
+
+
+def _worker(
+    conn, lo: int, hi: int, total: int, args: dict, buffers: dict, layout: dict, bell, w: int, spin: float
+) -> None:
     """A worker process: worlds ``lo..hi`` of the vector, as a `RoboloopVectorEnv` of its
-    own that writes its observations straight into the shared buffers."""
+    own that writes its observations straight into the shared buffers. Steps come through
+    its bell slots; everything else through its pipe."""
     rows = {k: np.frombuffer(buffers[k], dtype).reshape((total, *shape))[lo:hi] for k, (shape, dtype) in layout.items()}
+    slots, base = np.frombuffer(bell, dtype=np.int64), SLOTS * w
     try:
         venv = RoboloopVectorEnv(num_envs=hi - lo, **args)
         venv._into = {k: rows[k] for k in venv.single_observation_space.spaces}
@@ -205,21 +248,32 @@ def _worker(conn, lo: int, hi: int, total: int, args: dict, buffers: dict, layou
     except Exception:  # noqa: BLE001
         conn.send(("error", traceback.format_exc()))
         return
+    step = 0
     while True:
-        _spin(conn)
-        command, arg = conn.recv()
+        try:
+            got = _wait(slots, base, REQUEST, step + 1, conn, WORKER_ASLEEP, spin)
+        except EOFError:  # the parent has gone
+            return
+        if not isinstance(got, tuple):
+            step += 1
+            try:
+                _, r, terminated, truncated, _ = venv._step_rows(rows["_actions"])
+                rows["_results"][:, 0] = r
+                rows["_results"][:, 1] = terminated
+                rows["_results"][:, 2] = truncated
+                done = step
+            except Exception:  # noqa: BLE001 (every error goes back to the parent, named)
+                conn.send(("error", traceback.format_exc()))
+                done = -step
+            _ring(slots, base, DONE, done, conn, PARENT_ASLEEP)
+            continue
+        command, arg = got
         if command == "close":
             conn.close()
             return
         try:
             if command == "reset":
                 venv.reset(seed=arg)  # the observations land in the shared rows
-                conn.send(("ok", None))
-            elif command == "step":
-                _, r, terminated, truncated, _ = venv.step(rows["_actions"])
-                rows["_results"][:, 0] = r
-                rows["_results"][:, 1] = terminated
-                rows["_results"][:, 2] = truncated
                 conn.send(("ok", None))
             elif command == "seeds":
                 conn.send(("ok", list(venv.seeds)))
@@ -251,9 +305,13 @@ class RoboloopProcessVectorEnv(gym.vector.VectorEnv):
         action: str | None = None,
         reward: str | None = None,
         workers: int | None = None,
+        spin_seconds: float = SPIN_SECONDS,
     ):
         if num_envs < 1:
             raise ValueError(f"num_envs must be at least 1, not {num_envs}")
+        if not 0.0 <= spin_seconds < float("inf"):
+            raise ValueError(f"spin_seconds must be finite and at least 0, not {spin_seconds}")
+        self._spin = float(spin_seconds)
         count = max(1, min(num_envs, workers or os.cpu_count() or 1))
         bounds = np.linspace(0, num_envs, count + 1).round().astype(int)
         self._ranges = list(zip(bounds[:-1].tolist(), bounds[1:].tolist()))
@@ -285,10 +343,15 @@ class RoboloopProcessVectorEnv(gym.vector.VectorEnv):
         }
         local._into = {k: self._shared[k][lo:hi] for k in self.single_observation_space.spaces}
         args = dict(scenario=self.scenario, robot=self.robot, set=dict(set or {}), action=action, reward=reward)
+        bell = ctx.RawArray("q", SLOTS * max(1, count - 1))
+        self._slots = np.frombuffer(bell, dtype=np.int64)
+        self._step_number = 0
         self._conns, self._procs = [], []
-        for lo, hi in self._ranges[1:]:
+        for w, (lo, hi) in enumerate(self._ranges[1:]):
             parent, child = ctx.Pipe()
-            proc = ctx.Process(target=_worker, args=(child, lo, hi, num_envs, args, buffers, layout), daemon=True)
+            proc = ctx.Process(
+                target=_worker, args=(child, lo, hi, num_envs, args, buffers, layout, bell, w, self._spin), daemon=True
+            )
             proc.start()
             child.close()
             self._conns.append(parent)
@@ -319,13 +382,22 @@ class RoboloopProcessVectorEnv(gym.vector.VectorEnv):
         if actions.shape != self.action_space.shape:
             raise ValueError(f"the actions have shape {actions.shape}; the action space is {self.action_space.shape}")
         self._shared["_actions"][...] = check_actions(actions, self.single_action_space)
-        self._send([("step", None)] * len(self._conns))
+        self._step_number += 1
+        for w, conn in enumerate(self._conns):
+            _ring(self._slots, SLOTS * w, REQUEST, self._step_number, conn, WORKER_ASLEEP)
         hi = self._ranges[0][1]
-        _, r, terminated, truncated, _ = self._local.step(self._shared["_actions"][:hi])
+        _, r, terminated, truncated, _ = self._local._step_rows(self._shared["_actions"][:hi])
         results = self._shared["_results"]
         results[:hi, 0], results[:hi, 1], results[:hi, 2] = r, terminated, truncated
-        self._answers()
-        self._obs = self._observations()
+        # This process's share is copied out while the workers finish theirs.
+        obs = {k: np.empty_like(self._shared[k]) for k in self.single_observation_space.spaces}
+        for k, rows in obs.items():
+            rows[:hi] = self._shared[k][:hi]
+        for w in range(len(self._conns)):
+            self._stepped(w)
+        for k, rows in obs.items():
+            rows[hi:] = self._shared[k][hi:]
+        self._obs = obs
         return self._obs, results[:, 0].copy(), results[:, 1] != 0, results[:, 2] != 0, {}
 
     def render(self):
@@ -373,16 +445,33 @@ class RoboloopProcessVectorEnv(gym.vector.VectorEnv):
     def _answers(self) -> list:
         return [self._answer(w) for w in range(len(self._conns))]
 
+    def _stepped(self, w: int) -> None:
+        """Waits for worker ``w`` to finish the step (its bell), or raises its error."""
+        try:
+            got = _wait(self._slots, SLOTS * w, DONE, self._step_number, self._conns[w], PARENT_ASLEEP, self._spin)
+        except EOFError:
+            self._exited(w)
+        if isinstance(got, tuple):  # the worker's error, read before its bell
+            self._check(w, *got)
+        elif got < 0:  # the step failed: the error is on the pipe
+            self._answer(w)
+
     def _answer(self, w: int):
         try:
-            _spin(self._conns[w])
-            status, value = self._conns[w].recv()
+            while (message := self._conns[w].recv())[0] == "wake":
+                pass  # a wake-up sent while this process slept on an earlier step
         except EOFError:
-            self._procs[w].join(timeout=1)
-            raise RuntimeError(f"vector worker {w + 1} exited (exit code {self._procs[w].exitcode})") from None
+            self._exited(w)
+        return self._check(w, *message)
+
+    def _check(self, w: int, status: str, value):
         if status == "error":
             raise RuntimeError(f"vector worker {w + 1} failed:\n{value}")
         return value
+
+    def _exited(self, w: int):
+        self._procs[w].join(timeout=1)
+        raise RuntimeError(f"vector worker {w + 1} exited (exit code {self._procs[w].exitcode})") from None
 
 
 def make(
