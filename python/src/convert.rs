@@ -4,7 +4,7 @@ use numpy::{PyArray1, PyArrayMethods};
 use pyo3::exceptions::{PyIndexError, PyRuntimeError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
-use roboloop::robots::RobotModel;
+use roboloop::robots::{CameraOutput, RobotModel};
 use roboloop::scenario::{ControllerSpec, PerceptionSpec};
 
 use crate::env::Env;
@@ -32,15 +32,7 @@ pub(crate) fn frame<'py>(
     let f = &out.frame;
     let (w, h) = (f.width as usize, f.height as usize);
     let d = PyDict::new(py);
-    d.set_item("color", array(py, f.color_rgb(), &[h, w, 3])?)?;
-    d.set_item("depth", array(py, f.depth_m.clone(), &[h, w])?)?;
-    d.set_item("labels", array(py, f.class_id.clone(), &[h, w])?)?;
-    let mask = if out.floor.data.len() == w * h {
-        out.floor.data.clone()
-    } else {
-        vec![0; w * h]
-    };
-    d.set_item("mask", array(py, mask, &[h, w])?)?;
+    images(py, &d, out)?;
     let k = &f.intrinsics;
     d.set_item(
         "K",
@@ -59,6 +51,35 @@ pub(crate) fn frame<'py>(
     d.set_item("width", w)?;
     d.set_item("height", h)?;
     Ok(Some(d))
+}
+
+/// A camera output's colour (H, W, 3), depth, labels and mask (H, W) as fresh arrays in `d`.
+fn images(py: Python<'_>, d: &Bound<'_, PyDict>, out: &CameraOutput) -> PyResult<()> {
+    let f = &out.frame;
+    let (w, h) = (f.width as usize, f.height as usize);
+    d.set_item("color", array(py, f.color_rgb(), &[h, w, 3])?)?;
+    d.set_item("depth", array(py, f.depth_m.clone(), &[h, w])?)?;
+    d.set_item("labels", array(py, f.class_id.clone(), &[h, w])?)?;
+    let mask = if out.floor.data.len() == w * h {
+        out.floor.data.clone()
+    } else {
+        vec![0; w * h]
+    };
+    d.set_item("mask", array(py, mask, &[h, w])?)
+}
+
+/// Robot `robot`'s observation and, once its camera has shot, its latest images: what an
+/// environment's step returns, in one call (`observation` with `frame`'s arrays).
+pub(crate) fn observe<'py>(
+    py: Python<'py>,
+    env: &Env,
+    robot: usize,
+) -> PyResult<Bound<'py, PyDict>> {
+    let d = observation(py, env, robot)?;
+    if let Some(out) = env.session.camera_output(robot) {
+        images(py, &d, out)?;
+    }
+    Ok(d)
 }
 
 /// Robot `robot`'s observation (pose, velocity, joints, wrench) as a dict of arrays.

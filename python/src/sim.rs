@@ -6,7 +6,9 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use roboloop::session::Input;
 
-use crate::convert::{frame, metrics, observation, report_json, robot_report_json, robots};
+use crate::convert::{
+    frame, metrics, observation, observe, report_json, robot_report_json, robots,
+};
 use crate::env::Env;
 
 /// One run of a scenario, advanced from Python.
@@ -83,6 +85,12 @@ impl Sim {
     /// uint8 (what the loop used), K, world_from_camera; `None` without a camera.
     fn frame<'py>(&self, py: Python<'py>, robot: usize) -> PyResult<Option<Bound<'py, PyDict>>> {
         frame(py, &self.env, robot)
+    }
+
+    /// `observation` and, once the camera has shot, `frame`'s color, depth, labels and
+    /// mask, in one dict: what an environment's step returns.
+    fn observe<'py>(&self, py: Python<'py>, robot: usize) -> PyResult<Bound<'py, PyDict>> {
+        observe(py, &self.env, robot)
     }
 
     /// Robot `robot`'s pose, velocity, joints and wrench (see `roboloop.robots.Observation`).

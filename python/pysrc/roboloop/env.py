@@ -86,17 +86,16 @@ def spaces_for(info: dict, action: str | None) -> tuple[str, spaces.Box, spaces.
     return kind, action_space, spaces.Dict(obs)
 
 
-def observe(observation_space: spaces.Dict, state: dict, frame: dict | None) -> dict:
-    """The observation dict from the native state and frame."""
-    out = {k: state[k] for k in ("pose", "velocity", "joints", "wrench") if k in observation_space.spaces}
+def observe(observation_space: spaces.Dict, native: dict) -> dict:
+    """The observation dict from `Sim.observe`'s (zeros for images the camera has not
+    shot yet, or of another size than the space's)."""
+    out = {k: native[k] for k in ("pose", "velocity", "joints", "wrench") if k in observation_space.spaces}
     for key in ("color", "depth", "labels", "mask"):
         space = observation_space.spaces.get(key)
         if space is None:
             continue
-        if frame is None or frame[key].shape != space.shape:
-            out[key] = np.zeros(space.shape, space.dtype)
-        else:
-            out[key] = frame[key]
+        image = native.get(key)
+        out[key] = image if image is not None and image.shape == space.shape else np.zeros(space.shape, space.dtype)
     return out
 
 
@@ -242,8 +241,8 @@ class RoboloopEnv(gym.Env):
         obs = self._observation()
         info = self._info(metrics)
         progress = self._progress_of(metrics)
-        terminated = self._done and not self._sim.truncated(self.robot)
         truncated = self._done and self._sim.truncated(self.robot)
+        terminated = self._done and not truncated
         if callable(self._reward):
             reward = float(self._reward(obs, info))
         else:
@@ -322,9 +321,7 @@ class RoboloopEnv(gym.Env):
         return sign * metrics.get(key, 0.0) if key else 0.0
 
     def _observation(self) -> dict:
-        return observe(
-            self.observation_space, self._sim.observation(self.robot), self._sim.frame(self.robot)
-        )
+        return observe(self.observation_space, self._sim.observe(self.robot))
 
     def _info(self, metrics: dict) -> dict:
         info = {"t_secs": self._sim.time_secs, "metrics": metrics, "seed": self.seed_used}
