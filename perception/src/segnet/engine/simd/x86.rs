@@ -412,6 +412,42 @@ unsafe fn fused_affine_impl<const R: usize>(
 
 #[target_feature(enable = "avx2")]
 unsafe fn avx2_impl(src: &[u64], f: Fields, weights: &[u64], cout_pad: usize, pops: &mut [u32]) {
+    assert!(
+        weights.len() >= f.segs * f.seg_len * cout_pad,
+        "avx2: weights"
+    );
+    for (i, pop) in pops.chunks_exact_mut(cout_pad).take(f.n).enumerate() {
+        let mut co = 0;
+        // 16 channels a pass (four registers), then 8: one broadcast of each input word
+        // serves four weight registers.
+        while co + 16 <= cout_pad {
+            // SAFETY: AVX2 is enabled here; co + 16 <= cout_pad (above), weights asserted.
+            unsafe { avx2_block::<4>(src, f, i, weights, cout_pad, co, pop) };
+            co += 16;
+        }
+        while co + 8 <= cout_pad {
+            // SAFETY: as above, co + 8 <= cout_pad.
+            unsafe { avx2_block::<2>(src, f, i, weights, cout_pad, co, pop) };
+            co += 8;
+        }
+    }
+}
+
+/// Pixel `i`'s counts for channels `co..co + 4 R`: the nibble-lookup popcount of each
+/// input word XOR `R` registers of weights, summed in bytes and flushed to 64-bit sums
+/// every 31 words (a byte grows by at most 8 a word). Needs `co + 4 R <= cout_pad` and
+/// `weights.len() >= segs * seg_len * cout_pad`.
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn avx2_block<const R: usize>(
+    src: &[u64],
+    f: Fields,
+    i: usize,
+    weights: &[u64],
+    cout_pad: usize,
+    co: usize,
+    pop: &mut [u32],
+) {
     let lut = _mm256_setr_epi8(
         0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4, 0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3,
         3, 4,
@@ -419,43 +455,41 @@ unsafe fn avx2_impl(src: &[u64], f: Fields, weights: &[u64], cout_pad: usize, po
     let low = _mm256_set1_epi8(0x0f);
     let zero = _mm256_setzero_si256();
     let w = weights.as_ptr();
-    let kw = f.segs * f.seg_len;
-    for (i, pop) in pops.chunks_exact_mut(cout_pad).take(f.n).enumerate() {
-        let mut co = 0;
-        while co + 8 <= cout_pad {
-            let mut acc = [zero; 2];
-            // Byte counts grow by at most 8 per word: flush to 64-bit sums every 31 words.
-            for start in (0..kw).step_by(31) {
-                let mut bytes = [zero; 2];
-                for j in start..(start + 31).min(kw) {
-                    let (s, jj) = (j / f.seg_len, j % f.seg_len);
-                    let a = _mm256_set1_epi64x(src[i * f.px_stride + s * f.seg_stride + jj] as i64);
-                    for (r, b) in bytes.iter_mut().enumerate() {
-                        // SAFETY: j * cout_pad + co + 4 r + 4 <= kw * cout_pad <= weights.len().
-                        let v =
-                            unsafe { _mm256_loadu_si256(w.add(j * cout_pad + co + 4 * r).cast()) };
-                        let x = _mm256_xor_si256(a, v);
-                        let lo = _mm256_shuffle_epi8(lut, _mm256_and_si256(x, low));
-                        let hi = _mm256_shuffle_epi8(
-                            lut,
-                            _mm256_and_si256(_mm256_srli_epi16(x, 4), low),
-                        );
-                        *b = _mm256_add_epi8(*b, _mm256_add_epi8(lo, hi));
-                    }
-                }
-                for (a, b) in acc.iter_mut().zip(bytes) {
-                    *a = _mm256_add_epi64(*a, _mm256_sad_epu8(b, zero));
-                }
+    let mut acc = [zero; R];
+    let mut bytes = [zero; R];
+    let mut pending = 0;
+    let mut row = co;
+    for s in 0..f.segs {
+        let seg = &src[i * f.px_stride + s * f.seg_stride..][..f.seg_len];
+        for &word in seg {
+            let a = _mm256_set1_epi64x(word as i64);
+            for (r, b) in bytes.iter_mut().enumerate() {
+                // SAFETY: row + 4 r + 4 <= (segs * seg_len - 1) * cout_pad + co + 4 R
+                // <= segs * seg_len * cout_pad <= weights.len().
+                let v = unsafe { _mm256_loadu_si256(w.add(row + 4 * r).cast()) };
+                let x = _mm256_xor_si256(a, v);
+                let lo = _mm256_shuffle_epi8(lut, _mm256_and_si256(x, low));
+                let hi = _mm256_shuffle_epi8(lut, _mm256_and_si256(_mm256_srli_epi16(x, 4), low));
+                *b = _mm256_add_epi8(*b, _mm256_add_epi8(lo, hi));
             }
-            for (r, a) in acc.iter().enumerate() {
-                let mut lanes = [0u64; 4];
-                // SAFETY: `lanes` is 32 bytes.
-                unsafe { _mm256_storeu_si256(lanes.as_mut_ptr().cast(), *a) };
-                for (l, p) in lanes.iter().zip(&mut pop[co + 4 * r..co + 4 * r + 4]) {
-                    *p = *l as u32;
+            row += cout_pad;
+            pending += 1;
+            if pending == 31 {
+                for (a, b) in acc.iter_mut().zip(bytes.iter_mut()) {
+                    *a = _mm256_add_epi64(*a, _mm256_sad_epu8(*b, zero));
+                    *b = zero;
                 }
+                pending = 0;
             }
-            co += 8;
+        }
+    }
+    for (r, (a, b)) in acc.iter().zip(&bytes).enumerate() {
+        let sums = _mm256_add_epi64(*a, _mm256_sad_epu8(*b, zero));
+        let mut lanes = [0u64; 4];
+        // SAFETY: `lanes` is 32 bytes.
+        unsafe { _mm256_storeu_si256(lanes.as_mut_ptr().cast(), sums) };
+        for (l, p) in lanes.iter().zip(&mut pop[co + 4 * r..co + 4 * r + 4]) {
+            *p = *l as u32;
         }
     }
 }
