@@ -58,6 +58,26 @@ pub fn fused_affine_avx512(
 ) {
     unreachable!("only offered on the AVX-512 path")
 }
+pub fn fused_threshold_avx2(
+    _: &[u64],
+    _: super::Fields,
+    _: super::FusedLayer,
+    _: &[i32],
+    _: &[u64],
+    _: &mut [u64],
+) {
+    unreachable!("only offered on the AVX2 path")
+}
+pub fn fused_affine_avx2(
+    _: &[u64],
+    _: super::Fields,
+    _: super::FusedLayer,
+    _: (&[i32], &[f32], &[f32]),
+    _: Option<&[f32]>,
+    _: &mut [f32],
+) {
+    unreachable!("only offered on the AVX2 path")
+}
 pub fn avx512(src: &[u64], f: super::Fields, w: &[u64], cout_pad: usize, pops: &mut [u32]) {
     super::scalar_fields(src, f, w, cout_pad, pops)
 }

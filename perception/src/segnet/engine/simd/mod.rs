@@ -325,9 +325,11 @@ pub struct FusedLayer<'a> {
 }
 
 /// Whether the fused kernels take a layer of `cout` output channels padded to
-/// `cout_pad` on `path`: AVX-512 with 16, 32, 64 or 128 channels, no padding.
+/// `cout_pad` on `path`: AVX-512 or AVX2 with 16, 32, 64 or 128 channels, no padding.
 fn fused_fits(path: KernelPath, cout: usize, cout_pad: usize) -> bool {
-    path == KernelPath::Avx512 && cout == cout_pad && matches!(cout, 16 | 32 | 64 | 128)
+    matches!(path, KernelPath::Avx512 | KernelPath::Avx2)
+        && cout == cout_pad
+        && matches!(cout, 16 | 32 | 64 | 128)
 }
 
 fn check_fused(src: &[u64], f: Fields, l: &FusedLayer, table: &[i32]) {
@@ -366,7 +368,11 @@ pub fn fused_threshold_row(
         out.len() >= f.n * words && flips.len() >= words,
         "fused: output row"
     );
-    x86::fused_threshold_avx512(src, f, layer, limits, &flips[..words], out);
+    if path == KernelPath::Avx512 {
+        x86::fused_threshold_avx512(src, f, layer, limits, &flips[..words], out);
+    } else {
+        x86::fused_threshold_avx2(src, f, layer, limits, &flips[..words], out);
+    }
     true
 }
 
@@ -387,7 +393,11 @@ pub fn fused_affine_row(
     }
     check_fused(src, f, &layer, offsets);
     check_affine(f.n, layer.cout, scale, bias, residual, out);
-    x86::fused_affine_avx512(src, f, layer, (offsets, scale, bias), residual, out);
+    if path == KernelPath::Avx512 {
+        x86::fused_affine_avx512(src, f, layer, (offsets, scale, bias), residual, out);
+    } else {
+        x86::fused_affine_avx2(src, f, layer, (offsets, scale, bias), residual, out);
+    }
     true
 }
 
