@@ -32,6 +32,18 @@ pub fn affine_row_avx512(
 ) {
     super::affine_row_portable(e, offsets, scale, bias, residual, out)
 }
+pub fn tanh_avx2(v: &mut [f32]) {
+    super::super::super::layers::act::tanh_in_place(v)
+}
+pub fn add_avx2(a: &mut [f32], b: &[f32]) {
+    super::add_portable(a, b)
+}
+pub fn max_pool_pairs_avx2(top: &[f32], bot: &[f32], out: &mut [f32]) {
+    super::max_pool_pairs_portable(top, bot, out)
+}
+pub fn pack_avx2(x: &[f32], c: usize, words: usize, out: &mut [u64]) {
+    super::pack_scalar(x, c, words, out)
+}
 pub fn has_avx2() -> bool {
     false
 }

@@ -159,8 +159,8 @@ pub fn xor_popcount_fields(
 
 /// Packs one image row of pixel-major floats (`x`: `n` pixels of `c` values) into sign bits,
 /// `words` per pixel (`out`: `n * words`), bit 1 where the value is `>= 0` (NaN gives 0).
-/// AVX-512F when available (one compare per 16 channels), portable otherwise; the bits are
-/// the same either way.
+/// AVX-512F (one compare per 16 channels) or AVX2 (per 8) when available, portable
+/// otherwise; the bits are the same either way.
 pub fn pack_signs_row(x: &[f32], c: usize, words: usize, out: &mut [u64]) {
     assert!(c > 0 && words == c.div_ceil(64), "pack: words per pixel");
     assert!(x.len().is_multiple_of(c), "pack: whole pixels");
@@ -168,6 +168,8 @@ pub fn pack_signs_row(x: &[f32], c: usize, words: usize, out: &mut [u64]) {
     assert!(out.len() >= n * words, "pack: output row");
     if x86::has_avx512f() {
         x86::pack_avx512(x, c, words, out);
+    } else if x86::has_avx2() {
+        x86::pack_avx2(x, c, words, out);
     } else {
         pack_scalar(x, c, words, out);
     }
@@ -401,22 +403,27 @@ pub fn fused_affine_row(
     true
 }
 
-/// [`tanh_fast`] of every element in place, compiled for AVX-512F where the CPU has it
-/// (16 lanes instead of the baseline's 4). Each lane evaluates the same expression as
+/// [`tanh_fast`] of every element in place, compiled for AVX-512F or AVX2 where the CPU
+/// has it (16 or 8 lanes instead of the baseline's 4). Each lane evaluates the same expression as
 /// [`layers::act::tanh_in_place`](super::super::layers::act::tanh_in_place) (no FMA
 /// contraction), so the bits are the same.
 pub fn tanh_in_place(v: &mut [f32]) {
     if x86::has_avx512f() {
         x86::tanh_avx512(v);
+    } else if x86::has_avx2() {
+        x86::tanh_avx2(v);
     } else {
         super::super::layers::act::tanh_in_place(v);
     }
 }
 
-/// `a[i] += b[i]`, compiled for AVX-512F where the CPU has it (same bits either way).
+/// `a[i] += b[i]`, compiled for AVX-512F or AVX2 where the CPU has it (same bits either
+/// way).
 pub fn add_in_place(a: &mut [f32], b: &[f32]) {
     if x86::has_avx512f() {
         x86::add_avx512(a, b);
+    } else if x86::has_avx2() {
+        x86::add_avx2(a, b);
     } else {
         add_portable(a, b);
     }
@@ -444,10 +451,12 @@ pub fn transpose16(src: &[f32], cols: usize, dst: &mut [f32]) -> bool {
 /// One output row of 2x2 max pooling: `out[i] = max(max(top[2i], top[2i+1]),
 /// max(bot[2i], bot[2i+1]))` with `f32::max`, in that order (the bits of
 /// [`maxpool2_image`](super::super::layers::resample::maxpool2_image)), compiled for
-/// AVX-512F where the CPU has it.
+/// AVX-512F or AVX2 where the CPU has it.
 pub fn max_pool_pairs(top: &[f32], bot: &[f32], out: &mut [f32]) {
     if x86::has_avx512f() {
         x86::max_pool_pairs_avx512(top, bot, out);
+    } else if x86::has_avx2() {
+        x86::max_pool_pairs_avx2(top, bot, out);
     } else {
         max_pool_pairs_portable(top, bot, out);
     }

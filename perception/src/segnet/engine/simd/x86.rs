@@ -30,6 +30,76 @@ unsafe fn tanh_avx512_impl(v: &mut [f32]) {
     }
 }
 
+/// [`tanh_avx512`]'s loop compiled for AVX2 (8 lanes; the same expression per lane, no FMA).
+pub fn tanh_avx2(v: &mut [f32]) {
+    assert!(has_avx2(), "AVX2 not available");
+    // SAFETY: feature checked just above.
+    unsafe { tanh_avx2_impl(v) }
+}
+
+#[target_feature(enable = "avx2")]
+unsafe fn tanh_avx2_impl(v: &mut [f32]) {
+    for x in v {
+        *x = super::super::super::layers::act::tanh_fast(*x);
+    }
+}
+
+pub fn max_pool_pairs_avx2(top: &[f32], bot: &[f32], out: &mut [f32]) {
+    assert!(has_avx2(), "AVX2 not available");
+    // SAFETY: feature checked just above.
+    unsafe { max_pool_pairs_avx2_impl(top, bot, out) }
+}
+
+#[target_feature(enable = "avx2")]
+unsafe fn max_pool_pairs_avx2_impl(top: &[f32], bot: &[f32], out: &mut [f32]) {
+    super::max_pool_pairs_portable(top, bot, out);
+}
+
+pub fn add_avx2(a: &mut [f32], b: &[f32]) {
+    assert!(has_avx2(), "AVX2 not available");
+    // SAFETY: feature checked just above.
+    unsafe { add_avx2_impl(a, b) }
+}
+
+#[target_feature(enable = "avx2")]
+unsafe fn add_avx2_impl(a: &mut [f32], b: &[f32]) {
+    super::add_portable(a, b);
+}
+
+/// [`pack_avx512`] on AVX2: one compare and one move-mask per 8 channels (the tail of a
+/// pixel whose channel count is not a multiple of 8 bit by bit).
+pub fn pack_avx2(x: &[f32], c: usize, words: usize, out: &mut [u64]) {
+    assert!(has_avx2(), "AVX2 not available");
+    // SAFETY: feature checked just above; bounds asserted by the caller.
+    unsafe { pack_avx2_impl(x, c, words, out) }
+}
+
+#[target_feature(enable = "avx2")]
+unsafe fn pack_avx2_impl(x: &[f32], c: usize, words: usize, out: &mut [u64]) {
+    let zero = _mm256_setzero_ps();
+    let ge = |part: &[f32]| -> u64 {
+        // SAFETY: `part` holds 8 floats (callers pass `chunks_exact(8)` parts).
+        let v = unsafe { _mm256_loadu_ps(part.as_ptr()) };
+        u64::from(_mm256_movemask_ps(_mm256_cmp_ps::<_CMP_GE_OQ>(v, zero)) as u8)
+    };
+    for (px, o) in x.chunks_exact(c).zip(out.chunks_exact_mut(words)) {
+        for (chunk, word) in px.chunks(64).zip(o.iter_mut()) {
+            let parts = chunk.chunks_exact(8);
+            let tail = parts.remainder();
+            let mut bits = 0u64;
+            let mut k = 0;
+            for part in parts {
+                bits |= ge(part) << k;
+                k += 8;
+            }
+            for (b, &v) in tail.iter().enumerate() {
+                bits |= u64::from(v >= 0.0) << (k + b);
+            }
+            *word = bits;
+        }
+    }
+}
+
 pub fn transpose16_avx512(src: &[f32], cols: usize, dst: &mut [f32]) {
     assert!(has_avx512f(), "AVX-512F not available");
     // SAFETY: feature checked just above; sizes asserted by the caller.
