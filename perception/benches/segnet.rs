@@ -3,6 +3,10 @@
 //! - `binary_conv_3x3_128_to_128_at_30x40`: one binary convolution (sign thresholds out)
 //!   on each kernel path this CPU has, against the same layer in f32 (im2col + gemm, and
 //!   im2col + axpy).
+//! - `xor_popcount_ceiling`: the XOR-popcount kernel of each path on one long stream (one
+//!   pixel of 128 words against 16 channels of weights, 17 KB in L1): the rate a path reaches
+//!   without per-pixel work, against which the layer's rate above is read. Both groups
+//!   report word popcounts per second (one word: 64 bits XORed and counted).
 //! - `frame_160x120`: a whole frame through the engine for Binary-SegNet (binary encoder
 //!   and decoder), Binary-SegNet with a real encoder (the paper's binary decoder only), the
 //!   real-valued twin (same engine, f32 convolutions with batch norm folded, gemm), and the
@@ -21,7 +25,7 @@
 use std::hint::black_box;
 use std::time::{Duration, Instant};
 
-use criterion::{Criterion, criterion_group, criterion_main};
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use roboloop_perception::Mask;
@@ -70,6 +74,8 @@ fn conv_layer(c: &mut Criterion) {
         .map(|_| rng.random_range(-1.0..1.0))
         .collect();
     let mut g = c.benchmark_group("binary_conv_3x3_128_to_128_at_30x40");
+    // 9 taps x 2 words of 128 input channels, against 128 output channels, per pixel.
+    g.throughput(Throughput::Elements((h * w * 18 * 128) as u64));
     let bin = layer(true, &mut rng);
     let mut packed = Packed::new(128, h, w, 1);
     packed.pack_from(&x, &mut vec![0; w]);
@@ -88,6 +94,30 @@ fn conv_layer(c: &mut Criterion) {
     ] {
         let mut conv = RealConv::new(&real, h, w, backend).expect("real");
         g.bench_function(name, |b| b.iter(|| conv.run(black_box(&x), &mut y)));
+    }
+    g.finish();
+}
+
+fn popcount_ceiling(c: &mut Criterion) {
+    use roboloop_perception::segnet::engine::simd::{Fields, xor_popcount_fields};
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let (words, cout) = (128, 16);
+    let src: Vec<u64> = (0..words).map(|_| rng.random()).collect();
+    let weights: Vec<u64> = (0..words * cout).map(|_| rng.random()).collect();
+    let f = Fields {
+        n: 1,
+        px_stride: 0,
+        segs: 1,
+        seg_stride: 0,
+        seg_len: words,
+    };
+    let mut pops = vec![0u32; cout];
+    let mut g = c.benchmark_group("xor_popcount_ceiling");
+    g.throughput(Throughput::Elements((words * cout) as u64));
+    for path in KernelPath::ALL.into_iter().filter(|p| p.is_available()) {
+        g.bench_function(path.name(), |b| {
+            b.iter(|| xor_popcount_fields(path, black_box(&src), f, &weights, cout, &mut pops))
+        });
     }
     g.finish();
 }
@@ -255,6 +285,6 @@ fn config() -> Criterion {
 criterion_group! {
     name = benches;
     config = config();
-    targets = conv_layer, whole_frame, train_step, ratios
+    targets = conv_layer, popcount_ceiling, whole_frame, train_step, ratios
 }
 criterion_main!(benches);
