@@ -13,7 +13,8 @@ Three ways to run the same rover world (scenes/mr_go_to_goal.ron: 240 Hz physics
 4. `make_vec(..., 1)` and `make_vec(..., 2)`, both ways: `threads` (one process, Rust
    threads) and `processes` (a worker process per world).
 
-Each is timed `--repeats` times and the fastest kept. It also measures the machine's own
+Each is timed `--repeats` times and the fastest kept; the processes vector environment's
+one and two worlds are also alternated round by round, and each round's ratio printed. It also measures the machine's own
 ceiling for two cores: two processes of pure Python arithmetic against one (on a shared
 virtual machine two vCPUs need not give 2x). Figures on one machine and in one run only
 are comparable.
@@ -124,7 +125,11 @@ def main():
     best = lambda f, *args: min(f(*args) for _ in range(a.repeats))  # noqa: E731
     r, n, e = best(rust, s), best(native, s), best(env, s)
     t1, t2 = best(vec, s, 1, "threads"), best(vec, s, 2, "threads")
-    p1, p2 = best(vec, s, 1, "processes"), best(vec, s, 2, "processes")
+    # One world and two alternated round by round: each round's ratio sees the same
+    # stretch of a shared machine's load (its median is the steadier figure).
+    rounds = [(vec(s, 1, "processes"), vec(s, 2, "processes")) for _ in range(a.repeats)]
+    p1, p2 = min(r[0] for r in rounds), min(r[1] for r in rounds)
+    paired = sorted(2 * one / two for one, two in rounds)
     c = max(ceiling() for _ in range(a.repeats))
     nc = min(cpu(native, s) for _ in range(a.repeats))
     ec = min(cpu(env, s) for _ in range(a.repeats))
@@ -142,6 +147,10 @@ def main():
             f"  {name:9}, 2 worlds: {v2:.3f} s wall  ({2 * v1 / v2:.2f}x the steps/s of its 1 world, "
             f"{2 * t1 / v2:.2f}x threads' 1 world)"
         )
+    print(
+        f"  processes, 2 worlds against 1, round by round: {', '.join(f'{x:.2f}x' for x in paired)} "
+        f"(median {paired[len(paired) // 2]:.2f}x)"
+    )
     print(f"CPU time: native {nc:.3f} s, env {ec:.3f} s ({100 * (ec / nc - 1):+.1f} %)")
     print(f"two processes of pure Python:   {c:.2f}x the throughput of one (this machine's ceiling)")
 
