@@ -58,7 +58,7 @@ pub fn fused_threshold_avx512(
     _: &[u64],
     _: &mut [u64],
 ) {
-    unreachable!("only offered on the AVX-512 path")
+    unreachable!("only offered on the x86-64 AVX paths")
 }
 pub fn fused_affine_avx512(
     _: &[u64],
@@ -68,28 +68,12 @@ pub fn fused_affine_avx512(
     _: Option<&[f32]>,
     _: &mut [f32],
 ) {
-    unreachable!("only offered on the AVX-512 path")
+    unreachable!("only offered on the x86-64 AVX paths")
 }
-pub fn fused_threshold_avx2(
-    _: &[u64],
-    _: super::Fields,
-    _: super::FusedLayer,
-    _: &[i32],
-    _: &[u64],
-    _: &mut [u64],
-) {
-    unreachable!("only offered on the AVX2 path")
-}
-pub fn fused_affine_avx2(
-    _: &[u64],
-    _: super::Fields,
-    _: super::FusedLayer,
-    _: (&[i32], &[f32], &[f32]),
-    _: Option<&[f32]>,
-    _: &mut [f32],
-) {
-    unreachable!("only offered on the AVX2 path")
-}
+// The AVX2 fused kernels take the same arguments and are as unreachable here.
+pub use self::{
+    fused_affine_avx512 as fused_affine_avx2, fused_threshold_avx512 as fused_threshold_avx2,
+};
 pub fn avx512(src: &[u64], f: super::Fields, w: &[u64], cout_pad: usize, pops: &mut [u32]) {
     super::scalar_fields(src, f, w, cout_pad, pops)
 }
