@@ -294,6 +294,40 @@ fn map_fusion_and_replanning_parameters_are_checked() {
 }
 
 #[test]
+fn map_recovery_speck_and_occupancy_parameters_are_checked() {
+    let path = Path::new("scenes/mr_scenario2.ron");
+    let src = std::fs::read_to_string(path).expect("scene").replacen(
+        "planner_rate_hz: 2.0,",
+        "planner_rate_hz: 2.0, clear_map_after_secs: 0.0, mask_fill_holes_px: 200000, \
+         near_free: (range_m: -0.1, probability: 0.6), \
+         occupancy: (max_log_odds: -1.0, min_log_odds: 0.5),",
+        1,
+    );
+    let errs = located_errors(&src, path);
+    let line = line_of(&src, "clear_map_after_secs");
+    for tail in [
+        "robots[0].controller.clear_map_after_secs: 0 must be positive",
+        "robots[0].controller.mask_fill_holes_px: 200000 is out of range [0, 100000]",
+        "robots[0].controller.near_free.range_m: -0.1 must not be negative",
+        "robots[0].controller.occupancy.max_log_odds: -1 must be positive",
+        "robots[0].controller.occupancy.min_log_odds: 0.5 must be negative",
+    ] {
+        assert!(
+            errs.iter().any(
+                |e| e.starts_with(&format!("scenes/mr_scenario2.ron:{line}:")) && e.ends_with(tail)
+            ),
+            "{tail} not in {errs:#?}"
+        );
+    }
+    assert!(
+        errs.iter().any(|e| e.ends_with(
+            "robots[0].controller.near_free.probability: 0.6 is out of range [0.35, 0.5]"
+        )),
+        "{errs:#?}"
+    );
+}
+
+#[test]
 fn wheel_encoder_errors_are_checked_and_only_wheeled_robots_take_them() {
     let path = Path::new("scenes/mr_scenario2.ron");
     let src = std::fs::read_to_string(path).expect("scene").replacen(

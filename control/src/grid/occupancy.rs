@@ -222,6 +222,41 @@ impl GridMap {
         self.log_odds.iter_mut().for_each(|l| *l *= retain);
     }
 
+    /// Whether an obstacle cell's centre lies within `radius_m` of a world point (false
+    /// for a non-finite point or radius).
+    pub fn any_obstacle_within(&self, point_m: [f64; 2], radius_m: f64) -> bool {
+        let g = &self.geometry;
+        if !(point_m.iter().all(|v| v.is_finite()) && radius_m.is_finite()) {
+            return false;
+        }
+        let r = radius_m.max(0.0);
+        // The cell range the disc's bounding box covers, clamped to the grid.
+        let span = |centre: f64, origin: f64, cells: usize| {
+            let lo = ((centre - r - origin) / g.resolution_m).floor().max(0.0) as usize;
+            let hi = ((centre + r - origin) / g.resolution_m).floor();
+            (lo, (hi.min(cells as f64 - 1.0)).max(-1.0) as i64)
+        };
+        let (x0, x1) = span(point_m[0], g.origin_m[0], g.width);
+        let (y0, y1) = span(point_m[1], g.origin_m[1], g.height);
+        (y0 as i64..=y1).any(|iy| {
+            (x0 as i64..=x1).any(|ix| {
+                let cell = Cell {
+                    ix: ix as usize,
+                    iy: iy as usize,
+                };
+                let [cx, cy] = g.cell_to_world(cell);
+                (cx - point_m[0]).hypot(cy - point_m[1]) <= r && self.occupied_at(g.index(cell))
+            })
+        })
+    }
+
+    /// Forgets every obstacle: each cell with positive log-odds turns unknown (0); free
+    /// evidence is kept. A navigation stack's recovery when its map has closed every
+    /// passage (nav2's clear-costmap behaviour).
+    pub fn forget_obstacles(&mut self) {
+        self.log_odds.iter_mut().for_each(|l| *l = l.min(0.0));
+    }
+
     /// Forgets old evidence of obstacles out of sight: the positive log-odds of every cell
     /// for which `seen(index)` is false is multiplied by `retain` in [0, 1], so that an
     /// obstacle which moved away while nobody looked fades out (free evidence is kept;

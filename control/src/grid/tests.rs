@@ -440,3 +440,33 @@ fn the_clearance_stays_above_the_limit_within_the_safe_radius() {
     let r = free.clearance_safe_radius_m([0.3, 1.05], f64::INFINITY, 0.1);
     assert!((r - 0.75).abs() < 1e-6, "{r}");
 }
+
+#[test]
+fn forgetting_obstacles_keeps_floor_evidence() {
+    let mut m = map(3, 1);
+    m.fuse_observation(&[0.9, 0.2, 0.6]).expect("sizes match");
+    m.forget_obstacles();
+    let p = |ix| m.probability(Cell { ix, iy: 0 });
+    assert!((p(0) - 0.5).abs() < 1e-6, "an obstacle turns unknown");
+    assert!((p(1) - 0.2).abs() < 1e-5, "floor stays floor");
+    assert!((p(2) - 0.5).abs() < 1e-6, "weak obstacle evidence goes too");
+}
+
+#[test]
+fn an_obstacle_within_a_radius_is_found_by_cell_centres() {
+    // 10 x 10 cells of 0.1 m from the origin; one obstacle at cell (5, 5), centre (0.55, 0.55).
+    let mut m = GridMap::new([0.0, 0.0], 0.1, 10, 10).expect("valid");
+    m.set_obstacle(Cell { ix: 5, iy: 5 });
+    assert!(m.any_obstacle_within([0.55, 0.55], 0.0));
+    assert!(m.any_obstacle_within([0.25, 0.55], 0.31));
+    assert!(!m.any_obstacle_within([0.25, 0.55], 0.29));
+    assert!(
+        !m.any_obstacle_within([-5.0, -5.0], 1.0),
+        "far outside the grid"
+    );
+    assert!(
+        m.any_obstacle_within([1.5, 0.55], 0.96),
+        "from outside the grid"
+    );
+    assert!(!m.any_obstacle_within([f64::NAN, 0.5], 1.0));
+}

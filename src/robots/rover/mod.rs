@@ -132,6 +132,10 @@ pub struct RoverState {
     pub visual: Option<visual::VisualOdometryState>,
 }
 
+/// See [`RoverMetrics::collision_in_map`]: the chassis' half-length (0.15 m) and a
+/// decimetre for the mask's placement of an obstacle's foot, metres.
+pub const COLLISION_MAP_RADIUS_M: f64 = 0.25;
+
 /// Running metrics of one wheeled robot.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct RoverMetrics {
@@ -143,6 +147,12 @@ pub struct RoverMetrics {
     pub touching: Vec<String>,
     /// The first collision: what was hit and when, seconds.
     pub first_collision: Option<(String, f64)>,
+    /// Whether, at the first collision, the navigation map held an obstacle cell within
+    /// [`COLLISION_MAP_RADIUS_M`] of the pose the robot navigates on: `true` when the
+    /// obstacle was mapped and the planners drove into it anyway, `false` when the mask or
+    /// the map missed it (`None` without a collision or a map).
+    #[serde(default)]
+    pub collision_in_map: Option<bool>,
     /// Camera frames taken.
     pub camera_frames: u64,
     /// Smallest distance between the robot and an obstacle, wall or other robot, sampled

@@ -22,8 +22,8 @@ use roboloop_control::{
 };
 use roboloop_perception::visual_odometry::{MotionParams, OrbExtractor, OrbParams};
 use roboloop_perception::{
-    BevGrid, BevProjector, BevSpec, CellObservation, Homography, Mask, Morphology, ObstacleMode,
-    StructuringElement, analytic_ground_homography,
+    BevGrid, BevProjector, BevSpec, CellObservation, Components, Connectivity, Homography, Mask,
+    Morphology, ObstacleMode, StructuringElement, analytic_ground_homography,
 };
 use roboloop_sim::scene_view::robot_from_camera;
 use serde::{Deserialize, Serialize};
@@ -48,6 +48,12 @@ pub struct NavState {
     pub plans: u64,
     /// Plans that found no path.
     pub failed_plans: u64,
+    /// When the plans began to find no path (seconds of simulated time), if the last did.
+    #[serde(default)]
+    pub no_path_since_secs: Option<f64>,
+    /// Times the map forgot its obstacles (`clear_map_after_secs`).
+    #[serde(default)]
+    pub map_clears: u64,
     /// Steering-angle changes per control step: the heading psi_k - psi_(k-1).
     pub steering: SteeringMeter,
     /// Commanded steering per control step: angular velocity times the control period.
@@ -57,13 +63,14 @@ pub struct NavState {
 impl NavState {
     /// An empty map covering the ground.
     pub fn new(nav: &NavigationModel) -> Result<Self, Error> {
-        let map = GridMap::new(
+        let mut map = GridMap::new(
             nav.map_origin_m,
             nav.tuning.map_resolution_m,
             nav.map_cells[0],
             nav.map_cells[1],
         )
         .map_err(|e| Error::Unsupported(format!("navigation map: {e}")))?;
+        map.params = nav.tuning.occupancy.clone();
         Ok(Self {
             map,
             map_version: 0,
@@ -72,10 +79,20 @@ impl NavState {
             replan: true,
             plans: 0,
             failed_plans: 0,
+            no_path_since_secs: None,
+            map_clears: 0,
             steering: SteeringMeter::default(),
             command_steering: SteeringMeter::default(),
         })
     }
+}
+
+/// One cell of the bird's-eye view: see [`NavScratch::view_cells`].
+#[derive(Clone, Copy)]
+struct ViewCell {
+    centre_m: [f64; 2],
+    free: f32,
+    occupied: Option<f32>,
 }
 
 /// The planners' buffers and the cost grid: no simulation state.
@@ -91,11 +108,15 @@ pub struct NavScratch {
     projector: BevProjector,
     bev: BevGrid,
     /// Per view cell (row-major, like `bev.cells`): its centre in the robot's floor frame,
-    /// and the occupancy an obstacle boundary seen there gives it, by its range from the
-    /// camera (`None` beyond `obstacle_range_m`; pose-independent, so computed once).
-    view_cells: Vec<([f64; 2], Option<f32>)>,
+    /// the occupancy floor seen there gives it, and the occupancy an obstacle boundary
+    /// seen there gives it (`None` beyond `obstacle_range_m`), both by its range from the
+    /// camera (pose-independent, so computed once).
+    view_cells: Vec<ViewCell>,
     morphology: Morphology,
     closed: Mask,
+    /// The closed mask's obstacle pixels, and their components (`mask_fill_holes_px`).
+    obstacle_pixels: Mask,
+    components: Components,
     observation: Vec<f32>,
     touched: Vec<usize>,
     costs: CostGrid,
@@ -188,7 +209,15 @@ impl NavScratch {
                 } else {
                     None
                 };
-                ([c.x, c.y], occupied)
+                let free = match t.near_free {
+                    Some(near) if range <= near.range_m => near.probability,
+                    _ => t.free_probability,
+                };
+                ViewCell {
+                    centre_m: [c.x, c.y],
+                    free,
+                    occupied,
+                }
             })
             .collect();
         Ok(Self {
@@ -197,6 +226,8 @@ impl NavScratch {
             view_cells,
             morphology: Morphology::new(),
             closed: Mask::default(),
+            obstacle_pixels: Mask::default(),
+            components: Components::new(),
             observation: vec![0.5; state.map.geometry().len()],
             touched: Vec::new(),
             // DWA compares clearances only below its horizon; two cells more cover the
@@ -255,6 +286,21 @@ pub fn map_frame(
         radius: nav.tuning.mask_closing_px,
     };
     s.morphology.close(floor, element, &mut s.closed)?;
+    let speck = nav.tuning.mask_fill_holes_px;
+    if speck > 0 {
+        let obstacles = &mut s.obstacle_pixels;
+        obstacles.resize(s.closed.width, s.closed.height);
+        for (o, &f) in obstacles.data.iter_mut().zip(&s.closed.data) {
+            *o = u8::from(f == 0);
+        }
+        s.components.label(obstacles, Connectivity::Eight)?;
+        let c = &s.components;
+        for (f, &l) in s.closed.data.iter_mut().zip(&c.labels) {
+            if l != 0 && c.area(l).is_some_and(|a| a < speck) {
+                *f = 1;
+            }
+        }
+    }
     s.projector.project(&s.closed, &mut s.bev)?;
     for &i in &s.touched {
         s.observation[i] = 0.5;
@@ -264,12 +310,13 @@ pub fn map_frame(
     // Only cells the camera can see hold anything but `Unknown`; in increasing order, as
     // a walk over the whole grid would meet them.
     for &i in s.projector.visible_cells() {
-        let (seen, (c, occupied)) = (s.bev.cells[i as usize], s.view_cells[i as usize]);
-        let p = match (seen, occupied) {
-            (CellObservation::Free, _) => nav.tuning.free_probability,
+        let (seen, view) = (s.bev.cells[i as usize], s.view_cells[i as usize]);
+        let p = match (seen, view.occupied) {
+            (CellObservation::Free, _) => view.free,
             (CellObservation::Obstacle, Some(p)) => p,
             _ => continue,
         };
+        let c = view.centre_m;
         let world = [
             pose.x + cos * c[0] - sin * c[1],
             pose.y + sin * c[0] + cos * c[1],
@@ -309,6 +356,9 @@ pub fn map_frame(
 /// Without that tolerance a goal near a wall is lost whenever the mask puts the wall's
 /// foot a few centimetres closer, and the robot crawls along its last path replanning at
 /// every step.
+///
+/// With `clear_map_after_secs`, a plan that finds no path when none has been found for
+/// that long (by `now_secs`, simulated time) makes the map forget its obstacles first.
 pub fn plan(
     nav: &NavigationModel,
     goal_m: [f64; 2],
@@ -316,6 +366,7 @@ pub fn plan(
     state: &mut NavState,
     scratch: &mut NavScratch,
     pose: Pose2,
+    now_secs: f64,
 ) {
     scratch.refresh_costs(nav, state);
     state.plans += 1;
@@ -351,8 +402,18 @@ pub fn plan(
             state.dwa = DwaState::default();
         }
         state.replan = false;
+        state.no_path_since_secs = None;
     } else {
         state.failed_plans += 1;
+        let since = *state.no_path_since_secs.get_or_insert(now_secs);
+        if let Some(after) = nav.tuning.clear_map_after_secs
+            && now_secs - since >= after
+        {
+            state.map.forget_obstacles();
+            state.map_version += 1;
+            state.map_clears += 1;
+            state.no_path_since_secs = Some(now_secs);
+        }
     }
 }
 
@@ -410,10 +471,11 @@ mod tests {
         robot
     }
 
-    /// Map cells that are obstacles after `frames` frames of a floor mask whose floor ends
-    /// `ahead_m` in front of the camera's foot (everything above that image row non-floor),
-    /// the robot standing still at its start.
-    fn obstacles_after(robot: &RoverModel, ahead_m: f64, frames: usize) -> usize {
+    /// Map cells that are obstacles after the listed frames, the robot standing still at
+    /// its start: per entry, `(ahead_m, frames)` frames of a floor mask whose floor ends
+    /// `ahead_m` in front of the camera's foot (everything above that image row non-floor;
+    /// an infinite distance: floor everywhere).
+    fn obstacles_after_frames(robot: &RoverModel, frames: &[(f64, usize)]) -> usize {
         let Controller::Navigation(nav) = &robot.controller else {
             panic!("the rover navigates");
         };
@@ -422,22 +484,33 @@ mod tests {
         let camera = &robot.camera.as_ref().expect("camera").spec;
         let (w, h) = (camera.width_px, camera.height_px);
         let foot = camera.mount_position_m[0];
-        let row = ground_homography(robot)
-            .expect("homography")
-            .apply(&Point2::new(foot + ahead_m, 0.0))
-            .expect("in front")
-            .y;
-        let mut mask = Mask::new(w, h);
-        for (i, m) in mask.data.iter_mut().enumerate() {
-            *m = u8::from((i / w as usize) as f64 >= row);
-        }
-        for _ in 0..frames {
-            map_frame(nav, &mut state, &mut scratch, &mask, robot.start).expect("fuses");
+        for &(ahead_m, count) in frames {
+            let row = if ahead_m.is_finite() {
+                ground_homography(robot)
+                    .expect("homography")
+                    .apply(&Point2::new(foot + ahead_m, 0.0))
+                    .expect("in front")
+                    .y
+            } else {
+                f64::NEG_INFINITY
+            };
+            let mut mask = Mask::new(w, h);
+            for (i, m) in mask.data.iter_mut().enumerate() {
+                *m = u8::from((i / w as usize) as f64 >= row);
+            }
+            for _ in 0..count {
+                map_frame(nav, &mut state, &mut scratch, &mask, robot.start).expect("fuses");
+            }
         }
         let geometry = *state.map.geometry();
         (0..geometry.len())
             .filter(|&i| state.map.is_occupied(geometry.cell(i)))
             .count()
+    }
+
+    /// [`obstacles_after_frames`] with `frames` frames of one mask.
+    fn obstacles_after(robot: &RoverModel, ahead_m: f64, frames: usize) -> usize {
+        obstacles_after_frames(robot, &[(ahead_m, frames)])
     }
 
     #[test]
@@ -454,7 +527,15 @@ mod tests {
             let mut scratch = NavScratch::new(&robot, nav, &state).expect("scratch");
             state.path.points_m = detour.clone();
             state.replan = blocked;
-            plan(nav, [1.2, 0.0], 0.0, &mut state, &mut scratch, robot.start);
+            plan(
+                nav,
+                [1.2, 0.0],
+                0.0,
+                &mut state,
+                &mut scratch,
+                robot.start,
+                0.0,
+            );
             assert!(!state.replan);
             state.path.points_m
         };
@@ -482,5 +563,64 @@ mod tests {
         let strong = rover(|n| n.tuning.far_occupied_probability = n.tuning.occupied_probability);
         let one = obstacles_after(&strong, 0.9, 1);
         assert!(one > 20, "one frame at full strength: {one} cells");
+    }
+
+    #[test]
+    fn floor_erases_a_sure_obstacle_by_the_frames_the_tuning_says() {
+        // A boundary 0.3 m ahead seen five times (its cells at the upper clamp), then
+        // floor everywhere.
+        let after = |robot: &RoverModel, floor_frames: usize| {
+            obstacles_after_frames(robot, &[(0.3, 5), (f64::INFINITY, floor_frames)])
+        };
+        let defaults = rover(|_| {});
+        assert!(after(&defaults, 0) > 10, "the boundary is mapped");
+        assert!(after(&defaults, 4) > 10, "four floor frames leave it");
+        assert_eq!(after(&defaults, 5), 0, "five erase it");
+        // Close floor adds nothing: the boundary stays.
+        let near = rover(|n| {
+            n.tuning.near_free = Some(crate::scenario::NearFree {
+                range_m: 0.4,
+                probability: 0.5,
+            })
+        });
+        assert!(after(&near, 50) > 10, "close floor leaves it");
+        // A higher upper clamp takes more frames of floor.
+        let sure = rover(|n| n.tuning.occupancy.max_log_odds = 7.0);
+        assert!(after(&sure, 8) > 10, "eight floor frames leave it");
+        assert_eq!(after(&sure, 11), 0, "eleven erase it");
+    }
+
+    #[test]
+    fn a_map_with_no_way_to_the_goal_forgets_its_obstacles_after_the_recovery_time() {
+        let run = |after: Option<f64>| {
+            let robot = rover(|n| n.tuning.clear_map_after_secs = after);
+            let Controller::Navigation(nav) = &robot.controller else {
+                panic!("the rover navigates");
+            };
+            let mut state = NavState::new(nav).expect("map");
+            let mut scratch = NavScratch::new(&robot, nav, &state).expect("scratch");
+            // A wall across the whole map between the robot and the goal.
+            let [x0, y0] = nav.map_origin_m;
+            let span = nav.map_cells[1] as f64 * nav.tuning.map_resolution_m;
+            state.map.set_obstacle_rect_m([0.0, y0], [0.1, y0 + span]);
+            let (start, goal) = (robot.start, [1.2, 0.0]);
+            assert!(
+                start.x < 0.0 && x0 < start.x,
+                "the robot is west of the wall"
+            );
+            let mut found = Vec::new();
+            for t in [0.0, 2.0, 4.9, 5.0, 5.5] {
+                let failed = state.failed_plans;
+                plan(nav, goal, 0.0, &mut state, &mut scratch, start, t);
+                found.push(state.failed_plans == failed);
+            }
+            (found, state.map_clears)
+        };
+        assert_eq!(run(None), (vec![false; 5], 0), "without recovery it waits");
+        assert_eq!(
+            run(Some(5.0)),
+            (vec![false, false, false, false, true], 1),
+            "5 s without a path clear the map; the next plan finds one"
+        );
     }
 }

@@ -209,6 +209,7 @@ impl Robot for RoverModel {
                 nav_state,
                 nav_scratch,
                 pose,
+                ctx.t_secs(),
             );
         }
     }
@@ -322,10 +323,14 @@ impl Robot for RoverModel {
         for name in &touching {
             if state.metrics.touching.binary_search(name).is_err() {
                 state.metrics.collisions += 1;
-                state
-                    .metrics
-                    .first_collision
-                    .get_or_insert((name.clone(), t));
+                if state.metrics.first_collision.is_none() {
+                    state.metrics.first_collision = Some((name.clone(), t));
+                    let at = self.navigation_pose(state);
+                    state.metrics.collision_in_map = state.nav.as_ref().map(|nav| {
+                        nav.map
+                            .any_obstacle_within([at.x, at.y], super::COLLISION_MAP_RADIUS_M)
+                    });
+                }
             }
         }
         state.metrics.touching = touching;
@@ -378,6 +383,10 @@ impl Robot for RoverModel {
             }
             m.insert("global_plans".into(), nav.plans as f64);
             m.insert("failed_plans".into(), nav.failed_plans as f64);
+            if matches!(&self.controller, Controller::Navigation(n) if n.tuning.clear_map_after_secs.is_some())
+            {
+                m.insert("map_clears".into(), nav.map_clears as f64);
+            }
         }
         let gt = state.body.pose2(world);
         m.insert(
@@ -400,6 +409,9 @@ impl Robot for RoverModel {
             "distance_to_goal_m".into(),
             (gt.x - self.goal_m[0]).hypot(gt.y - self.goal_m[1]),
         );
+        if let Some(mapped) = state.metrics.collision_in_map {
+            m.insert("collision_in_map".into(), f64::from(u8::from(mapped)));
+        }
         if let Some(d) = state.metrics.min_clearance_m {
             m.insert("min_clearance_m".into(), d);
         }

@@ -410,8 +410,22 @@ pub struct NavigationSpec {
     pub obstacle_memory_secs: Option<f64>,
     /// Radius of the disc that closes the floor mask, pixels (0: no closing).
     pub mask_closing_px: u32,
+    /// Obstacle specks in the floor mask smaller than this many pixels (8-connected
+    /// components of non-floor pixels) are turned to floor after the closing, 0 (the
+    /// default) for none. Unlike a closing, which fills every non-floor region narrower
+    /// than its disc, this keeps thin tall obstacles: a 4 cm chair leg 1 m away is 3 px
+    /// wide in the rover's 160 x 120 image and vanishes under a closing of radius 2, but
+    /// it spans tens of rows, so its area is far above a speck's.
+    pub mask_fill_holes_px: u32,
     /// Occupancy probability given to a cell seen as floor.
     pub free_probability: f32,
+    /// Floor seen close to the camera, given less weight than `free_probability` (none by
+    /// default). A learned mask errs at close range in one way above all: when an
+    /// obstacle fills the bottom of the image, its lower part is taken for floor, and
+    /// the few frames before a collision then erase the obstacle the map held since it
+    /// was seen from afar. Every cell the rover reaches was seen from farther first, so
+    /// close floor evidence adds little that the map lacks.
+    pub near_free: Option<NearFree>,
     /// Occupancy probability given to a cell seen as an obstacle boundary within
     /// `confident_range_m` of the camera.
     pub occupied_probability: f32,
@@ -453,6 +467,17 @@ pub struct NavigationSpec {
     /// TEB's `selection_cost_hysteresis`); a replan after DWA found the way blocked always
     /// takes the new path. 0 takes every new path.
     pub replan_hysteresis: f64,
+    /// The world grid's fusion of frames: its obstacle threshold and log-odds clamps
+    /// (OctoMap's by default). The upper clamp sets how many frames of floor erase an
+    /// obstacle the map is sure of (5 at the default `free_probability`).
+    pub occupancy: roboloop_control::OccupancyParams,
+    /// Recovery from a closed map: when no plan has found a path to the goal for this
+    /// long, seconds, the map forgets its obstacles (their cells turn unknown; floor
+    /// evidence is kept) and the robot plans again on what it sees from then on, as
+    /// nav2's clear-costmap recovery. A learned mask's false obstacles can close every
+    /// passage, and a robot standing still sees the same view and never clears them.
+    /// Default: none, the robot waits for the map to open.
+    pub clear_map_after_secs: Option<f64>,
     /// Risk areas around obstacles.
     pub inflation: roboloop_control::InflationParams,
     /// A* safety weight.
@@ -461,6 +486,17 @@ pub struct NavigationSpec {
     pub smoothing: roboloop_control::SmoothingParams,
     /// Adaptive DWA (its `control_period_secs` is set from `rate_hz`).
     pub dwa: roboloop_control::DwaParams,
+}
+
+/// Floor evidence near the camera (see [`NavigationSpec::near_free`]).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NearFree {
+    /// Cells of the bird's-eye view up to this far from the camera's foot, metres.
+    pub range_m: f64,
+    /// The occupancy probability a cell seen as floor there gets, in
+    /// `[free_probability, 0.5]` (0.5: close floor adds nothing).
+    pub probability: f32,
 }
 
 /// Which pose a rover navigates on (see [`NavigationSpec::localization`]).
@@ -499,7 +535,9 @@ impl Default for NavigationSpec {
             obstacle_range_m: 1.25,
             obstacle_memory_secs: None,
             mask_closing_px: 2,
+            mask_fill_holes_px: 0,
             free_probability: 0.35,
+            near_free: None,
             occupied_probability: 0.85,
             confident_range_m: 0.6,
             far_occupied_probability: 0.62,
@@ -507,6 +545,8 @@ impl Default for NavigationSpec {
             homography: HomographySource::Calibrated,
             localization: Localization::Odometry,
             replan_hysteresis: 0.25,
+            occupancy: roboloop_control::OccupancyParams::default(),
+            clear_map_after_secs: None,
             inflation: roboloop_control::InflationParams::default(),
             astar: roboloop_control::AStarParams::default(),
             smoothing: roboloop_control::SmoothingParams::default(),

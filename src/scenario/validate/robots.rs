@@ -4,7 +4,7 @@ use std::path::Path;
 
 use roboloop_sim::DiffDriveParams;
 
-use super::Checker;
+use super::{Checker, num};
 use crate::scenario::schema::*;
 
 pub(super) fn check_robot(c: &mut Checker, p: &str, r: &RobotSpec, base: &Path) {
@@ -224,6 +224,9 @@ fn check_navigation(c: &mut Checker, q: &str, n: &NavigationSpec) {
             ),
         );
     }
+    if let Some(t) = n.clear_map_after_secs {
+        c.positive(&format!("{q}.clear_map_after_secs"), t);
+    }
     if let Some(t) = n.obstacle_memory_secs {
         c.positive(&format!("{q}.obstacle_memory_secs"), t);
     }
@@ -233,15 +236,55 @@ fn check_navigation(c: &mut Checker, q: &str, n: &NavigationSpec) {
             format!("{} is out of range [0, 32]", n.mask_closing_px),
         );
     }
+    if n.mask_fill_holes_px > 100_000 {
+        c.fail(
+            &format!("{q}.mask_fill_holes_px"),
+            format!("{} is out of range [0, 100000]", n.mask_fill_holes_px),
+        );
+    }
     c.open_range(
         &format!("{q}.free_probability"),
-        n.free_probability as f64,
+        shortest_f64(n.free_probability),
         0.0,
         0.5,
     );
+    let o = &n.occupancy;
+    c.open_range(
+        &format!("{q}.occupancy.occupied_probability"),
+        shortest_f64(o.occupied_probability),
+        0.0,
+        1.0,
+    );
+    c.open_range(
+        &format!("{q}.occupancy.max_observation_probability"),
+        shortest_f64(o.max_observation_probability),
+        0.5,
+        1.0,
+    );
+    if o.min_log_odds >= 0.0 {
+        c.fail(
+            &format!("{q}.occupancy.min_log_odds"),
+            format!("{} must be negative", num(shortest_f64(o.min_log_odds))),
+        );
+    }
+    if o.max_log_odds <= 0.0 {
+        c.fail(
+            &format!("{q}.occupancy.max_log_odds"),
+            format!("{} must be positive", num(shortest_f64(o.max_log_odds))),
+        );
+    }
+    if let Some(near) = &n.near_free {
+        c.non_negative(&format!("{q}.near_free.range_m"), near.range_m);
+        c.closed_range(
+            &format!("{q}.near_free.probability"),
+            shortest_f64(near.probability),
+            shortest_f64(n.free_probability),
+            0.5,
+        );
+    }
     c.open_range(
         &format!("{q}.occupied_probability"),
-        n.occupied_probability as f64,
+        shortest_f64(n.occupied_probability),
         0.5,
         1.0,
     );
@@ -255,7 +298,7 @@ fn check_navigation(c: &mut Checker, q: &str, n: &NavigationSpec) {
     );
     c.open_range(
         &format!("{q}.far_occupied_probability"),
-        n.far_occupied_probability as f64,
+        shortest_f64(n.far_occupied_probability),
         0.5,
         1.0,
     );
@@ -370,4 +413,10 @@ fn check_diff_drive(c: &mut Checker, p: &str, d: &DiffDriveParams) {
     c.non_negative(&format!("{p}.chassis_clearance_m"), d.chassis_clearance_m);
     c.non_negative(&format!("{p}.wheel_friction"), d.wheel_friction);
     c.appearance(&format!("{p}.appearance"), &d.appearance);
+}
+
+/// An `f32` as the `f64` with the same shortest decimal form (0.35, not
+/// 0.3499999940395355), so a message shows the number as it was written.
+fn shortest_f64(v: f32) -> f64 {
+    v.to_string().parse().unwrap_or(f64::from(v))
 }
