@@ -299,6 +299,8 @@ def test_the_bell_slots_refuse_bad_arguments_and_time_out():
         roboloop._native.bell_store(np.zeros(8, dtype=np.int64)[::2], 0, 1)
     with pytest.raises(ValueError, match="spin_seconds"):
         roboloop.make_vec(SCENES / "mr_go_to_goal.ron", 2, set=ROVER, vectorization="processes", spin_seconds=-1)
+    with pytest.raises(TypeError, match="spin_seconds, workers applies to vectorization='processes' only"):
+        roboloop.make_vec(SCENES / "mr_go_to_goal.ron", 2, set=ROVER, vectorization="threads", spin_seconds=0, workers=1)
 
 
 def test_bad_actions_and_misuse_get_clear_python_exceptions():

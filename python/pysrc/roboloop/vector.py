@@ -474,6 +474,10 @@ class RoboloopProcessVectorEnv(gym.vector.VectorEnv):
         raise RuntimeError(f"vector worker {w + 1} exited (exit code {self._procs[w].exitcode})") from None
 
 
+#: Keywords of the processes vector environment that the threads one does not take.
+PROCESS_ONLY = frozenset({"workers", "spin_seconds"})
+
+
 def make(
     scenario: str | os.PathLike, num_envs: int, seed: int | None = None, vectorization: str = "auto", **kwargs: Any
 ) -> RoboloopVectorEnv | RoboloopProcessVectorEnv:
@@ -488,4 +492,10 @@ def make(
         vectorization = "processes" if software and num_envs > 1 else "threads"
     if vectorization == "processes":
         return RoboloopProcessVectorEnv(scenario, num_envs, seed=seed, **kwargs)
+    only_processes = sorted(set(kwargs) & PROCESS_ONLY)
+    if only_processes:
+        raise TypeError(
+            f"make_vec(vectorization={vectorization!r}) steps its worlds in this process: "
+            f"{', '.join(only_processes)} applies to vectorization='processes' only"
+        )
     return RoboloopVectorEnv(scenario, num_envs, seed=seed, **kwargs)
