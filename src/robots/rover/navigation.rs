@@ -623,4 +623,43 @@ mod tests {
             "5 s without a path clear the map; the next plan finds one"
         );
     }
+
+    #[test]
+    fn speck_filling_keeps_a_thin_leg_that_the_closing_fills() {
+        // Non-floor above row 40, a 2 px leg down to row 90, a 3 x 3 speck in the floor.
+        let closed_after = |closing: u32, speck: u32| {
+            let robot = rover(|n| {
+                n.tuning.mask_closing_px = closing;
+                n.tuning.mask_fill_holes_px = speck;
+            });
+            let Controller::Navigation(nav) = &robot.controller else {
+                panic!("the rover navigates");
+            };
+            let mut state = NavState::new(nav).expect("map");
+            let mut scratch = NavScratch::new(&robot, nav, &state).expect("scratch");
+            let camera = &robot.camera.as_ref().expect("camera").spec;
+            let mut mask = Mask::new(camera.width_px, camera.height_px);
+            let w = camera.width_px as usize;
+            for (i, m) in mask.data.iter_mut().enumerate() {
+                let (x, y) = (i % w, i / w);
+                let leg = (80..82).contains(&x) && y < 90;
+                let speck = (30..33).contains(&x) && (100..103).contains(&y);
+                *m = u8::from(y >= 40 && !leg && !speck);
+            }
+            map_frame(nav, &mut state, &mut scratch, &mask, robot.start).expect("fuses");
+            let at = |x: usize, y: usize| scratch.closed.data[y * w + x];
+            (at(81, 70), at(31, 101))
+        };
+        assert_eq!(
+            closed_after(2, 0),
+            (1, 1),
+            "the closing fills the leg and the speck"
+        );
+        assert_eq!(
+            closed_after(0, 30),
+            (0, 1),
+            "speck filling keeps the leg (one component with everything above row 40) and fills the 9 px speck"
+        );
+        assert_eq!(closed_after(0, 0), (0, 0), "neither: the mask as it is");
+    }
 }
