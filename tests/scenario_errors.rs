@@ -268,22 +268,19 @@ fn cli_errors_name_each_cause_once() {
     assert!(!std::path::Path::new("no/such/out").exists());
 }
 
-#[test]
-fn map_fusion_and_replanning_parameters_are_checked() {
+/// `mr_scenario2.ron` with `fields` added to its navigation controller (after
+/// `planner_rate_hz`): checks that each of `tails` is reported on their line, and returns
+/// every error.
+fn navigation_errors(fields: &str, tails: &[&str]) -> Vec<String> {
     let path = Path::new("scenes/mr_scenario2.ron");
     let src = std::fs::read_to_string(path).expect("scene").replacen(
         "planner_rate_hz: 2.0,",
-        "planner_rate_hz: 2.0, confident_range_m: -1.0, far_occupied_probability: 1.5, \
-         replan_hysteresis: -0.1,",
+        &format!("planner_rate_hz: 2.0, {fields}"),
         1,
     );
     let errs = located_errors(&src, path);
-    let line = line_of(&src, "confident_range_m");
-    for tail in [
-        "robots[0].controller.confident_range_m: -1 must not be negative",
-        "robots[0].controller.far_occupied_probability: 1.5 is out of range (0.5, 1)",
-        "robots[0].controller.replan_hysteresis: -0.1 must not be negative",
-    ] {
+    let line = line_of(&src, fields);
+    for tail in tails {
         assert!(
             errs.iter().any(
                 |e| e.starts_with(&format!("scenes/mr_scenario2.ron:{line}:")) && e.ends_with(tail)
@@ -291,34 +288,35 @@ fn map_fusion_and_replanning_parameters_are_checked() {
             "{tail} not in {errs:#?}"
         );
     }
+    errs
+}
+
+#[test]
+fn map_fusion_and_replanning_parameters_are_checked() {
+    navigation_errors(
+        "confident_range_m: -1.0, far_occupied_probability: 1.5, replan_hysteresis: -0.1,",
+        &[
+            "robots[0].controller.confident_range_m: -1 must not be negative",
+            "robots[0].controller.far_occupied_probability: 1.5 is out of range (0.5, 1)",
+            "robots[0].controller.replan_hysteresis: -0.1 must not be negative",
+        ],
+    );
 }
 
 #[test]
 fn map_recovery_speck_and_occupancy_parameters_are_checked() {
-    let path = Path::new("scenes/mr_scenario2.ron");
-    let src = std::fs::read_to_string(path).expect("scene").replacen(
-        "planner_rate_hz: 2.0,",
-        "planner_rate_hz: 2.0, clear_map_after_secs: 0.0, mask_fill_holes_px: 200000, \
+    let errs = navigation_errors(
+        "clear_map_after_secs: 0.0, mask_fill_holes_px: 200000, \
          near_free: (range_m: -0.1, probability: 0.6), \
          occupancy: (max_log_odds: -1.0, min_log_odds: 0.5),",
-        1,
+        &[
+            "robots[0].controller.clear_map_after_secs: 0 must be positive",
+            "robots[0].controller.mask_fill_holes_px: 200000 is out of range [0, 100000]",
+            "robots[0].controller.near_free.range_m: -0.1 must not be negative",
+            "robots[0].controller.occupancy.max_log_odds: -1 must be positive",
+            "robots[0].controller.occupancy.min_log_odds: 0.5 must be negative",
+        ],
     );
-    let errs = located_errors(&src, path);
-    let line = line_of(&src, "clear_map_after_secs");
-    for tail in [
-        "robots[0].controller.clear_map_after_secs: 0 must be positive",
-        "robots[0].controller.mask_fill_holes_px: 200000 is out of range [0, 100000]",
-        "robots[0].controller.near_free.range_m: -0.1 must not be negative",
-        "robots[0].controller.occupancy.max_log_odds: -1 must be positive",
-        "robots[0].controller.occupancy.min_log_odds: 0.5 must be negative",
-    ] {
-        assert!(
-            errs.iter().any(
-                |e| e.starts_with(&format!("scenes/mr_scenario2.ron:{line}:")) && e.ends_with(tail)
-            ),
-            "{tail} not in {errs:#?}"
-        );
-    }
     assert!(
         errs.iter().any(|e| e.ends_with(
             "robots[0].controller.near_free.probability: 0.6 is out of range [0.35, 0.5]"
